@@ -1,0 +1,5 @@
+import sys
+
+from usdsmile.cli import main
+
+sys.exit(main())

@@ -1,0 +1,49 @@
+"""Register the usdSmile codeless schema with OpenUSD's plugin registry."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+PLUGIN_NAME = "usdSmile"
+SCHEMA_TYPES = ("SmileRig", "SmileKeyPoint", "SmileSetAPI")
+
+
+def schema_path() -> Path:
+    """The folder that holds ``plugInfo.json`` and ``generatedSchema.usda``.
+
+    Put it on ``PXR_PLUGINPATH_NAME`` so Maya, Houdini, usdview or usdchecker
+    know the usdSmile types without importing usdsmile.
+    """
+    here = Path(__file__).resolve().parent
+    installed = here / "schema"  # wheel: package-dir maps schema/ into the package
+    if (installed / "plugInfo.json").is_file():
+        return installed
+    return here.parent / "schema"  # source checkout
+
+
+def register_schema_plugin() -> None:
+    """Register the schema plugin once; raise ``RuntimeError`` if it did not take.
+
+    Safe to call again, and safe when the same folder is already on
+    ``PXR_PLUGINPATH_NAME`` (the registry then already knows the plugin).
+    """
+    from pxr import Plug
+
+    registry = Plug.Registry()
+    if registry.GetPluginWithName(PLUGIN_NAME) is None:
+        path = schema_path()
+        if not (path / "plugInfo.json").is_file():
+            raise RuntimeError(f"usdsmile: schema plugin missing: {path / 'plugInfo.json'}")
+        registry.RegisterPlugins(os.fspath(path))
+    plugin = registry.GetPluginWithName(PLUGIN_NAME)
+    if plugin is None:
+        raise RuntimeError(f"usdsmile: the {PLUGIN_NAME} schema plugin did not register from {schema_path()}")
+    from pxr import Usd
+
+    for name in SCHEMA_TYPES:
+        if not Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name):
+            raise RuntimeError(
+                f"usdsmile: schema type {name} is unknown after registering {PLUGIN_NAME}; "
+                "was the schema registry built before usdsmile was imported?"
+            )

@@ -1,0 +1,125 @@
+"""Put a smile rig on a face asset: bind the key points, fit the face frame.
+
+Key points come as vertex indices or as positions in the mesh's local space
+(snapped to the surface and bound by barycentric coordinates), from a
+key-point file or a built-in topology profile (``mediapipe468``).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from importlib import resources
+
+import numpy as np
+
+from . import frame as face_frame
+from . import params
+from .errors import KeyPointError, UsageError
+from .keypoints_io import KeyPointTable
+from .model import ORIGIN, PAPER_LABELS, Binding, FaceRig, KeyPoint, SmileSet
+from .usdio import MeshData
+
+TOPOLOGIES = ("mediapipe468",)
+
+
+@lru_cache(maxsize=None)
+def topology_profile(name: str) -> KeyPointTable:
+    """The built-in binding of a known topology as a key-point table."""
+    if name not in TOPOLOGIES:
+        raise UsageError(f"unknown profile {name!r} (known: {', '.join(TOPOLOGIES)})")
+    doc = json.loads(resources.files("usdsmile.data").joinpath(f"{name}.json").read_text("utf-8"))
+    vertices = {label: entry.get("vertex") for label, entry in doc["keypoints"].items()}
+    return KeyPointTable(file=f"<profile {name}>", vertices=vertices)
+
+
+def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
+    acc: dict[int, float] = {}
+    for binding, scale in ((a, wa), (b, wb)):
+        for i, w in zip(binding.vertex_indices, binding.weights):
+            acc[i] = acc.get(i, 0.0) + w * scale
+    return Binding("weights", tuple(acc), tuple(acc.values()))
+
+
+def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
+    """Mesh-local position and binding of every key point of ``table``."""
+    from .surface import snap
+
+    n = len(mesh.points)
+    out: dict[str, tuple[np.ndarray, Binding]] = {}
+    for label, v in table.vertices.items():
+        if v is None:
+            continue
+        if not 0 <= v < n:
+            raise KeyPointError(f"key point {label}: vertex {v} is past the mesh's {n} points",
+                                file=table.file, prim=mesh.path)
+        out[label] = (mesh.points[v].copy(), Binding.vertex(v))
+    given = [l for l in table.positions if l not in out]
+    if given:
+        tris = mesh.triangles
+        tri_face = mesh.triangle_faces()
+        query = np.array([table.positions[l] for l in given])
+        tri, bary, snapped, _ = snap(mesh.points, query, tris)
+        for label, t, w, q in zip(given, tri, bary, snapped):
+            out[label] = (q, Binding("barycentric", tuple(int(i) for i in tris[t]),
+                                     tuple(float(x) for x in w), int(tri_face[t])))
+    # pupils without a vertex: the centre of the eye opening, kept as numbers only
+    for label, v in table.vertices.items():
+        if v is None and label not in out:
+            side = label[0]
+            lids = [f"{side}{c}" for c in "DEFG"]
+            if label not in ("LH", "RH") or not all(l in out for l in lids):
+                raise KeyPointError(f"key point {label} has no vertex and no position", file=table.file)
+            out[label] = (np.mean([out[l][0] for l in lids], axis=0), Binding())
+    return out
+
+
+def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
+              smiles: dict[str, SmileSet] | None = None) -> FaceRig:
+    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted."""
+    bound = bind(mesh, table)
+    custom = [l for l in bound if l not in PAPER_LABELS]
+    missing = [l for l in PAPER_LABELS if l not in bound]
+    if missing and not custom:
+        raise KeyPointError(f"key points missing: {', '.join(missing)}", file=table.file)
+    seen: dict[tuple, str] = {}
+    for label, (pos, _) in bound.items():
+        key = tuple(np.round(pos, 12))
+        if key in seen and label not in ("LH", "RH"):
+            raise KeyPointError(f"key points {seen[key]} and {label} are at the same place", file=table.file)
+        seen[key] = label
+    frame = face_frame.fit({l: p for l, (p, _) in bound.items()})
+    labels = [l for l in PAPER_LABELS if l in bound] + custom
+    local = np.array([bound[l][0] for l in labels])
+    neutral = face_frame.to_face(local, frame)
+    keypoints = {ORIGIN: KeyPoint(ORIGIN, np.zeros(3), _merge(bound["LD"][1], bound["RD"][1], 0.5, 0.5))}
+    for label, pos in zip(labels, neutral):
+        keypoints[label] = KeyPoint(label, pos, bound[label][1])
+    params.face_units(labels, neutral)  # degenerate faces fail here, not later
+    rig = FaceRig(keypoints=keypoints, frame=frame, mesh=mesh.path,
+                  profile="custom" if custom else "paper", topology=topology)
+    if smiles:
+        rig = rig.with_(smiles={n: refit(rig, s) for n, s in smiles.items()})
+    return rig
+
+
+def refit(rig: FaceRig, smile: SmileSet) -> SmileSet:
+    """``smile`` with its smiling positions recomputed for ``rig``'s neutral face."""
+    labels = tuple(l for l in smile.labels if l in rig.keypoints)
+    keep = [smile.labels.index(l) for l in labels]
+    smiling = params.apply(labels, rig.neutral(labels), smile.parameters[keep], mode=smile.mode,
+                           paper_fallbacks=[f for f in smile.paper_fallbacks if f.rpartition(".")[0] in labels])
+    return smile.with_(labels=labels, parameters=smile.parameters[keep], smiling=smiling)
+
+
+def default_rig_path(stage, mesh_path: str) -> str:
+    from pxr import Sdf
+
+    mesh = Sdf.Path(mesh_path)
+    default = stage.GetDefaultPrim()
+    if default and mesh.HasPrefix(default.GetPath()) and mesh != default.GetPath():
+        return str(mesh.GetParentPath().AppendChild("SmileRig"))
+    if default and mesh == default.GetPath():
+        return str(mesh.AppendChild("SmileRig"))
+    parent = mesh.GetParentPath()
+    return str(parent.AppendChild("SmileRig")) if parent != Sdf.Path.absoluteRootPath else "/SmileRig"

@@ -1,0 +1,73 @@
+"""The ``usdsmile`` command: a thin argparse front over the library.
+
+Each command lives in its own module here with ``register(subparsers)``, which
+adds its parser and sets ``func`` to a ``run(args) -> int``. Command modules
+import nothing heavy at module level (``usdsmile inspect --help`` must not load
+VTK); the work happens in library functions a pipeline script can import.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .. import __version__
+from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, UsdSmileError
+
+#: (module, one-line help) in the order ``usdsmile --help`` lists them.
+COMMANDS: tuple[tuple[str, str], ...] = (
+    ("catalogue", "list the 32 smile types of Li et al.'s Table 1, or resolve a name"),
+    ("author", "put a smile rig (key points, face frame) on a face asset"),
+    ("measure", "measure a smile parameter set from a neutral and a smiling pose"),
+    ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="usdsmile",
+        description="Numerical, portable, checkable smiles for OpenUSD face assets.",
+        epilog="Exit codes: 0 ok, 1 failure (bad input, failed check), 2 usage error. "
+               "See docs/errors.md.",
+    )
+    parser.add_argument("--version", action="version", version=f"usdsmile {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module, help_text in COMMANDS:
+        mod = importlib.import_module(f"{__name__}.{module}")
+        mod.register(sub, help_text)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; return the exit code (never raises SystemExit)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help/--version (0) or a usage error (2)
+        return int(exc.code or 0) if isinstance(exc.code, int) else EXIT_USAGE
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or EXIT_OK)
+    except UsdSmileError as exc:
+        if args.debug:
+            raise
+        print(f"usdsmile {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"usdsmile {args.command}: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # an unexpected fault: one line, still no traceback
+        if args.debug:
+            raise
+        print(f"usdsmile {args.command}: internal error: {type(exc).__name__}: {exc} "
+              "(run with --debug for the traceback, and please report it)", file=sys.stderr)
+        return EXIT_FAILURE
+
+
+def run() -> None:
+    """Console-script entry point."""
+    sys.exit(main())

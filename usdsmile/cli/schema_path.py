@@ -1,0 +1,17 @@
+"""``usdsmile schema-path``: the folder to put on PXR_PLUGINPATH_NAME."""
+
+from __future__ import annotations
+
+
+def register(sub, help_text: str) -> None:
+    p = sub.add_parser("schema-path", help=help_text, description=help_text + ". DCCs "
+                       "(Maya, Houdini, usdview, usdchecker) then know the usdSmile types "
+                       "without importing usdsmile.")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .. import schema_path
+
+    print(schema_path())
+    return 0

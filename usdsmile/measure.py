@@ -1,0 +1,122 @@
+"""Measure a smile parameter set from a neutral and a smiling pose, and store it.
+
+A pose is a rigged asset (its key points evaluated through the rig's bindings
+on its mesh, in the neutral rig's face frame) or a key-point file in face-frame
+coordinates, including the paper's Table 4 layout, which holds both poses and
+the head rotation.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, keypoints_io, params
+from .errors import InputError, KeyPointError, UsageError
+from .frame import to_face
+from .model import PAPER_LABELS, FaceRig, Provenance, SmileSet
+from .usdio import USD_SUFFIXES
+
+
+@dataclass(frozen=True)
+class Pose:
+    labels: tuple[str, ...]
+    positions: np.ndarray  # (n, 3) face frame
+    source: str
+    rotation: np.ndarray | None = None
+    rotation_order: str = "XYZ"
+    smiling: np.ndarray | None = None  # Table 4 layout: the second pose
+
+
+def now_iso() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+def is_usd(path: str | Path) -> bool:
+    return Path(path).suffix.lower() in USD_SUFFIXES
+
+
+def pose_from_table(path: str | Path) -> Pose:
+    table = keypoints_io.read(path)
+    if table.vertices and not table.positions:
+        raise InputError("a pose needs positions, not vertex indices", file=str(path))
+    labels = tuple(l for l in table.labels if l in table.positions)
+    pos = np.array([table.positions[l] for l in labels])
+    smiling = np.array([table.smiling[l] for l in labels]) if table.smiling else None
+    return Pose(labels, pos, str(path), table.rotation, table.rotation_order, smiling)
+
+
+def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple[Pose, FaceRig]:
+    """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own)."""
+    from .usdio import open_stage, read_mesh, read_rig, check_bindings
+
+    stage = open_stage(path)
+    rig = read_rig(stage)
+    mesh = read_mesh(stage, rig.mesh)
+    check_bindings(rig, mesh)
+    ref = reference or rig
+    labels = rig.labels
+    local = []
+    for label in labels:
+        kp = rig.keypoints[label]
+        if kp.binding.on_mesh:
+            local.append(kp.binding.position(mesh.points))
+        else:  # unbound (pupils): its stored neutral position, in its own frame
+            local.append(np.asarray(kp.neutral) @ rig.frame[:3, :3] + rig.frame[3, :3])
+    positions = to_face(np.array(local), ref.frame)
+    return Pose(labels, positions, str(path)), rig
+
+
+def load_poses(neutral: str | Path, smiling: str | Path | None) -> tuple[Pose, Pose]:
+    if is_usd(neutral):
+        if smiling is None:
+            raise UsageError("a rigged neutral asset needs a SMILING pose")
+        n_pose, n_rig = pose_from_asset(neutral)
+        s_pose = pose_from_asset(smiling, reference=n_rig)[0] if is_usd(smiling) else pose_from_table(smiling)
+        return n_pose, s_pose
+    n_pose = pose_from_table(neutral)
+    if smiling is None:
+        if n_pose.smiling is None:
+            raise UsageError(f"{neutral} holds one pose: give the SMILING pose too")
+        return n_pose, Pose(n_pose.labels, n_pose.smiling, str(neutral), n_pose.rotation, n_pose.rotation_order)
+    s_pose = pose_from_asset(smiling)[0] if is_usd(smiling) else pose_from_table(smiling)
+    return n_pose, s_pose
+
+
+def measure_set(name: str, neutral: Pose, smiling: Pose, *, mode: str = "fapu", rotation=None,
+                rotation_order: str | None = None, posed: bool = False, strict_paper: bool = False,
+                notes: str = "") -> SmileSet:
+    """A :class:`SmileSet` measured from two poses (the key points both have, profile order)."""
+    missing = [l for l in neutral.labels if l not in smiling.labels]
+    if missing:
+        raise KeyPointError(f"the smiling pose lacks {', '.join(missing)}", file=smiling.source)
+    labels = neutral.labels
+    s_idx = [smiling.labels.index(l) for l in labels]
+    if rotation is None:
+        rotation = smiling.rotation if smiling.rotation is not None else np.zeros(3)
+    order = rotation_order or smiling.rotation_order or "XYZ"
+    m = params.measure(labels, neutral.positions, smiling.positions[s_idx], mode=mode,
+                       rotation=rotation, rotation_order=order, posed=posed,
+                       on_near_zero="error" if strict_paper else "fallback")
+    source = neutral.source if neutral.source == smiling.source else f"{neutral.source} -> {smiling.source}"
+    return SmileSet(name=name, labels=labels, parameters=m.parameters, mode=mode,
+                    rotation=np.asarray(rotation, dtype=np.float64).reshape(3), rotation_order=order,
+                    paper_fallbacks=m.paper_fallbacks,
+                    provenance=Provenance("measured", source, now_iso(), f"usdsmile {__version__}", notes))
+
+
+def fit_to(rig: FaceRig, smile: SmileSet) -> SmileSet:
+    """``smile`` re-expressed on ``rig``: only its key points, smiling positions computed."""
+    missing = [l for l in smile.labels if l not in rig.keypoints]
+    if missing:
+        raise KeyPointError(f"the face lacks key points {', '.join(missing)} of set {smile.name}",
+                            file=rig.file, prim=rig.path)
+    from .author import refit
+
+    return refit(rig, smile)
+
+
+__all__ = ["Pose", "load_poses", "measure_set", "fit_to", "now_iso", "PAPER_LABELS"]

@@ -1,0 +1,88 @@
+"""Regenerate (or check) ``schema/generatedSchema.usda`` and ``schema/plugInfo.json``.
+
+``python -m usdsmile.schemagen`` runs OpenUSD's ``usdGenSchema`` on
+``schema/schema.usda`` and resolves the ``@PLUG_INFO_*@`` placeholders of the
+generated ``plugInfo.json`` (Root and ResourcePath are the schema folder itself,
+there is no library), so that ``schema/`` is a loadable plugin folder.
+``--check`` regenerates into a temporary folder and fails on any difference.
+usdGenSchema needs jinja2 (a test/dev dependency).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+GENERATED = ("generatedSchema.usda", "plugInfo.json")
+PLACEHOLDERS = {
+    "@PLUG_INFO_ROOT@": ".",
+    "@PLUG_INFO_RESOURCE_PATH@": ".",
+    "@PLUG_INFO_LIBRARY_PATH@": "",
+}
+
+
+def source_dir() -> Path:
+    from ._plugin import schema_path
+
+    return schema_path()
+
+
+def _resolve_placeholders(plug_info: Path) -> None:
+    text = plug_info.read_text()
+    for key, value in PLACEHOLDERS.items():
+        text = text.replace(key, value)
+    json.loads("\n".join(l for l in text.splitlines() if not l.lstrip().startswith("#")))
+    plug_info.write_text(text)
+
+
+def generate(schema_dir: Path, out_dir: Path) -> list[Path]:
+    """Run usdGenSchema on ``schema_dir/schema.usda`` into ``out_dir``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        shutil.copy(schema_dir / "schema.usda", work / "schema.usda")
+        proc = subprocess.run(
+            [sys.executable, "-m", "pxr.Usd.usdGenSchema", "--quiet", "schema.usda", "."],
+            cwd=work, capture_output=True, text=True,
+        )
+        if proc.returncode != 0 or not (work / "plugInfo.json").is_file():
+            raise RuntimeError(f"usdGenSchema failed:\n{proc.stderr or proc.stdout}")
+        _resolve_placeholders(work / "plugInfo.json")
+        written = []
+        for name in GENERATED:
+            shutil.copy(work / name, out_dir / name)
+            written.append(out_dir / name)
+    return written
+
+
+def check(schema_dir: Path) -> list[str]:
+    """Names of the committed generated files that differ from a fresh run."""
+    with tempfile.TemporaryDirectory() as tmp:
+        generate(schema_dir, Path(tmp))
+        return [n for n in GENERATED
+                if (Path(tmp) / n).read_text() != (schema_dir / n).read_text()]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m usdsmile.schemagen", description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if the committed files are stale")
+    parser.add_argument("--schema-dir", type=Path, default=None)
+    args = parser.parse_args(argv)
+    schema_dir = args.schema_dir or source_dir()
+    if args.check:
+        stale = check(schema_dir)
+        for name in stale:
+            print(f"stale: {schema_dir / name} (run python -m usdsmile.schemagen)", file=sys.stderr)
+        return 1 if stale else 0
+    for path in generate(schema_dir, schema_dir):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,329 @@
+"""Read and write the usdSmile schema on USD stages: USD <-> :mod:`usdsmile.model`.
+
+The only module (with the commands' writers) that knows attribute names.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from . import __version__
+from .errors import AssetError, InputError, KeyPointError
+from .model import BINDINGS, ORIGIN, Binding, FaceRig, KeyPoint, Provenance, SmileSet
+
+RIG_TYPE = "SmileRig"
+KEYPOINT_TYPE = "SmileKeyPoint"
+SET_API = "SmileSetAPI"
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
+def set_attr(name: str, instance: str) -> str:
+    """``smileSet:<instance>:<name>``."""
+    return f"smileSet:{instance}:{name}"
+
+
+@dataclass(frozen=True)
+class MeshData:
+    path: str
+    points: np.ndarray  # (n, 3) float64, mesh-local
+    face_vertex_counts: np.ndarray  # (f,) int
+    face_vertex_indices: np.ndarray  # (m,) int
+
+    @property
+    def triangles(self) -> np.ndarray:
+        """Fan triangulation (t, 3) of the faces."""
+        counts = self.face_vertex_counts
+        idx = self.face_vertex_indices
+        if counts.size and np.all(counts == 3):
+            return idx.reshape(-1, 3)
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        tris = [np.stack([idx[s] * np.ones(c - 2, int), idx[s + 1:s + c - 1], idx[s + 2:s + c]], axis=1)
+                for s, c in zip(starts, counts) if c >= 3]
+        return np.concatenate(tris) if tris else np.zeros((0, 3), int)
+
+    def triangle_faces(self) -> np.ndarray:
+        """For each fan triangle, the index of the face it comes from."""
+        counts = np.maximum(self.face_vertex_counts - 2, 0)
+        return np.repeat(np.arange(len(counts)), counts)
+
+
+def open_stage(path: str | os.PathLike, *, load_all: bool = True):
+    """Open a USD stage, or raise :class:`InputError` with one clear line."""
+    from pxr import Tf, Usd
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError("no such file", file=str(path))
+    if path.is_dir():
+        raise InputError("is a folder, not a USD file", file=str(path))
+    if not os.access(path, os.R_OK):
+        raise InputError("cannot read the file (permission denied)", file=str(path))
+    if path.suffix.lower() not in USD_SUFFIXES:
+        raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=str(path))
+    if path.stat().st_size == 0:
+        raise InputError("empty file, not a USD layer", file=str(path))
+    try:
+        stage = Usd.Stage.Open(os.fspath(path), Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+    except Tf.ErrorException as exc:
+        raise InputError(f"cannot open as USD: {_first_error(exc)}", file=str(path)) from None
+    if stage is None:
+        raise InputError("cannot open as USD", file=str(path))
+    return stage
+
+
+def _first_error(exc: Exception) -> str:
+    """The gist of a TF error: drop the C++ function/file/line preamble."""
+    text = " ".join(str(exc).split())
+    if " : " in text:
+        text = text.split(" : ", 1)[1]
+    return text.strip("'\" ")[:300]
+
+
+def stage_file(stage) -> str:
+    """The file a stage's messages should name (the asset under an unsaved edit layer)."""
+    root = stage.GetRootLayer()
+    if root.anonymous and root.subLayerPaths:
+        return str(root.subLayerPaths[0])
+    return root.realPath or root.identifier
+
+
+def find_rigs(stage) -> list:
+    from pxr import Usd
+
+    return [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.GetTypeName() == RIG_TYPE]
+
+
+def rig_prim(stage, rig_path: str | None = None):
+    """The SmileRig prim at ``rig_path``, or the asset's only one."""
+    file = stage_file(stage)
+    if rig_path:
+        prim = stage.GetPrimAtPath(rig_path)
+        if not prim or prim.GetTypeName() != RIG_TYPE:
+            raise AssetError(f"no {RIG_TYPE} prim there", file=file, prim=rig_path)
+        return prim
+    rigs = find_rigs(stage)
+    if not rigs:
+        raise AssetError(f"no {RIG_TYPE} prim: the asset has no smile rig",
+                         file=file, hint="usdsmile author adds one")
+    if len(rigs) > 1:
+        paths = ", ".join(str(r.GetPath()) for r in rigs)
+        raise AssetError(f"several {RIG_TYPE} prims ({paths})", file=file, hint="name one with --rig")
+    return rigs[0]
+
+
+def _get(prim, name: str, default=None):
+    attr = prim.GetAttribute(name)
+    if not attr:
+        return default
+    value = attr.Get()
+    return default if value is None else value
+
+
+def _array(prim, name: str, file: str, shape_cols: int | None = None) -> np.ndarray:
+    value = _get(prim, name, [])
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise AssetError("not numeric", file=file, prim=str(prim.GetPath()), attribute=name) from None
+    if shape_cols is not None:
+        arr = arr.reshape(-1, shape_cols)
+    return arr
+
+
+def read_keypoint(prim, file: str) -> KeyPoint:
+    path = str(prim.GetPath())
+    neutral = _get(prim, "neutralPosition")
+    if neutral is None:
+        raise KeyPointError("neutral position is missing", file=file, prim=path, attribute="neutralPosition")
+    neutral = np.asarray(neutral, dtype=np.float64).reshape(3)
+    kind = str(_get(prim, "binding", "none"))
+    if kind not in BINDINGS:
+        raise KeyPointError(f"unknown binding {kind!r}", file=file, prim=path, attribute="binding")
+    idx = tuple(int(i) for i in _get(prim, "vertexIndices", []))
+    w = tuple(float(x) for x in _get(prim, "weights", []))
+    eye_rel = prim.GetRelationship("eye")
+    targets = eye_rel.GetTargets() if eye_rel else []
+    binding = Binding(kind, idx, w, int(_get(prim, "faceIndex", -1)), str(targets[0]) if targets else None)
+    return KeyPoint(prim.GetName(), neutral, binding)
+
+
+def read_smile_set(rig, name: str, file: str) -> SmileSet:
+    path = str(rig.GetPath())
+    a = lambda n: set_attr(n, name)  # noqa: E731
+    labels = tuple(str(t) for t in _get(rig, a("keyPoints"), []))
+    params = _array(rig, a("parameters"), file, 3)
+    if len(params) != len(labels):
+        raise AssetError(f"{len(params)} parameters for {len(labels)} key points",
+                         file=file, prim=path, attribute=a("parameters"))
+    smiling = _array(rig, a("smilingPositions"), file, 3)
+    if len(smiling) not in (0, len(labels)):
+        raise AssetError(f"{len(smiling)} smiling positions for {len(labels)} key points",
+                         file=file, prim=path, attribute=a("smilingPositions"))
+    return SmileSet(
+        name=name, labels=labels, parameters=params,
+        mode=str(_get(rig, a("mode"), "fapu")),
+        rotation=np.asarray(_get(rig, a("rotation"), (0, 0, 0)), dtype=np.float64).reshape(3),
+        rotation_order=str(_get(rig, a("rotationOrder"), "XYZ")),
+        paper_fallbacks=tuple(str(t) for t in _get(rig, a("paperFallbacks"), [])),
+        smiling=smiling if len(smiling) else None,
+        provenance=Provenance(
+            method=str(_get(rig, a("provenance:method"), "authored")),
+            source=str(_get(rig, a("provenance:source"), "")),
+            created=str(_get(rig, a("provenance:created"), "")),
+            tool=str(_get(rig, a("provenance:tool"), "")),
+            notes=str(_get(rig, a("provenance:notes"), "")),
+        ),
+    )
+
+
+def smile_set_names(rig) -> list[str]:
+    names = []
+    for schema in rig.GetAppliedSchemas():
+        base, _, instance = str(schema).partition(":")
+        if base == SET_API and instance:
+            names.append(instance)
+    return names
+
+
+def read_rig(stage, rig_path: str | None = None) -> FaceRig:
+    """The :class:`FaceRig` of an asset (its only SmileRig, or the one at ``rig_path``)."""
+    from pxr import Usd
+
+    prim = rig_prim(stage, rig_path)
+    file = stage_file(stage)
+    path = str(prim.GetPath())
+    frame = np.asarray(_get(prim, "faceFrame", np.eye(4)), dtype=np.float64).reshape(4, 4)
+    rel = prim.GetRelationship("mesh")
+    targets = rel.GetTargets() if rel else []
+    keypoints: dict[str, KeyPoint] = {}
+    for child in prim.GetFilteredChildren(Usd.TraverseInstanceProxies()):
+        if child.GetTypeName() == KEYPOINT_TYPE:
+            keypoints[child.GetName()] = read_keypoint(child, file)
+    smiles = {n: read_smile_set(prim, n, file) for n in smile_set_names(prim)}
+    return FaceRig(keypoints=keypoints, frame=frame, mesh=str(targets[0]) if targets else None,
+                   path=path, profile=str(_get(prim, "profile", "paper")),
+                   topology=str(_get(prim, "topology", "")), smiles=smiles, file=file)
+
+
+def read_mesh(stage, mesh_path: str | None, *, time=None) -> MeshData:
+    """Points and topology of the Mesh at ``mesh_path`` (mesh-local space)."""
+    from pxr import Usd, UsdGeom
+
+    file = stage_file(stage)
+    if not mesh_path:
+        raise AssetError("the rig names no mesh", file=file, attribute="mesh")
+    prim = stage.GetPrimAtPath(mesh_path)
+    if not prim:
+        raise AssetError("no prim there", file=file, prim=mesh_path)
+    if not prim.IsA(UsdGeom.Mesh):
+        raise AssetError(f"is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh", file=file, prim=mesh_path)
+    mesh = UsdGeom.Mesh(prim)
+    t = Usd.TimeCode.Default() if time is None else time
+    points = mesh.GetPointsAttr().Get(t)
+    if points is None or len(points) == 0:
+        raise AssetError("mesh has no points", file=file, prim=mesh_path, attribute="points")
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if not np.all(np.isfinite(pts)):
+        bad = int(np.nonzero(~np.isfinite(pts).all(axis=1))[0][0])
+        raise AssetError(f"point {bad} is not finite", file=file, prim=mesh_path, attribute="points")
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+    if counts.sum() != len(indices):
+        raise AssetError("faceVertexCounts do not add up to faceVertexIndices",
+                         file=file, prim=mesh_path, attribute="faceVertexCounts")
+    if len(indices) and (indices.min() < 0 or indices.max() >= len(pts)):
+        raise AssetError("faceVertexIndices point past the points", file=file, prim=mesh_path,
+                         attribute="faceVertexIndices")
+    return MeshData(mesh_path, pts, counts, indices)
+
+
+def check_bindings(rig: FaceRig, mesh: MeshData) -> None:
+    """Raise :class:`KeyPointError` if a binding indexes past the mesh's points."""
+    n = len(mesh.points)
+    for label, kp in rig.keypoints.items():
+        b = kp.binding
+        if b.kind in ("vertex", "barycentric", "weights"):
+            bad = [i for i in b.vertex_indices if not 0 <= i < n]
+            if bad or not b.vertex_indices or len(b.weights) != len(b.vertex_indices):
+                why = (f"vertex {bad[0]} is past the mesh's {n} points" if bad
+                       else "vertexIndices and weights do not match")
+                raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute="vertexIndices")
+
+
+# ---------------------------------------------------------------- writing
+
+
+def define_rig(stage, rig: FaceRig, rig_path: str):
+    """Author ``rig`` (key points and smile sets) at ``rig_path`` on the stage's edit target."""
+    from pxr import Gf, Sdf, Vt
+
+    prim = stage.DefinePrim(rig_path, RIG_TYPE)
+    if rig.mesh:
+        prim.CreateRelationship("mesh", custom=False).SetTargets([Sdf.Path(rig.mesh)])
+    prim.CreateAttribute("profile", Sdf.ValueTypeNames.Token, custom=False, variability=Sdf.VariabilityUniform).Set(rig.profile)
+    prim.CreateAttribute("topology", Sdf.ValueTypeNames.String, custom=False, variability=Sdf.VariabilityUniform).Set(rig.topology)
+    prim.CreateAttribute("faceFrame", Sdf.ValueTypeNames.Matrix4d, custom=False, variability=Sdf.VariabilityUniform).Set(
+        Gf.Matrix4d(*np.asarray(rig.frame, dtype=float).reshape(16).tolist()))
+    order = [ORIGIN] + list(rig.labels) if ORIGIN in rig.keypoints else list(rig.labels)
+    for label in order:
+        kp = rig.keypoints[label]
+        child = stage.DefinePrim(f"{rig_path}/{label}", KEYPOINT_TYPE)
+        child.CreateAttribute("neutralPosition", Sdf.ValueTypeNames.Point3d, custom=False).Set(Gf.Vec3d(*map(float, kp.neutral)))
+        b = kp.binding
+        u = Sdf.VariabilityUniform
+        child.CreateAttribute("binding", Sdf.ValueTypeNames.Token, custom=False, variability=u).Set(b.kind)
+        if b.vertex_indices:
+            child.CreateAttribute("vertexIndices", Sdf.ValueTypeNames.IntArray, custom=False, variability=u).Set(Vt.IntArray(list(b.vertex_indices)))
+            child.CreateAttribute("weights", Sdf.ValueTypeNames.DoubleArray, custom=False, variability=u).Set(Vt.DoubleArray(list(b.weights)))
+        if b.face_index >= 0:
+            child.CreateAttribute("faceIndex", Sdf.ValueTypeNames.Int, custom=False, variability=u).Set(int(b.face_index))
+        if b.eye:
+            child.CreateRelationship("eye", custom=False).SetTargets([Sdf.Path(b.eye)])
+    for smile in rig.smiles.values():
+        write_smile_set(prim, smile)
+    return prim
+
+
+def write_smile_set(rig, smile: SmileSet):
+    """Apply SmileSetAPI:<name> to the rig prim and author every attribute of the set."""
+    from pxr import Gf, Sdf, Vt
+
+    if not Sdf.Path.IsValidIdentifier(smile.name):
+        raise AssetError(f"smile set name {smile.name!r} is not a USD identifier", prim=str(rig.GetPath()))
+    rig.ApplyAPI(SET_API, smile.name)
+    u = Sdf.VariabilityUniform
+    T = Sdf.ValueTypeNames
+
+    def put(name, type_name, value):
+        rig.CreateAttribute(set_attr(name, smile.name), type_name, custom=False, variability=u).Set(value)
+
+    put("mode", T.Token, smile.mode)
+    put("keyPoints", T.TokenArray, Vt.TokenArray(list(smile.labels)))
+    put("parameters", T.Double3Array, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.parameters, dtype=np.float64)))
+    put("paperFallbacks", T.TokenArray, Vt.TokenArray(list(smile.paper_fallbacks)))
+    put("rotation", T.Double3, Gf.Vec3d(*map(float, smile.rotation)))
+    put("rotationOrder", T.Token, smile.rotation_order)
+    if smile.smiling is not None:
+        put("smilingPositions", T.Point3dArray, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.smiling, dtype=np.float64)))
+    p = smile.provenance
+    put("provenance:method", T.Token, p.method)
+    put("provenance:source", T.String, p.source)
+    put("provenance:created", T.String, p.created)
+    put("provenance:tool", T.String, p.tool or f"usdsmile {__version__}")
+    put("provenance:notes", T.String, p.notes)
+
+
+def remove_smile_set(rig, name: str) -> None:
+    rig.RemoveAPI(SET_API, name)
+    for prop in list(rig.GetAuthoredPropertyNames()):
+        if prop.startswith(f"smileSet:{name}:"):
+            rig.RemoveProperty(prop)
+
+
+def sort_names(names: Iterable[str]) -> list[str]:
+    return sorted(names)
