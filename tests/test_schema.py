@@ -1,0 +1,124 @@
+"""The usdSmile codeless schema: generated files, registration, fresh-process round trips."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+import usdsmile
+from usdsmile import schemagen
+
+
+def test_generated_schema_files_match_a_fresh_usdgenschema_run():
+    pytest.importorskip("jinja2", reason="usdGenSchema needs jinja2 (pip install .[test])")
+    assert schemagen.check(usdsmile.schema_path()) == []
+
+
+def test_plug_info_has_no_unresolved_placeholders():
+    text = (usdsmile.schema_path() / "plugInfo.json").read_text()
+    assert "@PLUG_INFO" not in text
+    info = json.loads("\n".join(l for l in text.splitlines() if not l.lstrip().startswith("#")))
+    assert [p["Name"] for p in info["Plugins"]] == ["usdSmile"]
+
+
+def test_importing_usdsmile_registers_the_plugin_once_with_its_types():
+    from pxr import Plug, Usd
+
+    plugins = [p for p in Plug.Registry().GetAllPlugins() if p.name == "usdSmile"]
+    assert len(plugins) == 1
+    for name in ("SmileRig", "SmileKeyPoint", "SmileSetAPI"):
+        assert Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name), name
+    assert Usd.SchemaRegistry().FindConcretePrimDefinition("SmileRig") is not None
+    usdsmile.register_schema_plugin()  # again: still one
+    assert len([p for p in Plug.Registry().GetAllPlugins() if p.name == "usdSmile"]) == 1
+
+
+def test_schema_path_cli_prints_the_plugin_folder(capsys):
+    from usdsmile.cli import main
+
+    assert main(["schema-path"]) == 0
+    out = capsys.readouterr().out.strip()
+    assert os.path.isfile(os.path.join(out, "plugInfo.json"))
+    assert os.path.isfile(os.path.join(out, "generatedSchema.usda"))
+
+
+FRESH = textwrap.dedent("""
+    import sys
+    from pxr import Usd, Sdf
+    assert 'usdsmile' not in sys.modules
+    stage = Usd.Stage.Open(sys.argv[1])
+    rig = stage.GetPrimAtPath('/Hero/SmileRig')
+    rigType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig')
+    kpType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileKeyPoint')
+    assert rigType, 'SmileRig unknown'
+    assert rig.IsA(rigType)
+    assert stage.GetPrimAtPath('/Hero/SmileRig/LA').IsA(kpType)
+    assert rig.HasAPI('SmileSetAPI', 'knowing')
+    assert not rig.HasAPI('SmileSetAPI', 'warm')
+    # fallbacks come from the schema, not from the file
+    assert rig.GetAttribute('smileSet:knowing:rotationOrder').Get() == 'XYZ'
+    new = Usd.Stage.CreateInMemory()
+    p = new.DefinePrim('/R', 'SmileRig')
+    assert p.GetAttribute('profile').Get() == 'paper'
+    assert p.GetAttribute('topology').Get() == ''
+    k = new.DefinePrim('/R/LA', 'SmileKeyPoint')
+    assert k.GetAttribute('binding').Get() == 'none'
+    assert k.GetAttribute('faceIndex').Get() == -1
+    p.ApplyAPI('SmileSetAPI', 'warm')
+    assert p.GetAttribute('smileSet:warm:mode').Get() == 'fapu'
+    assert 'usdsmile' not in sys.modules
+    print('ok')
+""")
+
+
+def test_a_fresh_process_without_usdsmile_sees_the_types_through_pxr_pluginpath(hero):
+    env = dict(os.environ, PXR_PLUGINPATH_NAME=str(usdsmile.schema_path()))
+    env.pop("PYTHONPATH", None)
+    proc = subprocess.run([sys.executable, "-c", FRESH, str(hero)], capture_output=True, text=True, env=env,
+                          cwd="/")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "ok"
+
+
+def test_without_the_plugin_path_a_fresh_process_does_not_know_the_types(hero):
+    env = {k: v for k, v in os.environ.items() if k not in ("PXR_PLUGINPATH_NAME", "PYTHONPATH")}
+    code = "from pxr import Usd; print(bool(Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig')))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd="/")
+    assert proc.stdout.strip() == "False"
+
+
+def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    from usdsmile import usdio
+
+    stage = usdio.open_stage(usdsmile.schema_path().parent / "samples" / "hero.usda")
+    rig = usdio.read_rig(stage)
+    out = tmp_path / "copy.usdc"
+    new = Usd.Stage.CreateNew(str(out))
+    UsdGeom.Mesh.Define(new, rig.mesh)
+    usdio.define_rig(new, rig, rig.path)
+    new.Save()
+    code = textwrap.dedent(f"""
+        import json, numpy as np, usdsmile
+        from usdsmile import usdio
+        r = usdio.read_rig(usdio.open_stage({str(out)!r}))
+        print(json.dumps(dict(n=len(r.keypoints), smiles=sorted(r.smiles), lh=r.keypoints['LH'].binding.kind,
+              eye=r.keypoints['LH'].binding.eye, method=r.smiles['knowing'].provenance.method,
+              frame=r.frame.tolist(), params=r.smiles['knowing'].parameters.tolist())))
+    """)
+    env = dict(os.environ, PYTHONPATH=str(usdsmile.schema_path().parent))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    assert got["n"] == 21
+    assert got["smiles"] == ["knowing", "paper_table4"]
+    assert (got["lh"], got["eye"]) == ("eye", "/Hero/LeftEye")
+    assert got["method"] == "authored"
+    assert got["frame"] == rig.frame.tolist()
+    assert got["params"] == rig.smiles["knowing"].parameters.tolist()
