@@ -108,7 +108,6 @@ def face_units(labels: Sequence[str], neutral, tol: Tolerances = TOLERANCES) -> 
     g = lambda l: p[i[l]]  # noqa: E731
     units: dict[str, float] = {}
     extent = np.ptp(p, axis=0) if len(p) else np.zeros(3)
-    units.update(EXTX=float(extent[0]), EXTY=float(extent[1]), EXTZ=float(extent[2]))
     have = lambda u: all(l in i for l in _UNIT_NEEDS[u])  # noqa: E731
     if have("ES"):
         units["ES"] = float(((g("LD") + g("LF")) / 2 - (g("RD") + g("RF")) / 2)[0])
@@ -120,6 +119,7 @@ def face_units(labels: Sequence[str], neutral, tol: Tolerances = TOLERANCES) -> 
         units["EMS"] = float(-np.mean([g(l)[1] for l in ("LI", "RI", "J", "K")]))
     if have("FD"):
         units["FD"] = float((g("J")[2] + g("K")[2]) / 2 - (g("LF")[2] + g("RF")[2]) / 2)
+    units.update(EXTX=float(extent[0]), EXTY=float(extent[1]), EXTZ=float(extent[2]))
     scale = float(extent.max()) if len(p) else 0.0
     for name, value in units.items():
         if not np.isfinite(value) or value <= tol.degenerate_unit * scale or scale == 0.0:
