@@ -20,6 +20,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("catalogue", "list the 32 smile types of Li et al.'s Table 1, or resolve a name"),
     ("author", "put a smile rig (key points, face frame) on a face asset"),
     ("measure", "measure a smile parameter set from a neutral and a smiling pose"),
+    ("transfer", "put one face's smile on another: key points and the whole mesh"),
     ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
 )
 

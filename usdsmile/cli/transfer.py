@@ -1,0 +1,42 @@
+"""``usdsmile transfer SRC DST --smile TYPE|all [--mode] [-o OUT] [--dry-run] [--json]``."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub, help_text: str) -> None:
+    p = sub.add_parser("transfer", help=help_text, description=help_text + ". DST's root layer is "
+                       "edited in place atomically (temporary file, then rename); with -o a new layer "
+                       "that sublayers DST is written and DST is untouched.")
+    p.add_argument("src", help="the face asset that has the smile")
+    p.add_argument("dst", help="the face asset to put it on")
+    p.add_argument("--smile", required=True, help="smile type (any spelling or adjective), or 'all'")
+    p.add_argument("--mode", choices=["fapu", "paper"], help="re-express the set in this mode (default: as SRC)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers DST")
+    p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
+    p.add_argument("--common", action="store_true",
+                   help="if the key-point profiles differ, transfer the key points both have")
+    p.add_argument("--no-mesh", dest="mesh", action="store_false",
+                   help="key points only: no BlendShape of DST's mesh")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..transfer import transfer
+
+    result = transfer(args.src, args.dst, args.smile, mode=args.mode, out=args.output,
+                      dry_run=args.dry_run, common=args.common, mesh=args.mesh)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+        return 0
+    if args.dry_run:
+        print("\n".join(result.diff))
+    verb = "would write" if args.dry_run else "wrote"
+    for s in result.sets:
+        moving = result.shapes.get(s.name)
+        shape = f", mesh shape {moving} moving points" if moving is not None else ""
+        print(f"{verb} {args.output or args.dst}: smile {s.name} from {args.src} ({s.mode}, "
+              f"{len(s.labels)} key points{shape})")
+    return 0

@@ -1,0 +1,89 @@
+"""A smile on a face asset's mesh: key-point handles -> offsets of every vertex.
+
+Pure numpy (through :mod:`usdsmile.deform`): transfer, bake and inspect all get
+their mesh offsets here, so the three agree by construction. The head rotation
+is not part of the offsets: it is a rigid turn about O (a joint or an xform).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from . import params
+from .errors import AssetError, KeyPointError
+from .frame import to_face, vectors_to_mesh
+from .model import FaceRig, SmileSet
+
+
+def handle_labels(rig: FaceRig) -> tuple[str, ...]:
+    """The key points that steer the mesh: every key point bound on it.
+
+    O is not a handle: it is the midpoint of LD and RD, so its motion follows theirs.
+    """
+    return tuple(l for l in rig.labels if rig.keypoints[l].binding.on_mesh)
+
+
+def handles(rig: FaceRig, labels: Sequence[str] | None = None) -> list[tuple[tuple[int, ...], tuple[float, ...]]]:
+    labels = handle_labels(rig) if labels is None else labels
+    return [(rig.keypoints[l].binding.vertex_indices, rig.keypoints[l].binding.weights) for l in labels]
+
+
+def smiling_positions(rig: FaceRig, smile: SmileSet) -> dict[str, np.ndarray]:
+    """label -> smiling position (face frame, head rotation removed) on this rig's face."""
+    labels = [l for l in smile.labels if l in rig.keypoints]
+    if smile.smiling is not None and len(smile.smiling) == len(smile.labels):
+        rows = {l: smile.smiling[i] for i, l in enumerate(smile.labels)}
+        return {l: rows[l] for l in labels}
+    keep = [smile.labels.index(l) for l in labels]
+    fallbacks = [f for f in smile.paper_fallbacks if f.rpartition(".")[0] in labels]
+    smiling = params.apply(labels, rig.neutral(labels), smile.parameters[keep], mode=smile.mode,
+                           paper_fallbacks=fallbacks)
+    return dict(zip(labels, smiling))
+
+
+def handle_displacements(rig: FaceRig, smile: SmileSet, labels: Sequence[str] | None = None) -> np.ndarray:
+    """(k, 3) face-frame displacement of each handle; O and key points the set lacks stay."""
+    labels = handle_labels(rig) if labels is None else labels
+    target = smiling_positions(rig, smile)
+    out = np.zeros((len(labels), 3))
+    for i, label in enumerate(labels):
+        if label in target:
+            out[i] = target[label] - rig.keypoints[label].neutral
+    if not np.all(np.isfinite(out)):
+        raise KeyPointError(f"smile set {smile.name} gives non-finite key points", file=rig.file, prim=rig.path)
+    return out
+
+
+def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
+    """The face's cached deformation basis (face-frame geometry, one column per handle)."""
+    from .deform import cached_basis
+
+    pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
+    try:
+        return cached_basis(pts, triangles, handles(rig), cache_dir=cache_dir)
+    except ValueError as exc:
+        raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
+
+
+def mesh_offsets(rig: FaceRig, smile: SmileSet, face_basis) -> np.ndarray:
+    """(n, 3) offsets of the mesh's points in mesh-local space for ``smile``."""
+    return vectors_to_mesh(face_basis.apply(handle_displacements(rig, smile)), rig.frame)
+
+
+def sparse_offsets(offsets, face_size: float, rel_tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
+    """Only the points that move: (indices (m,), offsets (m, 3)), |offset| > rel_tol * face_size."""
+    offsets = np.asarray(offsets, dtype=np.float64)
+    moving = np.nonzero(np.abs(offsets).max(axis=1) > rel_tol * face_size)[0]
+    return moving, offsets[moving]
+
+
+def face_size(rig: FaceRig) -> float:
+    """The eye separation ES (or the key points' extent): the scale of every tolerance."""
+    units = params.face_units(rig.labels, rig.neutral())
+    return float(units.get("ES", max(units["EXTX"], units["EXTY"])))
+
+
+def mesh_in_face_frame(rig: FaceRig, mesh_points) -> np.ndarray:
+    return to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)

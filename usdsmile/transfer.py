@@ -1,0 +1,101 @@
+"""Put one face's smile on another: key points by the smile parameters, the whole mesh
+by the shared deformation (:mod:`usdsmile.shapes`).
+
+SRC's parameter set for a smile type is applied to DST's neutral key points; DST
+may differ in proportions, topology, units, up-axis and placement, since the
+parameters are unit-free numbers in each face's own frame. DST receives the set
+(provenance "transferred"), its smiling key points, and a BlendShape of its mesh.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__, catalogue, params, shapes, skelio, usdio
+from .edit import editing, same_file
+from .errors import AssetError, UsageError
+from .measure import now_iso
+from .model import FaceRig, Provenance, SmileSet
+
+
+@dataclass
+class TransferResult:
+    source: str
+    target: str
+    written: str | None
+    sets: list[SmileSet] = field(default_factory=list)
+    shapes: dict[str, int] = field(default_factory=dict)  # smile -> moving points
+    diff: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        return {
+            "source": self.source, "target": self.target, "written": self.written,
+            "smiles": [{"name": s.name, "mode": s.mode, "keypoints": len(s.labels),
+                        "rotation": [float(x) for x in s.rotation],
+                        "paper_fallbacks": list(s.paper_fallbacks),
+                        "moving_points": self.shapes.get(s.name)} for s in self.sets],
+        }
+
+
+def transfer_set(src: FaceRig, dst: FaceRig, name: str, *, mode: str | None = None,
+                 common: bool = False, source_label: str | None = None) -> SmileSet:
+    """The set ``name`` of ``src`` expressed on ``dst`` (pure: no USD)."""
+    smile = src.smiles[name]
+    labels = params.align(smile.labels, dst.labels, common=common)
+    keep = [smile.labels.index(l) for l in labels]
+    parameters, fallbacks, use_mode = smile.parameters[keep], smile.paper_fallbacks, smile.mode
+    if mode and mode != smile.mode:  # re-measure on SRC in the asked mode
+        src_smiling = shapes.smiling_positions(src, smile)
+        m = params.measure(labels, src.neutral(labels), np.array([src_smiling[l] for l in labels]), mode=mode)
+        parameters, fallbacks, use_mode = m.parameters, m.paper_fallbacks, mode
+    fallbacks = tuple(f for f in fallbacks if f.rpartition(".")[0] in labels)
+    smiling = params.apply(labels, dst.neutral(labels), parameters, mode=use_mode, paper_fallbacks=fallbacks)
+    src_where = source_label or f"{src.file}:{src.path}"
+    return SmileSet(
+        name=name, labels=labels, parameters=parameters, mode=use_mode, rotation=smile.rotation.copy(),
+        rotation_order=smile.rotation_order, paper_fallbacks=fallbacks, smiling=smiling,
+        provenance=Provenance("transferred", f"{src_where}:{name}", now_iso(), f"usdsmile {__version__}",
+                              f"transferred in {use_mode} mode; originally {smile.provenance.method}"
+                              + (f" from {smile.provenance.source}" if smile.provenance.source else "")),
+    )
+
+
+def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: str, *,
+             mode: str | None = None, out: str | os.PathLike | None = None, dry_run: bool = False,
+             common: bool = False, mesh: bool = True, cache_dir=None) -> TransferResult:
+    """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"``."""
+    src_path, dst_path = Path(src_path), Path(dst_path)
+    if same_file(src_path, dst_path):
+        raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path))
+    src = usdio.read_rig(usdio.open_stage(src_path))
+    if not src.smiles:
+        raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
+    names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
+    result = TransferResult(str(src_path), str(dst_path), None)
+    with editing(dst_path, out, dry_run=dry_run) as edit:
+        dst = usdio.read_rig(edit.stage)
+        dst = dst.with_(file=str(dst_path))
+        rig_prim = edit.stage.GetPrimAtPath(dst.path)
+        face_basis = mesh_data = None
+        if mesh:
+            mesh_data = usdio.read_mesh(edit.stage, dst.mesh)
+            usdio.check_bindings(dst, mesh_data)
+            face_basis = shapes.basis(dst, mesh_data.points, mesh_data.triangles, cache_dir=cache_dir)
+            size = shapes.face_size(dst)
+        for name in names:
+            moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
+            usdio.write_smile_set(rig_prim, moved)
+            result.sets.append(moved)
+            if mesh:
+                offsets = shapes.mesh_offsets(dst, moved, face_basis)
+                idx, sparse = shapes.sparse_offsets(offsets, size)
+                skelio.write_blend_shape(edit.stage, dst.mesh, name, idx, sparse)
+                result.shapes[name] = int(len(idx))
+        if dry_run:
+            result.diff = edit.diff()
+    result.written = None if dry_run else str(edit.target)
+    return result
