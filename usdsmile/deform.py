@@ -33,15 +33,18 @@ and the lids from dragging each other.  RBF/TPS interpolation in 3D ignores that
 J and K are 0.55 cm apart in space, so moving K down 5 cm pulls J with it.  Brows are
 handles as well, so lid motion cannot drag them.
 
-Scale: a direct factorisation of the bi-Laplacian grows faster than n (measured: 100k
-vertices 2-4 s; 1M would be about a minute and several GB).  Above ``DIRECT_MAX_FREE`` free
-vertices the same energy and the same exact constraints are minimised in a Galerkin
-subspace ``w = P a``: ``P`` is a smoothed-aggregation prolongator (vertices grouped by a
-voxel grid *and* mesh connectivity, so the lips never share an aggregate, then smoothed
-along mesh edges), with about ``REDUCED_TARGET`` coarse unknowns.  Handle constraints hold
-exactly (``C P a = e_j``), static rows of ``P`` are zero so static vertices stay exactly
-still.  See ``bench/deform_scale.py`` for measured times and the difference to the direct
-solve.
+Scale: a direct factorisation of the bi-Laplacian grows faster than n (measured on the
+subdivided MediaPipe face: 27k vertices 0.8 s, 110k vertices 4.7 s and 0.7 GB peak; 1M would
+be about a minute and several GB).  When a mesh has more than ``DIRECT_MAX_FREE`` free
+vertices and is, combinatorially, a ``meshops.loop_subdivide`` result (checked exactly by
+``meshops.loop_parent``, triangle by triangle), the same energy with the same exact
+constraints is minimised in the space of Loop subdivision functions of its finest ancestor
+with at most ``REDUCED_TARGET`` vertices (subdivision finite elements, Cirak et al. 2000):
+``w = D S_L ... S_1 a``, with ``S_l`` the subdivision matrices and D zeroing static rows.
+The coarse matrix ``S^T Q S`` is formed level by level.  Handle constraints hold exactly,
+static vertices stay exactly still; on the 110k face the weights differ from the direct
+solve by at most 0.6 % of the largest displacement.  Other large meshes take the direct
+solve (correct, slow).  ``bench/deform_scale.py`` prints the measured times.
 
 Default static region (``default_static_mask``): the outer boundary loop of the mesh (the
 face outline on a mask, the neck on a head) and a band next to it, *except below the
@@ -69,6 +72,8 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.sparse import linalg as splinalg
 
+from .meshops import boundary_loops, loop_parent, loop_subdivision_matrix, unique_edges
+
 __all__ = [
     "Handle",
     "DeformationBasis",
@@ -86,11 +91,9 @@ Handle = tuple[Sequence[int], Sequence[float]]
 #: bump when anything changes the numbers a basis holds (part of the cache key)
 METHOD_VERSION = "usdsmile.deform/biharmonic/1"
 #: free vertices up to which the bi-Laplacian is factorised directly
-DIRECT_MAX_FREE = 150_000
-#: coarse unknowns of the Galerkin-reduced solve above DIRECT_MAX_FREE
+DIRECT_MAX_FREE = 60_000
+#: the subdivision-Galerkin solve works on the finest ancestor with at most this many vertices
 REDUCED_TARGET = 30_000
-#: smoothing steps of the aggregation prolongator
-REDUCED_SMOOTHING = 2
 #: regulariser relative to the energy's scale (keeps the system definite)
 REGULARISER = 1e-10
 #: cotangents are clamped to this magnitude (degenerate triangles)
@@ -206,17 +209,14 @@ def cotangent_laplacian(points: np.ndarray, triangles: np.ndarray) -> tuple[spar
 
 
 def _edge_graph(points: np.ndarray, triangles: np.ndarray) -> sparse.csr_matrix:
-    """Symmetric (n, n) csr of edge lengths."""
+    """Symmetric (n, n) csr of edge lengths (zero-length edges get a tiny positive length)."""
     n = len(points)
-    a = triangles.reshape(-1)
-    b = triangles[:, [1, 2, 0]].reshape(-1)
-    length = np.linalg.norm(points[a] - points[b], axis=1)
-    length = np.maximum(length, 1e-12 * (length.max() if length.size else 1.0) + 1e-300)
-    g = sparse.coo_matrix((length, (a, b)), shape=(n, n)).tocsr()
-    g = g.maximum(g.T)  # duplicates summed by tocsr; take one length per pair
-    g.data = np.minimum(g.data, np.linalg.norm(points[g.indices] - points[np.repeat(
-        np.arange(n), np.diff(g.indptr))], axis=1) + 1e-300)
-    return g
+    edges, _, _ = unique_edges(triangles)
+    length = np.linalg.norm(points[edges[:, 0]] - points[edges[:, 1]], axis=1)
+    length = np.maximum(length, 1e-12 * float(length.max()) + 1e-300)
+    rows = np.concatenate([edges[:, 0], edges[:, 1]])
+    cols = np.concatenate([edges[:, 1], edges[:, 0]])
+    return sparse.csr_matrix((np.concatenate([length, length]), (rows, cols)), shape=(n, n))
 
 
 # --------------------------------------------------------------------------- static mask
@@ -252,8 +252,6 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
         d_handle = csgraph.dijkstra(graph, indices=handle_vertices, min_only=True, limit=far)
         static |= used & ~np.isfinite(d_handle)
     # outline band
-    from .meshops import boundary_loops  # local: meshops is a sibling pure module
-
     loops = boundary_loops(tris)
     if loops:
         perimeter = [np.linalg.norm(pts[lp] - pts[np.roll(lp, -1)], axis=1).sum() for lp in loops]
@@ -321,8 +319,10 @@ class DeformationBasis:
 
 def _solve_constrained(q: sparse.spmatrix, c: sparse.spmatrix) -> np.ndarray:
     """min a^T q a subject to c a = I_k, for each of the k columns; returns (m, k)."""
+    # q is symmetric positive definite: no pivoting (DiagPivotThresh=0 is 5x faster and
+    # fills less than threshold pivoting, measured on a 110k-vertex face)
     lu = splinalg.splu(sparse.csc_matrix(q), permc_spec="MMD_AT_PLUS_A",
-                       options={"SymmetricMode": True})
+                       options={"SymmetricMode": True, "DiagPivotThresh": 0.0})
     ct = c.T.toarray()
     x = lu.solve(ct)
     s = c @ x
@@ -339,37 +339,22 @@ def _solve_constrained(q: sparse.spmatrix, c: sparse.spmatrix) -> np.ndarray:
     return a
 
 
-def _aggregation_prolongator(points: np.ndarray, triangles: np.ndarray, free: np.ndarray,
-                             mass: np.ndarray, target: int) -> sparse.csr_matrix:
-    """(n, m) smoothed-aggregation prolongator with zero rows off ``free``."""
-    n = len(points)
-    area = float(mass.sum())
-    h = np.sqrt(area / max(target, 1)) * 1.1
-    cell = np.floor((points - points.min(axis=0)) / h).astype(np.int64)
-    dims = cell.max(axis=0) + 1
-    voxel = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
-    a = triangles.reshape(-1)
-    b = triangles[:, [1, 2, 0]].reshape(-1)
-    adjacency = sparse.coo_matrix((np.ones(a.size), (a, b)), shape=(n, n)).tocsr()
-    adjacency = ((adjacency + adjacency.T) > 0).astype(np.float64)
-    coo = adjacency.tocoo()
-    same = (voxel[coo.row] == voxel[coo.col]) & free[coo.row] & free[coo.col]
-    within = sparse.coo_matrix((np.ones(int(same.sum())), (coo.row[same], coo.col[same])), shape=(n, n))
-    _, label = csgraph.connected_components(within, directed=False)
-    label = np.where(free, label, -1)
-    uniq, agg = np.unique(label[free], return_inverse=True)
-    rows = np.nonzero(free)[0]
-    p = sparse.csr_matrix((np.ones(rows.size), (rows, agg)), shape=(n, uniq.size))
-    degree = np.asarray(adjacency.sum(axis=1)).reshape(-1)
-    averaging = sparse.diags(0.5 / np.maximum(degree, 1.0)) @ adjacency
-    smoother = (sparse.diags(np.where(degree > 0, 0.5, 1.0)) + averaging).tocsr()
-    for _ in range(REDUCED_SMOOTHING):
-        p = smoother @ p
-    p = sparse.diags(free.astype(np.float64)) @ p
-    p = p.tocsc()
-    p.eliminate_zeros()
-    keep = np.diff(p.indptr) > 0
-    return p[:, keep].tocsr()
+def _subdivision_levels(triangles: np.ndarray, n: int, target: int) -> list[sparse.csr_matrix] | None:
+    """Loop subdivision matrices from the mesh down to <= target vertices, finest first.
+
+    Returns ``[S_L (n, n_L-1), ..., S_1 (n_1, n_0)]`` with n_0 <= target, or None when the
+    mesh is not (combinatorially) a ``meshops.loop_subdivide`` result that deep.
+    """
+    mats: list[sparse.csr_matrix] = []
+    tris, count = triangles, n
+    while count > target:
+        parent = loop_parent(tris, count)
+        if parent is None:
+            return None
+        tris, coarse = parent
+        mats.append(loop_subdivision_matrix(tris, coarse))
+        count = coarse
+    return mats or None
 
 
 def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],
@@ -406,15 +391,29 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     inv_mass = 1.0 / np.maximum(mass, mass_floor)
     half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
     nfree = int(free.sum())
-    if reduced is None:
-        reduced = nfree > DIRECT_MAX_FREE
-    if reduced:
-        p = _aggregation_prolongator(pts, tris, free, mass, REDUCED_TARGET)
-        g = (half @ p).tocsr()
-        q = (g.T @ g).tocsc()
-        reg = (p.T @ sparse.diags(mass) @ p).tocsc()
-        cq = (c @ p).tocsr()
-        solver = f"reduced:{p.shape[1]}"
+    levels = None
+    if reduced or (reduced is None and nfree > DIRECT_MAX_FREE):
+        levels = _subdivision_levels(tris, n, REDUCED_TARGET)
+        if reduced and levels is None:
+            raise ValueError("reduced=True needs a mesh made by meshops.loop_subdivide "
+                             f"from a mesh of at most {REDUCED_TARGET} vertices")
+    dfree = sparse.diags(free.astype(np.float64))
+    if levels is not None:
+        # Galerkin in the space of subdivision functions: w = D S_L ... S_1 a
+        g = (half @ dfree).tocsr()
+        q = (g.T @ g).tocsr()
+        reg = sparse.diags(mass * free).tocsr()
+        cq = (c @ dfree).tocsr()
+        for s_mat in levels:
+            st = s_mat.T.tocsr()
+            q = (st @ q @ s_mat).tocsr()
+            reg = (st @ reg @ s_mat).tocsr()
+            cq = (cq @ s_mat).tocsr()
+        live = np.nonzero(reg.diagonal() > 0)[0]
+        q = q[live][:, live]
+        reg = reg[live][:, live]
+        cq = cq[:, live]
+        solver = f"subdivision:{len(live)}"
     else:
         idx = np.nonzero(free)[0]
         sel = sparse.csr_matrix((np.ones(nfree), (idx, np.arange(nfree))), shape=(n, nfree))
@@ -427,8 +426,12 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     diag_r = reg.diagonal()
     alpha = REGULARISER * float(diag_q.mean()) / max(float(diag_r.mean()), 1e-300)
     a = _solve_constrained(q + alpha * reg, cq)
-    if reduced:
-        weights = np.asarray(p @ a)
+    if levels is not None:
+        coarse = np.zeros((levels[-1].shape[1], a.shape[1]))
+        coarse[live] = a
+        for s_mat in reversed(levels):
+            coarse = s_mat @ coarse
+        weights = coarse * free[:, None]
     else:
         weights = np.zeros((n, c.shape[0]))
         weights[idx] = a

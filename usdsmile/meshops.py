@@ -41,6 +41,8 @@ __all__ = [
     "MEDIAPIPE_RIGHT_EYE_LOOP",
     "MEDIAPIPE_INNER_LIP_LOOP",
     "loop_subdivide",
+    "loop_subdivision_matrix",
+    "loop_parent",
     "reshape_face",
 ]
 
@@ -432,6 +434,85 @@ def _loop_subdivide_once(pts: np.ndarray, tris: np.ndarray, smooth: bool) -> tup
         np.stack([m0, m1, m2], axis=1),
     ], axis=0)
     return new_pts, new_tris
+
+
+def loop_subdivision_matrix(triangles: np.ndarray, n_vertices: int) -> sparse.csr_matrix:
+    """The linear map of one Loop subdivision step, (n + e, n) csr.
+
+    triangles : (t, 3) of a mesh with ``n_vertices`` vertices.  Row ``i < n`` is the even
+    rule of vertex ``i``, row ``n + j`` the odd rule of edge ``j`` of ``unique_edges``, with
+    the same boundary rules as ``loop_subdivide`` (``S @ points`` equals its points).
+    """
+    tris = _as_triangles(triangles, n_vertices)
+    n = int(n_vertices)
+    edges, tri_edge, count = unique_edges(tris)
+    ne = len(edges)
+    a, b = edges[:, 0], edges[:, 1]
+    interior = count == 2
+    # odd rows
+    eid = np.arange(ne)
+    rows = [n + eid, n + eid]
+    cols = [a, b]
+    vals = [np.where(interior, 0.375, 0.5), np.where(interior, 0.375, 0.5)]
+    ids = tri_edge.reshape(-1)
+    corner = tris.reshape(-1)
+    inner = interior[ids]
+    rows.append(n + ids[inner])
+    cols.append(corner[inner])
+    vals.append(np.full(int(inner.sum()), 0.125))
+    # even rows
+    valence = np.bincount(a, minlength=n) + np.bincount(b, minlength=n)
+    k = np.maximum(valence, 1).astype(np.float64)
+    beta = (0.625 - (0.375 + 0.25 * np.cos(2.0 * np.pi / k)) ** 2) / k
+    bnd = ~interior
+    bval = np.bincount(a[bnd], minlength=n) + np.bincount(b[bnd], minlength=n)
+    kind = np.where((bval > 2) | (valence == 0), 2, np.where(bval == 2, 1, 0))  # 0 in, 1 bnd, 2 fixed
+    centre = np.select([kind == 0, kind == 1], [1.0 - k * beta, 0.75], 1.0)
+    rows.append(np.arange(n))
+    cols.append(np.arange(n))
+    vals.append(centre)
+    for u, v in ((a, b), (b, a)):
+        ku = kind[u]
+        w_in = np.where(ku == 0, beta[u], 0.0)
+        w_bd = np.where((ku == 1) & bnd, 0.125, 0.0)
+        w = w_in + w_bd
+        nz = w != 0
+        rows.append(u[nz])
+        cols.append(v[nz])
+        vals.append(w[nz])
+    return sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(n + ne, n))
+
+
+def loop_parent(triangles: np.ndarray, n_vertices: int) -> tuple[np.ndarray, int] | None:
+    """Undo one ``loop_subdivide`` step combinatorially, or None.
+
+    triangles : (t, 3) of a mesh with ``n_vertices`` vertices.  If the mesh is exactly what
+    one ``loop_subdivide`` step makes (triangle order and vertex numbering included), returns
+    ``(coarse_triangles (t/4, 3), n_coarse)``; otherwise None.  Every triangle is checked.
+    """
+    tris = _as_triangles(triangles, n_vertices)
+    t = len(tris)
+    if t == 0 or t % 4:
+        return None
+    tc = t // 4
+    b0, b1, b2, b3 = tris[:tc], tris[tc:2 * tc], tris[2 * tc:3 * tc], tris[3 * tc:]
+    coarse = np.stack([b0[:, 0], b1[:, 0], b2[:, 0]], axis=1)
+    m0, m1, m2 = b3[:, 0], b3[:, 1], b3[:, 2]
+    if not (np.array_equal(b0[:, 1], m2) and np.array_equal(b0[:, 2], m1)
+            and np.array_equal(b1[:, 1], m0) and np.array_equal(b1[:, 2], m2)
+            and np.array_equal(b2[:, 1], m1) and np.array_equal(b2[:, 2], m0)):
+        return None
+    if np.any(coarse[:, 0] == coarse[:, 1]) or np.any(coarse[:, 1] == coarse[:, 2]) \
+            or np.any(coarse[:, 0] == coarse[:, 2]):
+        return None
+    edges, tri_edge, _ = unique_edges(coarse)
+    n_coarse = int(n_vertices) - len(edges)
+    if n_coarse <= 0 or coarse.max() >= n_coarse:
+        return None
+    if not np.array_equal(tri_edge + n_coarse, b3):
+        return None
+    return coarse, n_coarse
 
 
 def loop_subdivide(points: np.ndarray, triangles: np.ndarray, levels: int = 1,
