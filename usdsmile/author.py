@@ -80,7 +80,7 @@ def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
     bound = bind(mesh, table)
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]
-    if missing and not custom:
+    if missing:  # a studio may add key points, never leave the paper's out
         raise KeyPointError(f"key points missing: {', '.join(missing)}", file=table.file)
     seen: dict[tuple, str] = {}
     for label, (pos, _) in bound.items():

@@ -1,0 +1,69 @@
+"""The command line as a contract: --version, --help everywhere, exit codes 0/1/2."""
+
+from __future__ import annotations
+
+import pytest
+
+from usdsmile import __version__
+from usdsmile.cli import COMMANDS, build_parser, main
+
+from conftest import run_cli
+
+COMMAND_NAMES = [m.replace("_", "-") for m, _ in COMMANDS]
+
+
+def test_version_in_process_and_as_a_subprocess(capsys):
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"usdsmile {__version__}"
+    proc = run_cli("--version")
+    assert proc.returncode == 0 and proc.stdout.strip() == f"usdsmile {__version__}"
+
+
+def test_help_lists_every_command(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for name in COMMAND_NAMES:
+        assert name in out
+
+
+@pytest.mark.parametrize("command", COMMAND_NAMES)
+def test_every_command_has_help(command, capsys):
+    assert main([command, "--help"]) == 0
+    assert "usage: usdsmile " + command in capsys.readouterr().out
+
+
+def test_no_command_is_a_usage_error(capsys):
+    assert main([]) == 2
+
+
+@pytest.mark.parametrize("argv", [
+    ["frobnicate"], ["transfer"], ["transfer", "a.usda"], ["author", "x.usda"],
+    ["measure", "a.csv", "--into", "x.usda"], ["catalogue", "--bogus"],
+])
+def test_bad_arguments_exit_2(argv, capsys):
+    assert main(argv) == 2
+    assert "usage:" in capsys.readouterr().err
+
+
+def test_subprocess_exit_codes_match_in_process(tmp_path):
+    assert run_cli("catalogue", "knowing").returncode == 0
+    assert run_cli("catalogue", "happy").returncode == 1
+    assert run_cli("transfer").returncode == 2
+    missing = run_cli("transfer", tmp_path / "nope.usda", tmp_path / "nope2.usda", "--smile", "knowing")
+    assert missing.returncode == 1
+    assert missing.stderr.strip().endswith("nope.usda: no such file")
+    assert "Traceback" not in missing.stderr
+
+
+def test_parser_builds_without_heavy_imports():
+    import subprocess
+    import sys
+
+    code = ("import sys; from usdsmile.cli import build_parser; build_parser(); "
+            "bad=[m for m in sys.modules if m.split('.')[0] in ('pyvista','vtk','vtkmodules','OpenImageIO')]; "
+            "print(bad); sys.exit(1 if bad else 0)")
+    from conftest import ROOT
+
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert build_parser() is not None
