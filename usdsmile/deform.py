@@ -196,13 +196,13 @@ def cotangent_laplacian(points: np.ndarray, triangles: np.ndarray) -> tuple[spar
     cot1 = -np.einsum("ij,ij->i", e2, e0) / denom
     cot2 = -np.einsum("ij,ij->i", e0, e1) / denom
     cots = np.clip(np.stack([cot0, cot1, cot2], axis=1), -COT_MAX, COT_MAX)
-    half = 0.5 * cots
-    i = tris[:, [1, 2, 0]].reshape(-1)  # edge opposite corner c joins corners c+1, c+2
-    j = tris[:, [2, 0, 1]].reshape(-1)
-    w = half.reshape(-1)
-    rows = np.concatenate([i, j, i, j])
-    cols = np.concatenate([j, i, i, j])
-    vals = np.concatenate([-w, -w, w, w])
+    edges, tri_edge, _ = unique_edges(tris)  # tri_edge[f, c]: edge opposite corner c
+    w = np.bincount(tri_edge.reshape(-1), weights=0.5 * cots.reshape(-1), minlength=len(edges))
+    a, b = edges[:, 0], edges[:, 1]
+    diagonal = np.bincount(a, weights=w, minlength=n) + np.bincount(b, weights=w, minlength=n)
+    rows = np.concatenate([a, b, np.arange(n)])
+    cols = np.concatenate([b, a, np.arange(n)])
+    vals = np.concatenate([-w, -w, diagonal])
     stiffness = sparse.csr_matrix((vals, (rows, cols)), shape=(n, n))
     mass = np.bincount(tris.reshape(-1), weights=np.repeat(dbl_area / 6.0, 3), minlength=n)
     return stiffness, mass
