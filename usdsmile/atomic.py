@@ -19,7 +19,8 @@ def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
     """Raise :class:`OutputError` early if ``path`` cannot be (re)written."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
-    if path.exists() and not os.access(path, os.W_OK):
+    if path.exists() and (not os.access(path, os.W_OK) or not path.stat().st_mode & 0o222):
+        # no write bit for anyone: read-only by intent, even for root
         raise OutputError(f"{what} is read-only", file=str(path))
     if path.is_dir():
         raise OutputError(f"{what} is a folder", file=str(path))

@@ -68,6 +68,11 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     if path.stat().st_size == 0:
         raise InputError("empty file, not a USD layer", file=str(path))
     try:
+        from pxr import Sdf
+
+        cached = Sdf.Layer.Find(os.fspath(path))
+        if cached is not None and not cached.dirty:
+            cached.Reload()  # another handle may hold a stale copy of a file changed on disk
         stage = Usd.Stage.Open(os.fspath(path), Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
     except Tf.ErrorException as exc:
         raise InputError(f"cannot open as USD: {_first_error(exc)}", file=str(path)) from None
