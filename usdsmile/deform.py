@@ -68,9 +68,12 @@ from pathlib import Path
 from typing import Sequence
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import csgraph
-from scipy.sparse import linalg as splinalg
+from ._lazy import LazyModule
+
+# scipy loads only when a basis is built: a cache hit needs numpy alone
+sparse = LazyModule("scipy.sparse")
+csgraph = LazyModule("scipy.sparse.csgraph")
+splinalg = LazyModule("scipy.sparse.linalg")
 
 from .meshops import boundary_loops, loop_parent, loop_subdivision_matrix, unique_edges
 
@@ -134,6 +137,12 @@ def _as_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
 
 def _as_handles(handles: Sequence[Handle], n: int) -> sparse.csr_matrix:
     """Handles -> constraint matrix C (k, n) csr."""
+    rows, cols, vals, k = _handle_arrays(handles, n)
+    return sparse.csr_matrix((vals, (rows, cols)), shape=(k, n))
+
+
+def _handle_arrays(handles: Sequence[Handle], n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Handles -> canonical COO (rows, cols, vals) sorted, duplicates summed, and k."""
     rows, cols, vals = [], [], []
     for j, handle in enumerate(handles):
         try:
@@ -157,10 +166,13 @@ def _as_handles(handles: Sequence[Handle], n: int) -> sparse.csr_matrix:
     k = len(rows)
     if k == 0:
         raise ValueError("no handles: at least one key point must be bound to the mesh")
-    c = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(k, n))
-    c.sum_duplicates()
-    return c
+    r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    order = np.lexsort((c, r))
+    r, c, v = r[order], c[order], v[order]
+    first = np.ones(len(r), bool)
+    first[1:] = (r[1:] != r[:-1]) | (c[1:] != c[:-1])
+    starts = np.nonzero(first)[0]
+    return r[starts], c[starts], np.add.reduceat(v, starts), k
 
 
 def _as_static(static: np.ndarray | None, n: int) -> np.ndarray | None:
@@ -456,16 +468,17 @@ def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
     return base / "usdsmile"
 
 
-def _basis_key(pts: np.ndarray, tris: np.ndarray, c: sparse.csr_matrix,
-               static: np.ndarray | None, method: str, reduced: bool | None) -> str:
+def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray | None,
+               method: str, reduced: bool | None) -> str:
     h = hashlib.blake2b(digest_size=20)
     h.update(f"{METHOD_VERSION}|{method}|{reduced}|{DIRECT_MAX_FREE}|{REDUCED_TARGET}|"
-             f"{STATIC_BAND}|{STATIC_FAR}|{pts.shape}|{tris.shape}|{c.shape}".encode())
+             f"{STATIC_BAND}|{STATIC_FAR}|{pts.shape}|{tris.shape}|{coo[3]}".encode())
     h.update(np.ascontiguousarray(pts, dtype="<f8").tobytes())
     h.update(np.ascontiguousarray(tris, dtype="<i8").tobytes())
-    h.update(np.ascontiguousarray(c.indptr, dtype="<i8").tobytes())
-    h.update(np.ascontiguousarray(c.indices, dtype="<i8").tobytes())
-    h.update(np.ascontiguousarray(c.data, dtype="<f8").tobytes())
+    rows, cols, vals, _ = coo
+    h.update(np.ascontiguousarray(rows, dtype="<i8").tobytes())
+    h.update(np.ascontiguousarray(cols, dtype="<i8").tobytes())
+    h.update(np.ascontiguousarray(vals, dtype="<f8").tobytes())
     h.update(b"default-static" if static is None else np.packbits(static).tobytes())
     return h.hexdigest()
 
@@ -526,11 +539,11 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
     pts = _as_points(points)
     n = len(pts)
     tris = _as_triangles(triangles, n)
-    c = _as_handles(handles, n)
+    coo = _handle_arrays(handles, n)
     mask = _as_static(static, n)
-    key = _basis_key(pts, tris, c, mask, method, reduced)
+    key = _basis_key(pts, tris, coo, mask, method, reduced)
     path = cache_directory(cache_dir) / f"basis-{key}.npz"
-    hit = _load(path, key, n, c.shape[0]) if path.exists() else None
+    hit = _load(path, key, n, coo[3]) if path.exists() else None
     if hit is not None:
         return hit
     built = build_basis(pts, tris, handles, mask, method=method, reduced=reduced)

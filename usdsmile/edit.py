@@ -2,9 +2,9 @@
 
 :func:`editing` opens an asset for changes and, when the block succeeds, writes
 either the asset's own root layer in place (atomically: temporary file beside
-it, then rename) or, with ``out``, a new layer that sublayers the asset and
-holds only the changes (the asset untouched). ``dry_run`` writes nothing.
-Nothing is written if the block raises.
+it, then rename) or, with ``out``, a new layer that sublayers the asset (by a
+path relative to ``out``) and holds only the changes, the asset untouched.
+``dry_run`` writes nothing. Nothing is written if the block raises.
 """
 
 from __future__ import annotations
@@ -12,12 +12,12 @@ from __future__ import annotations
 import contextlib
 import difflib
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
 from . import atomic
-from .errors import UsageError
+from .errors import OutputError, UsageError
 from .usdio import USD_SUFFIXES, open_stage
 
 STAGE_METADATA = ("upAxis", "metersPerUnit", "defaultPrim", "timeCodesPerSecond",
@@ -33,11 +33,14 @@ class Edit:
     dry_run: bool
     before: str = ""
     written: bool = False
-    notes: list[str] = field(default_factory=list)
+
+    @property
+    def layer(self):
+        return self.stage.GetEditTarget().GetLayer()
 
     def diff(self, context: int = 0, limit: int = 80) -> list[str]:
         """A unified diff of the edited layer (for ``--dry-run``)."""
-        after = self.stage.GetEditTarget().GetLayer().ExportToString()
+        after = self.layer.ExportToString()
         lines = list(difflib.unified_diff(self.before.splitlines(), after.splitlines(),
                                           str(self.target), str(self.target), n=context, lineterm=""))
         return lines[:limit] + ([f"... ({len(lines) - limit} more lines)"] if len(lines) > limit else [])
@@ -50,49 +53,59 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
         return os.path.abspath(a) == os.path.abspath(b)
 
 
+def relative_sublayer(asset: Path, target: Path) -> str:
+    rel = os.path.relpath(Path(asset).resolve(), Path(target).resolve().parent)
+    return rel if rel.startswith(".") else f"./{rel}"
+
+
 @contextlib.contextmanager
 def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
             dry_run: bool = False) -> Iterator[Edit]:
     """Open ``asset`` for editing; write on success (see module doc)."""
-    from pxr import Sdf
-
     asset = Path(asset)
     stage = open_stage(asset)
     if out is None:
-        target = asset
         if not dry_run:
             atomic.check_writable(asset, what="asset")
-        layer = stage.GetRootLayer()
-        edit = Edit(stage, asset, target, True, dry_run, layer.ExportToString())
-    else:
-        target = Path(out)
-        if target.suffix.lower() not in USD_SUFFIXES[:3]:
-            raise UsageError(f"output must end in {', '.join(USD_SUFFIXES[:3])}", file=str(target))
-        if same_file(target, asset):
-            raise UsageError("output is the asset itself; leave out -o to edit it in place", file=str(target))
+        edit = Edit(stage, asset, asset, True, dry_run, stage.GetRootLayer().ExportToString())
+        yield edit
         if not dry_run:
-            atomic.check_writable(target)
-        layer = Sdf.Layer.CreateAnonymous(target.suffix)
-        root = stage.GetRootLayer()
-        _copy_metadata(root, layer)
-        layer.subLayerPaths.append(os.fspath(asset.resolve()))
-        from pxr import Usd
-
-        stage = Usd.Stage.Open(layer)
-        edit = Edit(stage, asset, target, False, dry_run, layer.ExportToString())
-    yield edit
-    if dry_run:
+            atomic.export_layer(stage.GetRootLayer(), asset)
+            edit.written = True
         return
-    layer = edit.stage.GetEditTarget().GetLayer()
-    if not edit.in_place:
-        rel = os.path.relpath(asset.resolve(), target.resolve().parent)
-        layer.subLayerPaths[0] = rel if rel.startswith(".") else f"./{rel}"
-    atomic.export_layer(layer, target)
-    edit.written = True
+    target = Path(out)
+    if target.suffix.lower() not in USD_SUFFIXES[:3]:
+        raise UsageError(f"output must end in {', '.join(USD_SUFFIXES[:3])}", file=str(target))
+    if same_file(target, asset):
+        raise UsageError("output is the asset itself; leave out -o to edit it in place", file=str(target))
+    if dry_run:
+        yield _over_layer(stage, asset, target, None, dry_run=True)
+        return
+    # the new layer lives in a temporary file beside OUT from the start, so its
+    # relative sublayer path resolves while we edit; it is renamed over OUT at the end
+    with atomic.replacing(target) as tmp:
+        edit = _over_layer(stage, asset, target, tmp, dry_run=False)
+        yield edit
+        if not edit.layer.Save(force=True):
+            raise OutputError("USD could not save the layer", file=str(target))
+        edit.written = True
 
 
-def _copy_metadata(src, dst) -> None:
-    pseudo_src, pseudo_dst = src.pseudoRoot, dst.pseudoRoot
+def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: bool) -> Edit:
+    from pxr import Sdf, Usd
+
+    if tmp is None:
+        layer = Sdf.Layer.CreateAnonymous(target.suffix)
+        sub = os.fspath(asset.resolve())
+    else:
+        tmp.unlink(missing_ok=True)
+        layer = Sdf.Layer.CreateNew(os.fspath(tmp))
+        if layer is None:
+            raise OutputError("cannot create the output layer", file=str(target))
+        sub = relative_sublayer(asset, target)
+    root = stage.GetRootLayer()
     for key in STAGE_METADATA:
-        if pseudo_src.HasInfo(key):
-            pseudo_dst.SetInfo(key, pseudo_src.GetInfo(key))
+        if root.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
+    layer.subLayerPaths.append(sub)
+    return Edit(Usd.Stage.Open(layer), asset, target, False, dry_run, layer.ExportToString())

@@ -23,8 +23,10 @@ import os
 from typing import NamedTuple, Sequence
 
 import numpy as np
-from scipy import sparse
-from scipy.sparse import csgraph
+from ._lazy import LazyModule
+
+sparse = LazyModule("scipy.sparse")
+csgraph = LazyModule("scipy.sparse.csgraph")
 
 __all__ = [
     "ObjMesh",

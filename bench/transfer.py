@@ -1,0 +1,116 @@
+#!/usr/bin/env python3
+"""Benchmark ``usdsmile transfer`` on large subdivided faces against a usd-core floor.
+
+    python bench/transfer.py [--levels 4 6] [--repeat 2]
+
+For each size, made here from MediaPipe's canonical face by Loop subdivision
+(level 4: ~110k points, level 5: ~440k, level 6: ~1.75M), it writes a rigged
+DST (.usdc) and times, each in a fresh subprocess (wall time, peak RSS):
+
+* floor  - a bare usd-core script: open DST, read its points, write one array of
+           the same size to a new layer;
+* cold   - the first transfer onto that face (empty deformation cache), -o OUT;
+* warm   - a further transfer onto the same face (basis from the cache), -o OUT;
+* inplace- a further transfer editing DST in place (atomic rewrite of its root layer).
+
+and prints each ratio to the floor. Goals (issue 4): cold <= 10x, warm <= 2x the floor
+at ~1M points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+FLOOR = r"""
+import sys, numpy as np
+from pxr import Usd, UsdGeom, Sdf, Vt
+stage = Usd.Stage.Open(sys.argv[1])
+mesh = UsdGeom.Mesh(stage.GetPrimAtPath(sys.argv[3]))
+pts = np.asarray(mesh.GetPointsAttr().Get())
+layer = Sdf.Layer.CreateNew(sys.argv[2])
+out = Usd.Stage.Open(layer)
+out.OverridePrim(sys.argv[3]).CreateAttribute("bench:offsets", Sdf.ValueTypeNames.Vector3fArray).Set(
+    Vt.Vec3fArray.FromNumpy((pts * 0.01).astype(np.float32)))
+layer.Save()
+"""
+
+MEASURE = r"""
+import resource, subprocess, sys, time, json
+t = time.perf_counter()
+p = subprocess.run(sys.argv[1:], capture_output=True, text=True)
+dt = time.perf_counter() - t
+rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+print(json.dumps({"seconds": dt, "peak_mb": rss, "rc": p.returncode, "err": p.stderr[-400:]}))
+"""
+
+
+def timed(cmd: list[str], env: dict) -> dict:
+    out = subprocess.run([sys.executable, "-c", MEASURE, *cmd], capture_output=True, text=True, env=env)
+    res = json.loads(out.stdout)
+    if res["rc"] != 0:
+        raise SystemExit(f"bench: {' '.join(cmd)} failed:\n{res['err']}")
+    return res
+
+
+def make_face(levels: int, folder: Path) -> tuple[Path, Path, int]:
+    sys.path.insert(0, str(ROOT))
+    from usdsmile import samplefaces, usdio
+
+    face = samplefaces.canonical_face(levels)
+    dst = folder / f"face{levels}.usdc"
+    samplefaces.write_face_asset(dst, face, name="Face")
+    src = ROOT / "samples" / "hero.usda"
+    return src, dst, len(face.points)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--levels", type=int, nargs="+", default=[4, 6])
+    p.add_argument("--repeat", type=int, default=2, help="runs per measurement (best is kept)")
+    args = p.parse_args(argv)
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    print(f"{'points':>9} {'what':>8} {'seconds':>8} {'peak MB':>8} {'x floor':>8}  goal")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for levels in args.levels:
+            src, dst, n = make_face(levels, tmp)
+            usd = [sys.executable, "-m", "usdsmile", "transfer", str(src)]
+            rows = {}
+            best = lambda runs: min(runs, key=lambda r: r["seconds"])  # noqa: E731
+            rows["floor"] = best([timed([sys.executable, "-c", FLOOR, str(dst), str(tmp / f"floor{i}.usdc"),
+                                         "/Face/Face"], env) for i in range(args.repeat)])
+            cold = []
+            for i in range(args.repeat):
+                cache = tmp / f"cache{levels}-{i}"
+                cold.append(timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"c{i}.usdc")],
+                                  dict(env, USDSMILE_CACHE_DIR=str(cache))))
+            rows["cold"] = best(cold)
+            warm_env = dict(env, USDSMILE_CACHE_DIR=str(tmp / f"cache{levels}-0"))
+            rows["warm"] = best([timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"w{i}.usdc")],
+                                       warm_env) for i in range(args.repeat)])
+            inplace = []
+            for i in range(args.repeat):
+                copy = tmp / f"inplace{i}.usdc"
+                shutil.copy(dst, copy)
+                inplace.append(timed(usd + [str(copy), "--smile", "knowing"], warm_env))
+            rows["inplace"] = best(inplace)
+            floor = rows["floor"]["seconds"]
+            goals = {"cold": "<= 10x", "warm": "<= 2x", "inplace": "", "floor": ""}
+            for what, r in rows.items():
+                print(f"{n:>9} {what:>8} {r['seconds']:>8.2f} {r['peak_mb']:>8.0f} {r['seconds'] / floor:>8.2f}  {goals[what]}")
+            sys.stdout.flush()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
