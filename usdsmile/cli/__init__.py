@@ -22,6 +22,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("measure", "measure a smile parameter set from a neutral and a smiling pose"),
     ("transfer", "put one face's smile on another: key points and the whole mesh"),
     ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
+    ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
 )
 
 

@@ -1,0 +1,64 @@
+"""``usdsmile inspect FACE [--smile TYPE|all] [-o OUT] [--size WxH] [--view V] [--compare OTHER]``.
+
+Nothing heavy at module level: ``usdsmile inspect --help`` answers without VTK;
+the drawing is :func:`usdsmile.render.inspect`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+VIEWS = ("front", "side", "three-quarter")  # = usdsmile.render.VIEWS (not imported: keep --help light)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1600x900"`` -> (1600, 900)."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 1600x900, got {text!r}") from None
+    if not (16 <= w <= 16384 and 16 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"each side must be 16..16384 pixels, got {text!r}")
+    return w, h
+
+
+def register(sub, help_text: str) -> None:
+    p = sub.add_parser(
+        "inspect", help=help_text,
+        description=help_text + ". Left: the neutral face with its key points, O and the face-frame "
+        "axes; right: the smiling face coloured by vertex displacement, with displacement arrows. "
+        "Every face is drawn in its own face frame, in eye separations (ES). With -o (or with no "
+        "display) the render is off-screen; with a display and no -o a window opens.",
+        epilog="Without a SmileRig the mesh alone is drawn (a warning, exit 0). Exit codes: 0 ok; "
+        "1 bad asset, unknown smile set, unwritable output; 2 usage (bad flag, unknown image type, "
+        "no display and no -o). See docs/inspect.md.")
+    p.add_argument("face", help="the face asset (.usd/.usda/.usdc/.usdz)")
+    p.add_argument("--smile", metavar="TYPE|all",
+                   help="the smile set to draw (any spelling or adjective), or 'all' for a contact "
+                   "sheet (default: the asset's first set)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write an image: .png, .jpg or .exr (linear float)")
+    p.add_argument("--size", type=parse_size, default=(1600, 900), metavar="WxH",
+                   help="image (or contact sheet) size in pixels (default 1600x900)")
+    p.add_argument("--view", choices=VIEWS, default="front", help="camera (default front: down -Z of the face frame)")
+    p.add_argument("--compare", metavar="OTHER",
+                   help="draw the same smile on OTHER beside FACE (colours in ES, comparable)")
+    p.add_argument("--no-pose", dest="pose", action="store_false",
+                   help="draw the smiling face without the set's head rotation")
+    p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
+    p.add_argument("--turntable", type=int, default=0, metavar="N",
+                   help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..render import inspect
+
+    result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
+                     compare=args.compare, pose=args.pose, labels=args.labels,
+                     turntable_frames=args.turntable)
+    for warning in result.warnings:
+        print(f"usdsmile inspect: warning: {warning}", file=sys.stderr)
+    for path in result.written:
+        print(path)
+    return 0
