@@ -36,6 +36,11 @@ def register_schema_plugin() -> None:
         if not (path / "plugInfo.json").is_file():
             raise RuntimeError(f"usdsmile: schema plugin missing: {path / 'plugInfo.json'}")
         registry.RegisterPlugins(os.fspath(path))
+    # usdsmile validate's rules as OpenUSD validators (keyword "usdsmile"): declared, not imported,
+    # before anything builds the validation registry (see usdsmile/usdvalidators.py)
+    validators = schema_path() / "validators"
+    if (validators / "plugInfo.json").is_file() and registry.GetPluginWithName("usdsmile.usdvalidators") is None:
+        registry.RegisterPlugins(os.fspath(validators))
     plugin = registry.GetPluginWithName(PLUGIN_NAME)
     if plugin is None:
         raise RuntimeError(f"usdsmile: the {PLUGIN_NAME} schema plugin did not register from {schema_path()}")

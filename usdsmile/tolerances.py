@@ -34,6 +34,11 @@ class Tolerances:
     max_rotation_deg: float = 60.0
     #: the face frame's rotation must be orthonormal to this precision.
     orthonormal: float = 1e-6
+    #: stored smiling positions, and the key-point offsets of a baked smile,
+    #: must equal the parameters applied to the neutral face within this
+    #: fraction of the eye separation (usdsmile validate: smile-consistent,
+    #: bake-consistent).
+    consistency: float = 1e-4
 
 
 TOLERANCES = Tolerances()

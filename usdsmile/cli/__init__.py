@@ -21,8 +21,10 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("author", "put a smile rig (key points, face frame) on a face asset"),
     ("measure", "measure a smile parameter set from a neutral and a smiling pose"),
     ("transfer", "put one face's smile on another: key points and the whole mesh"),
+    ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
     ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
+    ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
 )
 
 
