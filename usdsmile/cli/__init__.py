@@ -25,7 +25,6 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
     ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
-    ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
 )
 
 
