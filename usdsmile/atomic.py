@@ -1,7 +1,9 @@
-"""Atomic writes: a temporary file beside the target, fsync, then rename.
+"""Atomic writes: a temporary file beside the target, then rename.
 
 A reader (or a process killed mid-write) sees either the old file whole or the
-new file whole; two writers racing leave one of them complete.
+new file whole; two writers racing leave one of them complete. Set
+``USDSMILE_FSYNC=1`` to also fsync the file and its folder before the rename, so
+the new file survives a power loss too (slower on large assets).
 """
 
 from __future__ import annotations
@@ -43,14 +45,17 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp_path
         if not tmp_path.is_file() or tmp_path.stat().st_size == 0:
             raise OutputError("nothing was written", file=str(path))
-        with open(tmp_path, "rb+") as fh:
-            os.fsync(fh.fileno())
+        durable = os.environ.get("USDSMILE_FSYNC", "") not in ("", "0")
+        if durable:
+            with open(tmp_path, "rb+") as fh:
+                os.fsync(fh.fileno())
         if path.exists():
             os.chmod(tmp_path, path.stat().st_mode & 0o7777)
         else:
             os.chmod(tmp_path, 0o666 & ~_umask())
         os.replace(tmp_path, path)
-        _fsync_dir(path.parent)
+        if durable:
+            _fsync_dir(path.parent)
     except OSError as exc:
         raise OutputError(f"could not write: {exc.strerror or exc}", file=str(path)) from exc
     finally:

@@ -12,11 +12,12 @@ from __future__ import annotations
 import contextlib
 import difflib
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from . import atomic
+from . import atomic, usdio
 from .errors import OutputError, UsageError
 from .usdio import USD_SUFFIXES, open_stage
 
@@ -63,23 +64,36 @@ def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
             dry_run: bool = False) -> Iterator[Edit]:
     """Open ``asset`` for editing; write on success (see module doc)."""
     asset = Path(asset)
-    stage = open_stage(asset)
     if out is None:
-        if not dry_run:
-            atomic.check_writable(asset, what="asset")
-        edit = Edit(stage, asset, asset, True, dry_run, stage.GetRootLayer().ExportToString())
-        yield edit
-        if not dry_run:
-            atomic.export_layer(stage.GetRootLayer(), asset)
+        if dry_run:
+            stage = open_stage(asset)
+            yield Edit(stage, asset, asset, True, True, stage.GetRootLayer().ExportToString())
+            return
+        atomic.check_writable(asset, what="asset")
+        open_stage(asset)  # fail on an unreadable asset before making any copy
+        # edit a copy beside the asset and rename it over the asset: Save() of a crate file
+        # appends only what changed (Export would rewrite every array), and relative asset
+        # paths resolve the same from the same folder
+        with atomic.replacing(asset) as tmp:
+            shutil.copyfile(asset, tmp)
+            with usdio.file_alias(tmp, asset):
+                stage = open_stage(tmp)
+                edit = Edit(stage, asset, asset, True, False)
+                yield edit
+                if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
+                    raise OutputError("USD could not save the layer", file=str(asset))
             edit.written = True
         return
+    stage = open_stage(asset)
     target = Path(out)
     if target.suffix.lower() not in USD_SUFFIXES[:3]:
         raise UsageError(f"output must end in {', '.join(USD_SUFFIXES[:3])}", file=str(target))
     if same_file(target, asset):
         raise UsageError("output is the asset itself; leave out -o to edit it in place", file=str(target))
     if dry_run:
-        yield _over_layer(stage, asset, target, None, dry_run=True)
+        edit = _over_layer(stage, asset, target, None, dry_run=True)
+        edit.before = edit.layer.ExportToString()
+        yield edit
         return
     # the new layer lives in a temporary file beside OUT from the start, so its
     # relative sublayer path resolves while we edit; it is renamed over OUT at the end
@@ -108,4 +122,4 @@ def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: 
         if root.pseudoRoot.HasInfo(key):
             layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
     layer.subLayerPaths.append(sub)
-    return Edit(Usd.Stage.Open(layer), asset, target, False, dry_run, layer.ExportToString())
+    return Edit(Usd.Stage.Open(layer), asset, target, False, dry_run)

@@ -5,6 +5,7 @@ The only module (with the commands' writers) that knows attribute names.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -89,12 +90,27 @@ def _first_error(exc: Exception) -> str:
     return text.strip("'\" ")[:300]
 
 
+_ALIASES: dict[str, str] = {}
+
+
+@contextlib.contextmanager
+def file_alias(working_copy: str | os.PathLike, shown_as: str | os.PathLike):
+    """Name ``shown_as`` in messages about a stage opened from ``working_copy``."""
+    key = os.path.realpath(working_copy)
+    _ALIASES[key] = str(shown_as)
+    try:
+        yield
+    finally:
+        _ALIASES.pop(key, None)
+
+
 def stage_file(stage) -> str:
-    """The file a stage's messages should name (the asset under an unsaved edit layer)."""
+    """The file a stage's messages should name (the asset, not a working copy or edit layer)."""
     root = stage.GetRootLayer()
     if root.anonymous and root.subLayerPaths:
         return str(root.subLayerPaths[0])
-    return root.realPath or root.identifier
+    path = root.realPath or root.identifier
+    return _ALIASES.get(os.path.realpath(path), path) if root.realPath else path
 
 
 def find_rigs(stage) -> list:
@@ -142,7 +158,8 @@ def _array(prim, name: str, file: str, shape_cols: int | None = None) -> np.ndar
 
 def read_keypoint(prim, file: str) -> KeyPoint:
     path = str(prim.GetPath())
-    neutral = _get(prim, "neutralPosition")
+    attr = prim.GetAttribute("neutralPosition")
+    neutral = attr.Get() if attr and attr.HasAuthoredValue() else None  # the fallback is no position
     if neutral is None:
         raise KeyPointError("neutral position is missing", file=file, prim=path, attribute="neutralPosition")
     neutral = np.asarray(neutral, dtype=np.float64).reshape(3)
