@@ -66,3 +66,83 @@ def read_blend_shape(stage, mesh_path: str, smile: str, n_points: int) -> np.nda
                          attribute="pointIndices")
     dense[idx] = offsets
     return dense
+
+
+# ---------------------------------------------------------------- skeleton + animation (bake)
+
+SKELETON_NAME = "SmileSkel"
+ANIMATION_NAME = "SmileAnim"
+HEAD_JOINT = "head"
+
+
+def _matrix4d(m):
+    from pxr import Gf
+
+    return Gf.Matrix4d(*np.asarray(m, dtype=np.float64).reshape(16).tolist())
+
+
+def _quats(q):
+    """(j, 4) w, x, y, z -> Vt.QuatfArray."""
+    from pxr import Gf, Vt
+
+    return Vt.QuatfArray([Gf.Quatf(float(w), float(x), float(y), float(z)) for w, x, y, z in np.asarray(q)])
+
+
+def write_skeleton(stage, path: str, joints, bind_transforms, rest_transforms):
+    """A Skeleton at ``path``: joint paths, bind (skeleton space) and rest (joint-local)
+    transforms, each (j, 4, 4) in USD's row-vector convention."""
+    from pxr import UsdSkel, Vt
+
+    skel = UsdSkel.Skeleton.Define(stage, path)
+    skel.CreateJointsAttr().Set(Vt.TokenArray(list(joints)))
+    skel.CreateJointNamesAttr().Set(Vt.TokenArray([j.rpartition("/")[2] for j in joints]))
+    skel.CreateBindTransformsAttr().Set(Vt.Matrix4dArray([_matrix4d(m) for m in bind_transforms]))
+    skel.CreateRestTransformsAttr().Set(Vt.Matrix4dArray([_matrix4d(m) for m in rest_transforms]))
+    return skel
+
+
+def write_animation(stage, path: str, joints, blend_shapes, times, weights, rotations,
+                    translations, scales):
+    """A SkelAnimation at ``path``.
+
+    weights : (f, s) blendShapeWeights at ``times``; rotations : (f, j, 4) joint-local
+    quaternions (w, x, y, z) at ``times``; translations, scales : (j, 3), constant.
+    Rotations, translations and scales are always authored: a SkelAnimation without
+    joint transforms is not drawn by Hydra 2 (OpenUSD issue 3873).
+    """
+    from pxr import Gf, UsdSkel, Vt
+
+    anim = UsdSkel.Animation.Define(stage, path)
+    anim.CreateJointsAttr().Set(Vt.TokenArray(list(joints)))
+    anim.CreateBlendShapesAttr().Set(Vt.TokenArray(list(blend_shapes)))
+    anim.CreateTranslationsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, t)) for t in np.asarray(translations)]))
+    anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(*map(float, s)) for s in np.asarray(scales)]))
+    w_attr = anim.CreateBlendShapeWeightsAttr()
+    r_attr = anim.CreateRotationsAttr()
+    weights = np.asarray(weights, dtype=np.float32)
+    for i, t in enumerate(times):
+        w_attr.Set(Vt.FloatArray.FromNumpy(np.ascontiguousarray(weights[i])), float(t))
+        r_attr.Set(_quats(rotations[i]), float(t))
+    return anim
+
+
+def bind_rigidly(stage, mesh_path: str, skeleton_path: str, geom_bind, joint_index: int = 0) -> None:
+    """Bind the whole mesh to one joint (constant jointIndices/jointWeights: rigid
+    skinning, one value for all points) with the mesh-to-skeleton-space ``geom_bind``."""
+    from pxr import Sdf, UsdSkel, Vt
+
+    prim = stage.GetPrimAtPath(mesh_path)
+    if not prim:
+        raise AssetError("no mesh prim there", prim=mesh_path)
+    binding = UsdSkel.BindingAPI.Apply(prim)
+    binding.CreateSkeletonRel().SetTargets([Sdf.Path(skeleton_path)])
+    binding.CreateJointIndicesPrimvar(True, 1).Set(Vt.IntArray([int(joint_index)]))
+    binding.CreateJointWeightsPrimvar(True, 1).Set(Vt.FloatArray([1.0]))
+    binding.CreateGeomBindTransformAttr().Set(_matrix4d(geom_bind))
+
+
+def set_animation_source(stage, skeleton_path: str, animation_path: str) -> None:
+    from pxr import Sdf, UsdSkel
+
+    binding = UsdSkel.BindingAPI.Apply(stage.GetPrimAtPath(skeleton_path))
+    binding.CreateAnimationSourceRel().SetTargets([Sdf.Path(animation_path)])

@@ -1,0 +1,51 @@
+"""``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME]
+[--onset S] [--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [-o OUT] [--json]``."""
+
+from __future__ import annotations
+
+import json
+
+
+def register(sub, help_text: str) -> None:
+    p = sub.add_parser("bake", help=help_text, description=help_text + ". The animation goes into a "
+                       "new layer that sublayers FACE (default FACE's stem + .bake.usda beside it); "
+                       "FACE itself is never rewritten. See docs/bake.md.")
+    p.add_argument("face", help="the face asset (with a SmileRig and its smile sets)")
+    p.add_argument("--smile", required=True, metavar="TYPE[:A-B,...]",
+                   help="smile type, or a sequence of TYPE:START-END segments (knowing:1-24,warm:25-60)")
+    p.add_argument("--frames", metavar="A:B", help="inclusive frame range (default 1:48, or the span "
+                   "of the segments)")
+    p.add_argument("--fps", type=float, default=24.0, help="frames per second (default 24)")
+    p.add_argument("--curve", metavar="NAME", help="easing of the onset and offset: linear, ease-in-out, "
+                   "smootherstep, cubic, ease-in, ease-out, sine (default: per smile type)")
+    p.add_argument("--onset", type=float, metavar="S", help="seconds from neutral to apex (default: per type)")
+    p.add_argument("--offset", type=float, metavar="S", help="seconds from apex back to neutral; 0 ends at "
+                   "the apex (default: per type)")
+    p.add_argument("--as", dest="as_", choices=["skel", "points", "keypoints"], default="skel",
+                   help="skel: UsdSkel blend shapes + head joint (default); points: time-sampled points "
+                   "+ head rotation; keypoints: key-point tracks as JSON and CSV")
+    p.add_argument("--pivot", default="O", metavar="O|LABEL|X,Y,Z",
+                   help="centre of the head rotation in the face frame (default O)")
+    p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
+                   "keypoints the stem of OUT.json and OUT.csv")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..bake import bake
+
+    result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
+                  onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+        return 0
+    for path in result.written:
+        print(f"wrote {path}: {args.as_} bake of {args.face}, frames {result.frames[0]}:{result.frames[1]} "
+              f"at {result.fps:g} fps")
+    for seg in result.segments:
+        moving = result.moving_points.get(seg["smile"])
+        extra = f", {moving} moving points" if moving is not None else ""
+        print(f"  {seg['smile']}: {seg['start']}-{seg['end']}, apex {seg['apex']}, hold to "
+              f"{seg['hold_end']} ({seg['curve']}, onset {seg['onset_s']:g}s, offset {seg['offset_s']:g}s{extra})")
+    return 0
