@@ -1,0 +1,169 @@
+"""Nothing lost: SIGKILL mid-write, concurrent writers, fuzzed inputs, a full disk."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from usdsmile import keypoints_io, usdio
+from usdsmile.errors import UsdSmileError
+
+from conftest import ROOT, SAMPLES, digest
+
+ENV = dict(os.environ, PYTHONPATH=str(ROOT))
+
+
+def _transfer_cmd(src, dst, smile="knowing", *extra):
+    return [sys.executable, "-m", "usdsmile", "transfer", str(src), str(dst), "--smile", smile, *extra]
+
+
+def test_sigkill_during_an_in_place_transfer_never_leaves_a_partial_file(hero, villain):
+    original = villain.read_bytes()
+    # time one full run, then kill runs at spread-out moments across it
+    t0 = time.perf_counter()
+    subprocess.run(_transfer_cmd(hero, villain), env=ENV, check=True, capture_output=True)
+    full = time.perf_counter() - t0
+    villain.write_bytes(original)
+    rng = random.Random(7)
+    outcomes = {"original": 0, "complete": 0}
+    for i in range(12):
+        proc = subprocess.Popen(_transfer_cmd(hero, villain), env=ENV, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        time.sleep(full * (0.35 + 0.7 * rng.random()))
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+        data = villain.read_bytes()
+        if data == original:
+            outcomes["original"] += 1
+        else:  # the rename happened: the new file must be whole
+            rig = usdio.read_rig(usdio.open_stage(villain))
+            assert "knowing" in rig.smiles
+            outcomes["complete"] += 1
+            villain.write_bytes(original)
+    assert outcomes["original"] + outcomes["complete"] == 12
+    assert outcomes["original"] > 0  # some kills did land mid-run
+
+
+def test_two_transfers_into_one_target_at_once_leave_one_complete(hero, villain):
+    procs = [subprocess.Popen(_transfer_cmd(hero, villain, smile), env=ENV, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for smile in ("knowing", "paper_table4")]
+    codes = [p.wait(timeout=300) for p in procs]
+    assert codes == [0, 0], [p.stderr.read() for p in procs]
+    rig = usdio.read_rig(usdio.open_stage(villain))
+    assert set(rig.smiles) & {"knowing", "paper_table4"}
+    for name in rig.smiles:
+        s = rig.smiles[name]
+        assert len(s.labels) == 20 and s.smiling is not None and len(s.smiling) == 20
+    leftovers = [p for p in villain.parent.iterdir() if p.name.startswith(".villain.")]
+    assert leftovers == []
+
+
+FUZZ_COUNT = {"readers": 0, "assets": 0}
+
+
+@settings(max_examples=400, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(
+    st.text(max_size=400),
+    st.builds(lambda rows: "label,x,y,z\n" + "\n".join(rows), st.lists(st.text(max_size=40), max_size=25)),
+    st.builds(lambda rows: "label,X0,Y0,Z0,X1,Y1,Z1\n" + "\n".join(",".join(r) for r in rows),
+              st.lists(st.lists(st.sampled_from(["LA", "J", "Rotate", "1", "-0", "nan", "1e400", "", "x", "0"]),
+                                min_size=0, max_size=8), max_size=25)),
+    st.builds(lambda d: __import__("json").dumps(d), st.recursive(
+        st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=5),
+        lambda kids: st.lists(kids, max_size=4) | st.dictionaries(
+            st.sampled_from(["keypoints", "LA", "LH", "vertex", "position", "rotation", "rotation_order", "K"]),
+            kids, max_size=5), max_leaves=20)),
+), st.sampled_from(["json", "csv"]))
+def test_fuzzed_keypoint_files_give_a_table_or_a_clear_error(text, kind):
+    FUZZ_COUNT["readers"] += 1
+    parse = keypoints_io.parse_json if kind == "json" else keypoints_io.parse_csv
+    try:
+        table = parse(text, file=f"fuzz.{kind}")
+    except UsdSmileError as exc:
+        assert str(exc).startswith(f"fuzz.{kind}")
+        assert "\n" not in str(exc)
+    else:
+        assert table.labels
+
+
+_HERO_LINES = (SAMPLES / "hero.usda").read_text().splitlines()
+_MUTABLE = [i for i, l in enumerate(_HERO_LINES) if len(l) < 400]
+
+
+@settings(max_examples=60, deadline=10000, suppress_health_check=[HealthCheck.too_slow,
+                                                                   HealthCheck.function_scoped_fixture])
+@given(st.lists(st.tuples(st.sampled_from(_MUTABLE), st.sampled_from(
+    ["delete", "nan", "huge", "garbage", "truncate", "dup", "type"])), min_size=1, max_size=4),
+    st.integers(0, 10_000))
+def test_mutated_samples_never_crash_never_write(tmp_path_factory, mutations, seed):
+    FUZZ_COUNT["assets"] += 1
+    lines = list(_HERO_LINES)
+    rng = random.Random(seed)
+    for index, how in mutations:
+        if index >= len(lines):
+            continue
+        line = lines[index]
+        if how == "delete":
+            lines[index] = ""
+        elif how == "nan":
+            lines[index] = line.replace("1", "nan", 1)
+        elif how == "huge":
+            lines[index] = line.replace("0.", "1e300", 1)
+        elif how == "garbage":
+            lines[index] = line[: rng.randrange(len(line) + 1)] + "%$#@{"
+        elif how == "truncate":
+            lines = lines[:index]
+            break
+        elif how == "dup":
+            lines.insert(index, line)
+        elif how == "type":
+            lines[index] = line.replace("SmileKeyPoint", "SmileKeyPointX").replace("Mesh", "Cube")
+    folder = tmp_path_factory.mktemp("mut")
+    asset = folder / "mutant.usda"
+    asset.write_text("\n".join(lines))
+    before = digest(asset)
+    from usdsmile import validation
+    from usdsmile.transfer import transfer
+
+    report = validation.validate_paths([str(asset)])
+    assert report is not None
+    try:
+        transfer(SAMPLES / "hero.usda", asset, "knowing", out=folder / "out.usda", mesh=False)
+    except UsdSmileError as exc:
+        assert "\n" not in str(exc)
+    assert digest(asset) == before
+
+
+def test_report_fuzz_case_counts(capsys):
+    # runs last in this module: says how many fuzz cases ran
+    with capsys.disabled():
+        print(f"\nfuzz cases: {FUZZ_COUNT['readers']} key-point files, {FUZZ_COUNT['assets']} mutated assets")
+    assert FUZZ_COUNT["readers"] >= 400 and FUZZ_COUNT["assets"] >= 60
+
+
+def test_a_full_disk_is_a_clear_error_and_the_original_stays(hero, villain, monkeypatch, capsys):
+    import errno
+    import shutil
+
+    from usdsmile.cli import main
+
+    original = villain.read_bytes()
+
+    def no_space(src, dst, *a, **k):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(shutil, "copyfile", no_space)
+    assert main(["transfer", str(hero), str(villain), "--smile", "knowing"]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("villain.usda: could not write: No space left on device")
+    assert villain.read_bytes() == original
+    assert [p for p in villain.parent.iterdir() if p.name.startswith(".villain.")] == []
