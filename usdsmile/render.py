@@ -51,7 +51,7 @@ BACKGROUND = (0.16, 0.17, 0.20)
 TEXT = (0.95, 0.95, 0.95)
 CMAP = "viridis"  # no magenta in it
 
-MARKER_RADIUS = 0.035  # in ES
+MARKER_RADIUS = 0.045  # in ES
 AXIS_LENGTH = 0.6  # in ES
 
 
@@ -348,7 +348,11 @@ def _draw_panel(plotter, panel: Panel, font: int, show_labels: bool, title: str 
             origin = panel.keypoints.get(ORIGIN, np.zeros(3))
             all_labels = [l for l, p in panel.keypoints.items()
                           if (np.asarray(p) - origin) @ towards_camera > -LABEL_DEPTH]
-            plotter.add_point_labels(np.array([panel.keypoints[l] for l in all_labels]), all_labels,
+            # beside the marker (to its right, seen from the camera), not over it
+            right = np.cross((0.0, 1.0, 0.0), towards_camera)
+            right = right / (np.linalg.norm(right) or 1.0)
+            shift = right * MARKER_RADIUS * 1.4 + np.array([0.0, 1.0, 0.0]) * MARKER_RADIUS * 0.3
+            plotter.add_point_labels(np.array([panel.keypoints[l] for l in all_labels]) + shift, all_labels,
                                      font_size=max(6, font - 2), text_color=TEXT, shape_color=(0.1, 0.1, 0.1),
                                      shape_opacity=0.45, show_points=False, always_visible=True,
                                      margin=1, bold=False, reset_camera=False)
