@@ -167,3 +167,22 @@ def test_a_full_disk_is_a_clear_error_and_the_original_stays(hero, villain, monk
     assert err.endswith("villain.usda: could not write: No space left on device")
     assert villain.read_bytes() == original
     assert [p for p in villain.parent.iterdir() if p.name.startswith(".villain.")] == []
+
+
+def test_relative_asset_paths_stay_relative_after_edits(hero, villain, tmp_path):
+    from pxr import Sdf
+
+    (tmp_path / "tex").mkdir()
+    (tmp_path / "tex" / "skin.png").write_bytes(b"\x89PNG")
+    layer = Sdf.Layer.FindOrOpen(str(villain))
+    prim = layer.GetPrimAtPath("/Villain/Face")
+    attr = Sdf.AttributeSpec(prim, "primvars:skinTexture", Sdf.ValueTypeNames.Asset)
+    attr.default = Sdf.AssetPath("./tex/skin.png")
+    layer.Save()
+    from usdsmile.transfer import transfer
+
+    transfer(hero, villain, "knowing", mesh=False)
+    transfer(hero, villain, "paper_table4", mesh=False, out=tmp_path / "over.usda")
+    text = villain.read_text()
+    assert "@./tex/skin.png@" in text
+    assert "@./villain.usda@" in (tmp_path / "over.usda").read_text()
