@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import digest, run_cli
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from usdsmile import bake as bk
 from usdsmile import frame as face_frame
@@ -270,6 +272,37 @@ def test_the_transfers_blend_shape_is_reused_not_duplicated(tmp_path, samples, v
         skelio.shape_path("/Villain/Face", "knowing")]
     baked = skelio.read_blend_shape(stage, "/Villain/Face", "knowing", n)
     assert np.abs(baked - transferred).max() < 1e-6 * face_size(villain)
+
+
+# ---------------------------------------------------------------- rotation maths
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-3.1, 3.1), min_size=3, max_size=3), st.floats(0, 1))
+def test_numpy_rotation_helpers_match_scipy(v, w):
+    from scipy.spatial.transform import Rotation
+
+    v = np.asarray(v)
+    r = bk._from_rotvec(v)[0]
+    assert np.allclose(r, Rotation.from_rotvec(v).as_matrix(), atol=1e-12)
+    q = bk.quat_from_matrix(r)[0]
+    ref = Rotation.from_rotvec(v).as_quat()  # x, y, z, w
+    ref = np.r_[ref[3], ref[:3]] * (1 if ref[3] >= 0 else -1)
+    assert np.allclose(q, ref, atol=1e-9) or np.isclose(abs(q[0]), 0, atol=1e-9)
+    assert np.allclose(bk._from_rotvec(w * bk._rotvec(r))[0], Rotation.from_rotvec(w * Rotation.from_matrix(r).as_rotvec()).as_matrix(), atol=1e-9)
+
+
+def test_a_warm_usd_bake_loads_no_scipy(tmp_path, hero):
+    bk.bake(hero, "knowing", out=tmp_path / "warmup.usda")  # fills the basis cache
+    code = ("import sys; from usdsmile import bake; "
+            f"bake.bake({str(hero)!r}, 'knowing', out={str(tmp_path / 'w.usda')!r}); "
+            "print([m for m in sys.modules if m.startswith('scipy')])")
+    import subprocess
+    import sys
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(bk.__file__).parent.parent)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
 
 
 # ---------------------------------------------------------------- keypoints

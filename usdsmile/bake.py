@@ -113,16 +113,59 @@ def parse_pivot(text: str | None, rig: FaceRig) -> np.ndarray:
                      f"or X,Y,Z in the face frame, got {text!r}")
 
 
+def quat_from_matrix(r) -> np.ndarray:
+    """(f, 3, 3) column-vector rotations -> (f, 4) unit quaternions (w, x, y, z), w >= 0
+    (Shepperd's method: the largest of w, x, y, z is found first, for accuracy)."""
+    m = np.asarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
+    cases = np.stack([m00 + m11 + m22, m00, m11, m22], axis=1).argmax(axis=1)
+    q = np.empty((len(m), 4))
+    for case in range(4):
+        i = np.nonzero(cases == case)[0]
+        if not len(i):
+            continue
+        a = m[i]
+        if case == 0:
+            w = np.sqrt(np.maximum(1 + a[:, 0, 0] + a[:, 1, 1] + a[:, 2, 2], 0)) / 2
+            q[i] = np.c_[w, (a[:, 2, 1] - a[:, 1, 2]) / (4 * w), (a[:, 0, 2] - a[:, 2, 0]) / (4 * w),
+                         (a[:, 1, 0] - a[:, 0, 1]) / (4 * w)]
+        elif case == 1:
+            x = np.sqrt(np.maximum(1 + a[:, 0, 0] - a[:, 1, 1] - a[:, 2, 2], 0)) / 2
+            q[i] = np.c_[(a[:, 2, 1] - a[:, 1, 2]) / (4 * x), x, (a[:, 0, 1] + a[:, 1, 0]) / (4 * x),
+                         (a[:, 0, 2] + a[:, 2, 0]) / (4 * x)]
+        elif case == 2:
+            y = np.sqrt(np.maximum(1 - a[:, 0, 0] + a[:, 1, 1] - a[:, 2, 2], 0)) / 2
+            q[i] = np.c_[(a[:, 0, 2] - a[:, 2, 0]) / (4 * y), (a[:, 0, 1] + a[:, 1, 0]) / (4 * y), y,
+                         (a[:, 1, 2] + a[:, 2, 1]) / (4 * y)]
+        else:
+            z = np.sqrt(np.maximum(1 - a[:, 0, 0] - a[:, 1, 1] + a[:, 2, 2], 0)) / 2
+            q[i] = np.c_[(a[:, 1, 0] - a[:, 0, 1]) / (4 * z), (a[:, 0, 2] + a[:, 2, 0]) / (4 * z),
+                         (a[:, 1, 2] + a[:, 2, 1]) / (4 * z), z]
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    return np.where(q[:, :1] < 0, -q, q)
+
+
 def _rotvec(r: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
+    """A column rotation (3, 3) -> its rotation vector (axis * angle, radians)."""
+    q = quat_from_matrix(r)[0]
+    w, v = q[0], q[1:]
+    s = np.linalg.norm(v)
+    return 2.0 * v if s < 1e-12 else v / s * 2.0 * np.arctan2(s, w)
 
-    return Rotation.from_matrix(r).as_rotvec()
 
-
-def _from_rotvec(v: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_rotvec(np.asarray(v, dtype=np.float64).reshape(-1, 3)).as_matrix()
+def _from_rotvec(v) -> np.ndarray:
+    """(f, 3) rotation vectors -> (f, 3, 3) column rotations (Rodrigues)."""
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    theta = np.linalg.norm(v, axis=1)
+    small = theta < 1e-12
+    k = v / np.where(small, 1.0, theta)[:, None]
+    kx = np.zeros((len(v), 3, 3))
+    kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    kx -= np.swapaxes(kx, 1, 2)
+    s, c = np.sin(theta)[:, None, None], (1 - np.cos(theta))[:, None, None]
+    r = np.eye(3) + s * kx + c * kx @ kx
+    r[small] = np.eye(3)
+    return r
 
 
 def per_segment_rotations(tl: timing.Timeline, rotvecs: dict) -> np.ndarray:
@@ -178,7 +221,7 @@ def gaze_rotations(tl: timing.Timeline, centre, neutral_pupil, smiling_pupils: d
 
 def euler_angles(rotations: np.ndarray, order: str = "XYZ") -> np.ndarray:
     """(f, 3, 3) column rotations -> (f, 3) degrees (Rx, Ry, Rz) in ``order`` (USD rotateXYZ sense)."""
-    from scipy.spatial.transform import Rotation
+    from scipy.spatial.transform import Rotation  # keypoints only: the USD bakes load no scipy
 
     angles = Rotation.from_matrix(rotations).as_euler(order.lower(), degrees=True)  # extrinsic
     out = np.zeros_like(angles)
@@ -204,10 +247,7 @@ def _rotation_into(space, rot_row: np.ndarray, *, what: str, prim: str | None = 
 
 def _quats_wxyz(rot_row: np.ndarray) -> np.ndarray:
     """(f, 3, 3) row-vector rotations -> (f, 4) quaternions (w, x, y, z) as USD wants them."""
-    from scipy.spatial.transform import Rotation
-
-    xyzw = Rotation.from_matrix(np.swapaxes(rot_row, 1, 2)).as_quat()
-    return np.c_[xyzw[:, 3], xyzw[:, :3]]
+    return quat_from_matrix(np.swapaxes(rot_row, 1, 2))
 
 
 def _point_into(space, p) -> np.ndarray:
