@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -57,8 +58,12 @@ def gl_problem() -> str | None:
         return "off-screen GL probe timed out"
     if proc.returncode == 0 and "ok" in proc.stdout:
         return None
-    lines = [l for l in (proc.stderr or proc.stdout).splitlines() if l.strip() and "X server" not in l]
+    text = re.sub(r"\x1b\[[0-9;]*m", "", proc.stderr or proc.stdout)
+    lines = [re.sub(r"^.*\b(WARN|ERR)\|\s*", "", l) for l in text.splitlines()
+             if l.strip() and "X server" not in l]
     why = lines[-1] if lines else f"exit code {proc.returncode}"
+    if proc.returncode < 0:
+        why = f"killed by signal {-proc.returncode} ({why})"
     return (f"no off-screen OpenGL context (EGL/OSMesa): {why[:200]}; "
             "on Debian install libegl1 and libgl1-mesa-dri")
 
@@ -479,3 +484,36 @@ def test_unposed_smile_differs_from_posed():
     assert np.abs(posed.points - flat.points).max() > 0.05  # geometry: turned about O
     np.testing.assert_allclose(np.linalg.norm(posed.points, axis=1), np.linalg.norm(flat.points, axis=1),
                                atol=1e-9)  # a rigid turn about O
+
+
+@pytest.mark.gl
+def test_when_openimageio_has_no_font_then_vtk_draws_the_tile_labels(gl, tmp_path, monkeypatch):
+    from usdsmile import contact, render
+
+    monkeypatch.setattr(contact, "font", lambda: None)
+    out = tmp_path / "sheet.png"
+    result = render.inspect(SAMPLES / "hero.usda", smile="all", out=out, size=(480, 270))
+    assert any("no font" in w for w in result.warnings)
+    img = read(out)
+    assert img.shape == (270, 480, 3)
+    assert_not_blank(img)
+    # no label bands: the tiles start at the top, each with VTK's title in its corner
+    assert (img[:30, :150].max(axis=-1) > 0.5).sum() > 20
+
+
+def test_without_any_off_screen_gl_library_inspect_says_what_to_install(monkeypatch, tmp_path):
+    import ctypes
+
+    from usdsmile import render
+    from usdsmile.errors import OutputError
+
+    def no_library(name, *a, **k):
+        raise OSError(f"{name}: cannot open shared object file")
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(ctypes, "CDLL", no_library)
+    monkeypatch.setattr(sys, "platform", "linux")
+    with pytest.raises(OutputError, match="libegl1 libgl1-mesa-dri"):
+        render.inspect(SAMPLES / "hero.usda", out=tmp_path / "x.png")
+    assert not (tmp_path / "x.png").exists()

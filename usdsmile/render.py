@@ -497,6 +497,25 @@ def has_display(environ: Mapping[str, str] | None = None) -> bool:
     return bool(env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"))
 
 
+def offscreen_gl_problem() -> str | None:
+    """Why an off-screen render cannot work here (Linux without a display, and neither
+    libEGL nor libOSMesa loadable, where VTK would crash), or None. A cheap check, not
+    a guarantee: the tests probe for real in a subprocess."""
+    import ctypes
+    import sys
+
+    if not sys.platform.startswith("linux") or has_display():
+        return None
+    for lib in ("libEGL.so.1", "libEGL.so", "libOSMesa.so.8", "libOSMesa.so"):
+        try:
+            ctypes.CDLL(lib)
+            return None
+        except OSError:
+            continue
+    return ("no off-screen OpenGL: neither libEGL nor libOSMesa can be loaded "
+            "(on Debian: apt-get install libegl1 libgl1-mesa-dri)")
+
+
 def frame_paths(out: str | os.PathLike, frames: int) -> list[Path]:
     """``turn.png`` -> ``turn.0001.png`` ...; a ``%04d`` in the name is used as given."""
     out = str(out)
@@ -609,6 +628,10 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
     for target in targets:
         contact.check_output(target)
 
+    if not interactive and (problem := offscreen_gl_problem()):
+        from .errors import OutputError
+
+        raise OutputError(problem)
     result = InspectResult(interactive=interactive)
     face = load_face(face_path)
     other = load_face(compare) if compare is not None else None
