@@ -101,12 +101,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"generated {len(files)} assets in {time.perf_counter() - t:.1f} s under {folder}")
         floor(files[:20])  # warm the file cache and the schema registry for both loops
         t_floor, rigs = best(lambda: floor(files), args.repeat)
-        t_val, result = best(lambda: validate_paths([os.fspath(folder)]), args.repeat)
+        t_one, _ = best(lambda: validate_paths([os.fspath(folder)], jobs=1), args.repeat)
+        t_val, result = best(lambda: validate_paths([os.fspath(folder)], jobs=0), args.repeat)
         n = len(files)
         ratio = t_val / t_floor
+        print(f"validate --jobs 1 (one process):                 {n / t_one:8.1f} assets/s "
+              f"({1e3 * t_one / n:.3f} ms/asset, ratio {t_one / t_floor:.2f})")
         print(f"floor    (Usd.Stage.Open + traverse for SmileRig): {n / t_floor:8.1f} assets/s "
               f"({1e3 * t_floor / n:.3f} ms/asset, {rigs} rigs)")
-        print(f"validate (every rule, {len(result.rules)} rules):           {n / t_val:8.1f} assets/s "
+        print(f"validate (default --jobs: {os.cpu_count()} CPUs, {len(result.rules)} rules):  {n / t_val:8.1f} assets/s "
               f"({1e3 * t_val / n:.3f} ms/asset, {result.errors} errors, {result.warnings} warnings, "
               f"{result.failed} failing assets)")
         print(f"ratio validate / floor: {ratio:.2f}  (goal <= {args.goal})")

@@ -1439,22 +1439,65 @@ def _walk(top: str, problems: list[AssetResult]) -> list[str]:
 
 def validate_paths(paths: Iterable[str], rules: Sequence[type[Rule]] | None = None, *,
                    strict: bool = False, tol: Tolerances = TOLERANCES,
-                   progress: Callable[[AssetResult], None] | None = None) -> Result:
-    """Validate every asset that ``paths`` names; the :class:`Result` lists them sorted by file."""
+                   progress: Callable[[AssetResult], None] | None = None,
+                   jobs: int | None = None) -> Result:
+    """Validate every asset that ``paths`` names; the :class:`Result` lists them sorted by file.
+
+    ``jobs``: worker processes; ``None``/1 checks in this process, ``0`` means one per
+    CPU once there are at least ``PARALLEL_MIN_FILES`` files (what ``usdsmile validate``
+    does by default). Workers start from a fresh forkserver, never a fork of a
+    process that already ran USD's threads; as with any multiprocessing, a calling
+    script needs the ``if __name__ == "__main__":`` guard.
+    """
     rules = tuple(rules or RULES)
     names = tuple(r.name for r in rules)
     files, problems = collect(paths)
     for p in problems:
         p.rules = names
     results = list(problems)
-    with quiet_usd():
-        for f in files:
-            res = validate_file(f, rules, tol)
+    if jobs == 0:
+        jobs = min(os.cpu_count() or 1, 8) if len(files) >= PARALLEL_MIN_FILES else 1
+    jobs = 1 if jobs is None else jobs
+    jobs = max(1, min(int(jobs), len(files) or 1))
+    if jobs == 1:
+        with quiet_usd():
+            for f in files:
+                res = validate_file(f, rules, tol)
+                results.append(res)
+                if progress is not None:
+                    progress(res)
+    else:
+        for res in _validate_parallel(files, rules, tol, jobs):
             results.append(res)
             if progress is not None:
                 progress(res)
     results.sort(key=lambda r: r.file)
     return Result(results, names, strict)
+
+
+#: below this many files validation stays in one process (a worker costs ~0.3 s to start)
+PARALLEL_MIN_FILES = 200
+
+
+def _validate_chunk(job: tuple[list[str], tuple[str, ...], Tolerances]) -> list[AssetResult]:
+    files, rule_names, tol = job
+    rules = [RULES_BY_NAME[n] for n in rule_names]
+    with quiet_usd():
+        return [validate_file(f, rules, tol) for f in files]
+
+
+def _validate_parallel(files: list[str], rules, tol: Tolerances, jobs: int):
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload(["usdsmile.validation"])
+    size = max(8, len(files) // (jobs * 4))
+    chunks = [files[i:i + size] for i in range(0, len(files), size)]
+    names = tuple(r.name for r in rules)
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        for chunk in pool.map(_validate_chunk, [(c, names, tol) for c in chunks]):
+            yield from chunk
 
 
 class quiet_usd:

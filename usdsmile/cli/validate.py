@@ -30,6 +30,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--list-rules", action="store_true", help="list the rules (name, severity, category, "
                                                               "description) and exit")
     p.add_argument("-q", "--quiet", action="store_true", help="text report: print the summary line only")
+    p.add_argument("-j", "--jobs", type=int, default=0, metavar="N",
+                   help="worker processes (default 0: one per CPU from 200 assets on; 1: no workers)")
     p.set_defaults(func=run)
 
 
@@ -56,7 +58,10 @@ def run(args) -> int:
         except OutputError as exc:
             print(f"usdsmile validate: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
-    result = validation.validate_paths(args.paths, rules, strict=args.strict)
+    if args.jobs < 0:
+        print("usdsmile validate: error: --jobs must be >= 0", file=sys.stderr)
+        return EXIT_USAGE
+    result = validation.validate_paths(args.paths, rules, strict=args.strict, jobs=args.jobs)
     if getattr(args, "debug", False) and validation.quiet_usd.captured:
         sys.stderr.write(validation.quiet_usd.captured)
     if args.junit:
