@@ -81,6 +81,26 @@ def make_face(levels: int, folder: Path) -> tuple[Path, int]:
     return path, len(face.points)
 
 
+PHASES = r"""
+import json, sys, time
+from usdsmile import bake, shapes, usdio
+asset, out = sys.argv[1], sys.argv[2]
+t = {}
+t0 = time.perf_counter()
+stage = usdio.open_stage(asset); rig = usdio.read_rig(stage); mesh = usdio.read_mesh(stage, rig.mesh)
+t["open+read mesh"] = time.perf_counter() - t0; t0 = time.perf_counter()
+b = shapes.basis(rig, mesh.points, mesh.triangles)
+t["basis (cache hit)"] = time.perf_counter() - t0; t0 = time.perf_counter()
+off = shapes.mesh_offsets(rig, rig.smiles["knowing"], b)
+t["mesh_offsets"] = time.perf_counter() - t0; t0 = time.perf_counter()
+shapes.sparse_offsets(off, shapes.face_size(rig))
+t["sparse_offsets"] = time.perf_counter() - t0; t0 = time.perf_counter()
+bake.bake(asset, "knowing", out=out)
+t["whole bake in-process"] = time.perf_counter() - t0
+print(json.dumps(t))
+"""
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--levels", type=int, nargs="+", default=[5, 6])
@@ -118,6 +138,11 @@ def main(argv=None) -> int:
                 mb = r["bytes"] / 1e6 if r["bytes"] else float("nan")
                 print(f"{n:>9} {what:>7} {r['seconds']:>8.2f} {r['seconds'] / floor_s:>8.2f} {r['peak_mb']:>8.0f} "
                       f"{mb:>8.1f} {(r['bytes'] or 0) / floor_b:>8.2f}  {goals[what]}")
+            proc = subprocess.run([sys.executable, "-c", PHASES, str(asset), str(tmp / "phases.usdc")],
+                                  capture_output=True, text=True, env=cache_env)
+            if proc.returncode == 0:
+                print(f"{n:>9} phases (warm, in one process): " + ", ".join(
+                    f"{k} {v:.2f}s" for k, v in json.loads(proc.stdout).items()))
             sys.stdout.flush()
     return 0
 

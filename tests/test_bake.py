@@ -410,17 +410,59 @@ def test_library_flags_are_checked_before_the_asset_is_opened(tmp_path):
 # ---------------------------------------------------------------- optional real client
 
 
+BLENDER_PROBE = r"""
+import json, sys, bpy
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.wm.usd_import(filepath=sys.argv[1])
+scene = bpy.context.scene
+out = {"version": bpy.app.version_string, "fps": scene.render.fps,
+       "range": [scene.frame_start, scene.frame_end], "objects": {}, "values": {}}
+for o in bpy.data.objects:
+    keys = o.data.shape_keys if o.type == "MESH" else None
+    out["objects"][o.name] = {"type": o.type, "keys": list(keys.key_blocks.keys()) if keys else [],
+                              "animated": bool(keys and keys.animation_data and keys.animation_data.action),
+                              "modifiers": [m.type for m in getattr(o, "modifiers", [])]}
+    if keys:
+        for f in json.loads(sys.argv[2]):
+            scene.frame_set(f)
+            out["values"].setdefault(o.name, {})[str(f)] = {k.name: k.value for k in keys.key_blocks}
+print("PROBE" + json.dumps(out))
+"""
+
+
+def _python_with_bpy() -> str | None:
+    """This interpreter if it has bpy, else $USDSMILE_BPY_PYTHON (a separate venv: bpy
+    bundles its own USD, kept out of this process)."""
+    import importlib.util
+    import os
+    import sys
+
+    if importlib.util.find_spec("bpy") is not None:
+        return sys.executable
+    return os.environ.get("USDSMILE_BPY_PYTHON") or None
+
+
 @pytest.mark.optional_client
-def test_blender_imports_the_blend_shape_as_an_animated_shape_key(hero_bakes, tmp_path):
-    bpy = pytest.importorskip("bpy", reason="Blender's bpy module is not installed (pip install bpy)")
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.wm.usd_import(filepath=str(hero_bakes["skel"].written[0]))
-    meshes = [o for o in bpy.data.objects if o.type == "MESH" and o.data.shape_keys]
-    assert meshes, "no mesh with shape keys was imported"
-    keys = meshes[0].data.shape_keys
-    assert "knowing" in [k.name for k in keys.key_blocks]
-    apex = hero_bakes["skel"].segments[0]["apex"]
-    bpy.context.scene.frame_set(1)
-    assert keys.key_blocks["knowing"].value == pytest.approx(0.0, abs=1e-4)
-    bpy.context.scene.frame_set(apex)
-    assert keys.key_blocks["knowing"].value == pytest.approx(1.0, abs=1e-4)
+def test_blender_imports_the_blend_shape_as_an_animated_shape_key(hero_bakes):
+    import subprocess
+
+    python = _python_with_bpy()
+    if python is None:
+        pytest.skip("Blender's bpy is not installed (pip install bpy, or set USDSMILE_BPY_PYTHON "
+                    "to a Python that has it)")
+    result = hero_bakes["skel"]
+    apex, hold_end = result.segments[0]["apex"], result.segments[0]["hold_end"]
+    frames = [1, apex, hold_end, 48]
+    proc = subprocess.run([python, "-c", BLENDER_PROBE, result.written[0], json.dumps(frames)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    probe = json.loads(proc.stdout.split("PROBE", 1)[1])
+    face = probe["objects"]["Face"]
+    assert "knowing" in face["keys"] and face["animated"]
+    assert "ARMATURE" in face["modifiers"]  # the head joint came along
+    assert probe["fps"] == 24 and probe["range"] == [1, 48]
+    values = probe["values"]["Face"]
+    assert values["1"]["knowing"] == pytest.approx(0.0, abs=1e-6)
+    assert values[str(apex)]["knowing"] == pytest.approx(1.0, abs=1e-6)
+    assert values[str(hold_end)]["knowing"] == pytest.approx(1.0, abs=1e-6)
+    assert values["48"]["knowing"] == pytest.approx(0.0, abs=1e-6)
