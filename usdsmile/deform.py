@@ -58,11 +58,16 @@ Bases are cached on disk (``cached_basis``) keyed by a hash of everything that d
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import tempfile
 import warnings
+import struct
 import zlib
+import zipfile
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Sequence
@@ -92,7 +97,7 @@ __all__ = [
 Handle = tuple[Sequence[int], Sequence[float]]
 
 #: bump when anything changes the numbers a basis holds (part of the cache key)
-METHOD_VERSION = "usdsmile.deform/biharmonic/1"
+METHOD_VERSION = "usdsmile.deform/biharmonic/2"
 #: free vertices up to which the bi-Laplacian is factorised directly
 DIRECT_MAX_FREE = 60_000
 #: the subdivision-Galerkin solve works on the finest ancestor with at most this many vertices
@@ -248,6 +253,32 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
     pts = _as_points(points)
     n = len(pts)
     tris = _as_triangles(triangles, n)
+    _as_handles(handles, n)  # validate
+    if n > DIRECT_MAX_FREE:
+        hierarchy = _loop_hierarchy(tris, n, REDUCED_TARGET)
+        if hierarchy is not None:
+            used = np.zeros(n, dtype=bool)
+            used[tris.reshape(-1)] = True
+            return _static_via_ancestor(pts, handles, hierarchy, used, _as_handles(handles, n))[0]
+    return _default_static(pts, tris, handles)
+
+
+def _static_via_ancestor(pts: np.ndarray, handles: Sequence[Handle], hierarchy: tuple,
+                         used: np.ndarray, c: sparse.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(fine static (n,), ancestor static (n0,)) of the default mask through the ancestor."""
+    levels, tris_c, n0 = hierarchy
+    c_coarse = c
+    for s_mat in levels:
+        c_coarse = (c_coarse @ s_mat).tocsr()
+    static_c = _coarse_static(pts[:n0], tris_c, c_coarse, handles, n0)
+    return _lift_static(levels, static_c, used), static_c
+
+
+def _default_static(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle]) -> np.ndarray:
+    """``default_static_mask`` computed on this mesh itself."""
+    pts = _as_points(points)
+    n = len(pts)
+    tris = _as_triangles(triangles, n)
     c = _as_handles(handles, n)
     handle_vertices = np.unique(c.indices[c.data != 0])
     used = np.zeros(n, dtype=bool)
@@ -288,7 +319,8 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
 class DeformationBasis:
     """A precomputed linear deformation of one face.
 
-    weights : (n, k) float64, read-only; vertex displacement = weights @ handle displacement.
+    weights : (n, k) float64 (``build_basis``) or float32 (``cached_basis``: what the cache
+        stores), read-only; vertex displacement = weights @ handle displacement.
     static : (n,) bool, read-only; the vertices held still (rows of zeros in ``weights``).
     method : how it was built (``METHOD_VERSION`` plus the solver used).
     key : content hash of the inputs (the cache key).
@@ -300,16 +332,30 @@ class DeformationBasis:
     key: str = field(default="")
 
     def __post_init__(self) -> None:
-        w = np.asarray(self.weights, dtype=np.float64)
+        w = np.asarray(self.weights)
+        w = np.ascontiguousarray(w, dtype=np.float32 if w.dtype == np.float32 else np.float64)
         s = np.asarray(self.static, dtype=bool)
         if w.ndim != 2 or s.shape != (w.shape[0],):
             raise ValueError(f"weights {w.shape} must be (n, k) and static {s.shape} (n,)")
         if not np.all(np.isfinite(w)):
             raise ValueError("deformation weights hold NaN or inf")
+        self._freeze(w, s)
+
+    def _freeze(self, w: np.ndarray, s: np.ndarray) -> None:
         w.flags.writeable = False
         s.flags.writeable = False
         object.__setattr__(self, "weights", w)
         object.__setattr__(self, "static", s)
+
+    @classmethod
+    def _trusted(cls, weights: np.ndarray, static: np.ndarray, method: str, key: str) -> "DeformationBasis":
+        """Without the finiteness scan: for arrays checked before they were stored
+        (a cache hit whose checksum matched)."""
+        basis = cls.__new__(cls)
+        object.__setattr__(basis, "method", method)
+        object.__setattr__(basis, "key", key)
+        basis._freeze(weights, static)
+        return basis
 
     @property
     def n_vertices(self) -> int:
@@ -326,17 +372,59 @@ class DeformationBasis:
             raise ValueError(f"handle_displacements must have shape ({self.n_handles}, 3), got {d.shape}")
         if not np.all(np.isfinite(d)):
             raise ValueError("handle_displacements hold NaN or inf")
-        return self.weights @ d
+        if self.weights.dtype == np.float64:
+            with _serial_blas():
+                return self.weights @ d
+        # float32 weights: one float32 product with d split into its float32 part and the
+        # rest, so a handle row (exactly e_j in float32) reproduces d to float64 precision,
+        # and no float64 copy of the weights is made
+        hi = d.astype(np.float32)
+        lo = (d - hi).astype(np.float32)
+        with _serial_blas():  # memory-bound; threaded sgemm stalls on a loaded machine
+            both = self.weights @ np.concatenate([hi, lo], axis=1)
+        m = d.shape[1]
+        return np.add(both[:, :m], both[:, m:], dtype=np.float64)
+
+
+@contextmanager
+def _serial_blas():
+    """OpenBLAS single-threaded for the duration (SuperLU's supernode kernels are tiny: on the
+    2-core bench machine under load, threaded OpenBLAS made the 27k-vertex factorisation and
+    solve 2.5 s instead of 1.0 s).  A no-op where the library or /proc is not found."""
+    libs = []
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and "/" in line}
+        for path in sorted(paths):
+            lib = ctypes.CDLL(path)
+            for name in ("scipy_openblas{}", "scipy_openblas{}64_", "openblas{}"):
+                get = getattr(lib, name.format("_get_num_threads"), None)
+                put = getattr(lib, name.format("_set_num_threads"), None)
+                if get is not None and put is not None:
+                    get.restype = ctypes.c_int
+                    put.argtypes = [ctypes.c_int]
+                    libs.append((put, int(get())))
+                    break
+    except (OSError, ValueError, IndexError):
+        pass
+    for put, _ in libs:
+        put(1)
+    try:
+        yield
+    finally:
+        for put, count in libs:
+            put(count)
 
 
 def _solve_constrained(q: sparse.spmatrix, c: sparse.spmatrix) -> np.ndarray:
     """min a^T q a subject to c a = I_k, for each of the k columns; returns (m, k)."""
     # q is symmetric positive definite: no pivoting (DiagPivotThresh=0 is 5x faster and
     # fills less than threshold pivoting, measured on a 110k-vertex face)
-    lu = splinalg.splu(sparse.csc_matrix(q), permc_spec="MMD_AT_PLUS_A",
-                       options={"SymmetricMode": True, "DiagPivotThresh": 0.0})
     ct = c.T.toarray()
-    x = lu.solve(ct)
+    with _serial_blas():
+        lu = splinalg.splu(sparse.csc_matrix(q), permc_spec="MMD_AT_PLUS_A",
+                           options={"SymmetricMode": True, "DiagPivotThresh": 0.0})
+        x = lu.solve(ct)
     s = c @ x
     s = 0.5 * (s + s.T)
     cond = np.linalg.cond(s)
@@ -351,11 +439,13 @@ def _solve_constrained(q: sparse.spmatrix, c: sparse.spmatrix) -> np.ndarray:
     return a
 
 
-def _subdivision_levels(triangles: np.ndarray, n: int, target: int) -> list[sparse.csr_matrix] | None:
-    """Loop subdivision matrices from the mesh down to <= target vertices, finest first.
+def _loop_hierarchy(triangles: np.ndarray, n: int, target: int
+                    ) -> tuple[list[sparse.csr_matrix], np.ndarray, int] | None:
+    """Loop subdivision matrices from the mesh down to its finest ancestor of <= target vertices.
 
-    Returns ``[S_L (n, n_L-1), ..., S_1 (n_1, n_0)]`` with n_0 <= target, or None when the
-    mesh is not (combinatorially) a ``meshops.loop_subdivide`` result that deep.
+    Returns ``([S_L (n, n_L-1), ..., S_1 (n_1, n_0)], ancestor triangles, n_0)``, finest first,
+    or None when the mesh is not (combinatorially) a ``meshops.loop_subdivide`` result that
+    deep (or is already small).
     """
     mats: list[sparse.csr_matrix] = []
     tris, count = triangles, n
@@ -366,42 +456,156 @@ def _subdivision_levels(triangles: np.ndarray, n: int, target: int) -> list[spar
         tris, coarse = parent
         mats.append(loop_subdivision_matrix(tris, coarse))
         count = coarse
-    return mats or None
+    if not mats:
+        return None
+    return mats, tris, count
+
+
+def _subdivision_levels(triangles: np.ndarray, n: int, target: int) -> list[sparse.csr_matrix] | None:
+    """``[S_L, ..., S_1]`` of ``_loop_hierarchy`` (finest first), or None."""
+    hierarchy = _loop_hierarchy(triangles, n, target)
+    return None if hierarchy is None else hierarchy[0]
+
+
+def _prolongate(levels: list[sparse.csr_matrix], coarse: np.ndarray) -> np.ndarray:
+    """``S_L ... S_1 @ coarse`` (levels finest first)."""
+    out = coarse
+    for s_mat in reversed(levels):
+        out = s_mat @ out
+    return out
+
+
+def _biharmonic_system(pts: np.ndarray, tris: np.ndarray, free: np.ndarray
+                       ) -> tuple[sparse.csc_matrix, np.ndarray]:
+    """``Q + alpha R`` on the free vertices (csc) and their indices: the direct solve's matrix."""
+    n = len(pts)
+    stiffness, mass = cotangent_laplacian(pts, tris)
+    used = np.zeros(n, dtype=bool)
+    used[tris.reshape(-1)] = True
+    mass_floor = 1e-12 * float(mass[used].mean())
+    inv_mass = 1.0 / np.maximum(mass, mass_floor)
+    half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
+    idx = np.nonzero(free)[0]
+    g = half.tocsc()[:, idx]
+    q = (g.T @ g).tocsc()
+    reg = mass[idx]
+    alpha = REGULARISER * float(q.diagonal().mean()) / max(float(reg.mean()), 1e-300)
+    return (q + sparse.diags(alpha * reg)).tocsc(), idx
+
+
+def _coarse_static(pts_c: np.ndarray, tris_c: np.ndarray, c_coarse: sparse.csr_matrix,
+                   handles: Sequence[Handle], n0: int) -> np.ndarray:
+    """The default static mask computed on the ancestor (n0,) bool."""
+    if all(np.max(np.atleast_1d(np.asarray(idx))) < n0 for idx, _ in handles):
+        coarse_handles = handles  # the key points are ancestor vertices (the usual case)
+    else:  # a handle on a finer vertex: bind it to the ancestor through its subdivision row
+        c_coarse = c_coarse.tocsr()
+        coarse_handles = [(c_coarse.indices[c_coarse.indptr[j]:c_coarse.indptr[j + 1]],
+                           c_coarse.data[c_coarse.indptr[j]:c_coarse.indptr[j + 1]])
+                          for j in range(c_coarse.shape[0])]
+    return _default_static(pts_c, tris_c, coarse_handles)
+
+
+def _lift_static(levels: list[sparse.csr_matrix], static_c: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """Fine static mask: unused vertices and those whose subdivision rows touch only
+    static ancestor vertices (all Loop weights are positive, so a zero is exact)."""
+    touch = _prolongate(levels, (~static_c).astype(np.float64))
+    return ~used | (touch == 0.0)
 
 
 def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],
                 static: np.ndarray | None = None, *, method: str = "biharmonic",
-                reduced: bool | None = None) -> DeformationBasis:
+                reduced: bool | str | None = None) -> DeformationBasis:
     """Precompute the deformation of a face.
 
     points : (n, 3) float64 in the face frame; triangles : (t, 3) int;
     handles : k pairs ``(vertex_indices, weights)``; static : (n,) bool or None for
-    ``default_static_mask``.  ``reduced`` forces (True) or forbids (False) the
-    Galerkin-reduced solve; None chooses it above ``DIRECT_MAX_FREE`` free vertices.
-    Returns a DeformationBasis with weights (n, k).  Raises ValueError on bad shapes,
+    ``default_static_mask``.  ``reduced`` picks the solver for a ``loop_subdivide`` mesh:
+    ``"coarse"`` solves on its ancestor of at most ``REDUCED_TARGET`` vertices and
+    prolongates (the default above ``DIRECT_MAX_FREE`` free vertices), True the
+    subdivision-Galerkin solve with the fine mesh's energy (slow at 1M vertices), False
+    the direct solve; None chooses.
+    Returns a DeformationBasis with weights (n, k) float64.  Raises ValueError on bad shapes,
     dependent handles, or a non-finite result.
     """
     if method not in _METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {_METHODS}")
+    if reduced not in (None, True, False, "coarse", "galerkin"):
+        raise ValueError(f"reduced must be None, True, False or 'coarse', got {reduced!r}")
+    if reduced == "galerkin":
+        reduced = True
     pts = _as_points(points)
     n = len(pts)
     tris = _as_triangles(triangles, n)
     c = _as_handles(handles, n)
     mask = _as_static(static, n)
-    if mask is None:
-        mask = default_static_mask(pts, tris, handles)
     used = np.zeros(n, dtype=bool)
     used[tris.reshape(-1)] = True
+    hierarchy = None
+    if reduced == "coarse" or (reduced is None and int((used if mask is None else used & ~mask).sum())
+                               > DIRECT_MAX_FREE):
+        hierarchy = _loop_hierarchy(tris, n, REDUCED_TARGET)
+        if reduced == "coarse" and hierarchy is None:
+            raise ValueError("reduced='coarse' needs a mesh made by meshops.loop_subdivide "
+                             f"from a mesh of at most {REDUCED_TARGET} vertices")
+    static_c = None
+    if mask is None:
+        if hierarchy is not None:
+            mask, static_c = _static_via_ancestor(pts, handles, hierarchy, used, c)
+        else:
+            mask = _default_static(pts, tris, handles)
     free = used & ~mask
+    _check_handles_movable(c, free)
+    if hierarchy is not None:
+        weights, solver = _coarse_solve(pts, c, free, hierarchy, static_c)
+    else:
+        weights, solver = _fine_solve(pts, tris, c, free, used, reduced)
+    if not np.all(np.isfinite(weights)):
+        raise ValueError("the deformation basis is not finite (degenerate mesh?)")
+    return DeformationBasis(weights, ~free, f"{METHOD_VERSION}/{solver}")
+
+
+def _check_handles_movable(c: sparse.csr_matrix, free: np.ndarray) -> None:
     for j in range(c.shape[0]):
         row = c.indices[c.indptr[j]:c.indptr[j + 1]]
         vals = c.data[c.indptr[j]:c.indptr[j + 1]]
         if not np.any(free[row] & (vals != 0)):
             raise ValueError(f"handle {j} is bound only to static or unused vertices: it cannot move")
-    stiffness, mass = cotangent_laplacian(pts, tris)
-    mass_floor = 1e-12 * float(mass[used].mean())
-    inv_mass = 1.0 / np.maximum(mass, mass_floor)
-    half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
+
+
+def _coarse_solve(pts: np.ndarray, c: sparse.csr_matrix, free: np.ndarray, hierarchy: tuple,
+                  static_c: np.ndarray | None) -> tuple[np.ndarray, str]:
+    """Biharmonic weights on the ancestor, prolongated: ``w = D S_L ... S_1 a``.
+
+    The ancestor's geometry is the mesh's own first n0 vertices (they are the ancestor's
+    vertices, moved by subdivision or by later edits: they sample the fine surface).  The
+    handle constraints are the fine ones, ``C D S_L ... S_1 a = I``, so they hold exactly on
+    the fine mesh; ancestor vertices static on the fine mesh (or, for the default mask, the
+    ancestor's own default mask) are Dirichlet zeros, and D zeroes the fine static rows.
+    """
+    levels, tris_c, n0 = hierarchy
+    if static_c is None:
+        static_c = ~free[:n0]
+    used_c = np.zeros(n0, dtype=bool)
+    used_c[tris_c.reshape(-1)] = True
+    free_c = used_c & ~static_c
+    c_coarse = (c @ sparse.diags(free.astype(np.float64))).tocsr()
+    for s_mat in levels:
+        c_coarse = (c_coarse @ s_mat).tocsr()
+    _check_handles_movable(c_coarse, free_c)
+    q, idx = _biharmonic_system(pts[:n0], tris_c, free_c)
+    a = _solve_constrained(q, c_coarse[:, idx])
+    coarse = np.zeros((n0, a.shape[1]))
+    coarse[idx] = a
+    weights = _prolongate(levels, coarse)
+    weights[~free] = 0.0
+    return weights, f"coarse:{len(idx)}"
+
+
+def _fine_solve(pts: np.ndarray, tris: np.ndarray, c: sparse.csr_matrix, free: np.ndarray,
+                used: np.ndarray, reduced: bool | None) -> tuple[np.ndarray, str]:
+    """The direct solve, or (``reduced``) the subdivision-Galerkin one, on the mesh itself."""
+    n = len(pts)
     nfree = int(free.sum())
     levels = None
     if reduced or (reduced is None and nfree > DIRECT_MAX_FREE):
@@ -409,47 +613,37 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
         if reduced and levels is None:
             raise ValueError("reduced=True needs a mesh made by meshops.loop_subdivide "
                              f"from a mesh of at most {REDUCED_TARGET} vertices")
-    dfree = sparse.diags(free.astype(np.float64))
-    if levels is not None:
-        # Galerkin in the space of subdivision functions: w = D S_L ... S_1 a
-        g = (half @ dfree).tocsr()
-        q = (g.T @ g).tocsr()
-        reg = sparse.diags(mass * free).tocsr()
-        cq = (c @ dfree).tocsr()
-        for s_mat in levels:
-            st = s_mat.T.tocsr()
-            q = (st @ q @ s_mat).tocsr()
-            reg = (st @ reg @ s_mat).tocsr()
-            cq = (cq @ s_mat).tocsr()
-        live = np.nonzero(reg.diagonal() > 0)[0]
-        q = q[live][:, live]
-        reg = reg[live][:, live]
-        cq = cq[:, live]
-        solver = f"subdivision:{len(live)}"
-    else:
-        idx = np.nonzero(free)[0]
-        sel = sparse.csr_matrix((np.ones(nfree), (idx, np.arange(nfree))), shape=(n, nfree))
-        g = (half @ sel).tocsr()
-        q = (g.T @ g).tocsc()
-        reg = sparse.diags(mass[idx]).tocsc()
-        cq = (c @ sel).tocsr()
-        solver = "direct"
-    diag_q = q.diagonal()
-    diag_r = reg.diagonal()
-    alpha = REGULARISER * float(diag_q.mean()) / max(float(diag_r.mean()), 1e-300)
-    a = _solve_constrained(q + alpha * reg, cq)
-    if levels is not None:
-        coarse = np.zeros((levels[-1].shape[1], a.shape[1]))
-        coarse[live] = a
-        for s_mat in reversed(levels):
-            coarse = s_mat @ coarse
-        weights = coarse * free[:, None]
-    else:
+    if levels is None:
+        q, idx = _biharmonic_system(pts, tris, free)
+        a = _solve_constrained(q, c[:, idx])
         weights = np.zeros((n, c.shape[0]))
         weights[idx] = a
-    if not np.all(np.isfinite(weights)):
-        raise ValueError("the deformation basis is not finite (degenerate mesh?)")
-    return DeformationBasis(weights, ~free, f"{METHOD_VERSION}/{solver}")
+        return weights, "direct"
+    stiffness, mass = cotangent_laplacian(pts, tris)
+    mass_floor = 1e-12 * float(mass[used].mean())
+    inv_mass = 1.0 / np.maximum(mass, mass_floor)
+    half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
+    dfree = sparse.diags(free.astype(np.float64))
+    # Galerkin in the space of subdivision functions: w = D S_L ... S_1 a
+    g = (half @ dfree).tocsr()
+    q = (g.T @ g).tocsr()
+    reg = sparse.diags(mass * free).tocsr()
+    cq = (c @ dfree).tocsr()
+    for s_mat in levels:
+        st = s_mat.T.tocsr()
+        q = (st @ q @ s_mat).tocsr()
+        reg = (st @ reg @ s_mat).tocsr()
+        cq = (cq @ s_mat).tocsr()
+    live = np.nonzero(reg.diagonal() > 0)[0]
+    q = q[live][:, live]
+    reg = reg[live][:, live]
+    cq = cq[:, live]
+    alpha = REGULARISER * float(q.diagonal().mean()) / max(float(reg.diagonal().mean()), 1e-300)
+    a = _solve_constrained(q + alpha * reg, cq)
+    coarse = np.zeros((levels[-1].shape[1], a.shape[1]))
+    coarse[live] = a
+    weights = _prolongate(levels, coarse) * free[:, None]
+    return weights, f"subdivision:{len(live)}"
 
 
 # --------------------------------------------------------------------------- cache
@@ -468,13 +662,34 @@ def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
     return base / "usdsmile"
 
 
+def _digests(buffers: list) -> list[bytes]:
+    """blake2b digests of large buffers, two threads (hashlib releases the GIL)."""
+    def one(buf) -> bytes:
+        return hashlib.blake2b(buf, digest_size=20).digest()
+    if sum(memoryview(b).nbytes for b in buffers) < (8 << 20):
+        return [one(b) for b in buffers]
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(one, buffers))
+
+
+def _halves(array: np.ndarray) -> list[memoryview]:
+    """The bytes of a C-contiguous array in two halves (for two threads)."""
+    raw = memoryview(np.ascontiguousarray(array)).cast("B")
+    half = raw.nbytes // 2
+    return [raw[:half], raw[half:]]
+
+
 def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray | None,
-               method: str, reduced: bool | None) -> str:
+               method: str, reduced: bool | str | None) -> str:
+    # points as float32 (what USD stores; a basis is smooth in them, and float32 halves the
+    # bytes to hash) and triangles as int32: ~60 MB instead of ~130 MB at 1.75M vertices
     h = hashlib.blake2b(digest_size=20)
     h.update(f"{METHOD_VERSION}|{method}|{reduced}|{DIRECT_MAX_FREE}|{REDUCED_TARGET}|"
              f"{STATIC_BAND}|{STATIC_FAR}|{pts.shape}|{tris.shape}|{coo[3]}".encode())
-    h.update(np.ascontiguousarray(pts, dtype="<f8").tobytes())
-    h.update(np.ascontiguousarray(tris, dtype="<i8").tobytes())
+    p32 = np.ascontiguousarray(pts, dtype="<f4")
+    t32 = np.ascontiguousarray(tris, dtype="<i4" if len(pts) < 2 ** 31 else "<i8")
+    for d in _digests([*_halves(p32), *_halves(t32)]):
+        h.update(d)
     rows, cols, vals, _ = coo
     h.update(np.ascontiguousarray(rows, dtype="<i8").tobytes())
     h.update(np.ascontiguousarray(cols, dtype="<i8").tobytes())
@@ -483,39 +698,72 @@ def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray
     return h.hexdigest()
 
 
-def _crc(array: np.ndarray) -> int:
-    return zlib.crc32(np.ascontiguousarray(array).view(np.uint8).reshape(-1)) & 0xFFFFFFFF
+def _checksum(weights: np.ndarray, static: np.ndarray) -> np.ndarray:
+    """Two CRC32s of the weights' halves (two threads) and one of the static mask, (3,) uint32."""
+    parts = [*_halves(weights), memoryview(np.ascontiguousarray(static, dtype=np.uint8)).cast("B")]
+    if weights.nbytes < (8 << 20):
+        crcs = [zlib.crc32(p) for p in parts]
+    else:
+        with ThreadPoolExecutor(2) as pool:
+            crcs = list(pool.map(zlib.crc32, parts))
+    return np.array(crcs, dtype=np.uint32)
+
+
+def _read_stored_npy(stream, info: zipfile.ZipInfo) -> np.ndarray | None:
+    """A stored (uncompressed) ``.npy`` member of an ``.npz``, read straight into an array
+    (zipfile would CRC it serially as it reads; ``_checksum`` covers it instead)."""
+    if info.compress_type != zipfile.ZIP_STORED:
+        return None
+    stream.seek(info.header_offset)
+    local = stream.read(30)
+    if len(local) != 30 or local[:4] != b"PK\x03\x04":
+        return None
+    name_len, extra_len = struct.unpack("<HH", local[26:30])
+    stream.seek(info.header_offset + 30 + name_len + extra_len)
+    version = np.lib.format.read_magic(stream)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(stream)
+    else:
+        return None
+    if fortran or dtype.hasobject:
+        return None
+    array = np.empty(shape, dtype=dtype)
+    view = memoryview(array).cast("B")
+    if stream.readinto(view) != view.nbytes:
+        return None
+    return array
 
 
 def _load(path: Path, key: str, n: int, k: int) -> DeformationBasis | None:
     try:
-        with np.load(path, allow_pickle=False) as data:
-            weights = data["weights"]
-            static = data["static"]
+        with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
             stored_key = str(data["key"])
+            if stored_key != key:
+                return None
+            static = data["static"]
             method = str(data["method"])
-            crc = int(data["crc"])
+            crc = np.asarray(data["crc"])
+            weights = _read_stored_npy(stream, data.zip.getinfo("weights.npy"))
     except Exception:  # noqa: BLE001 - any unreadable file is a cache miss
         return None
-    if (stored_key != key or weights.shape != (n, k) or weights.dtype != np.float64
-            or static.shape != (n,) or crc != (_crc(weights) ^ _crc(static))):
+    if (weights is None or weights.shape != (n, k) or weights.dtype != np.float32
+            or static.shape != (n,) or static.dtype != bool or crc.shape != (3,)
+            or not np.array_equal(crc, _checksum(weights, static))):
         return None
-    try:
-        return DeformationBasis(weights, static.astype(bool), method, key)
-    except ValueError:
-        return None
+    # the weights were checked finite before they were stored, and the checksum matched
+    return DeformationBasis._trusted(weights, static, method, key)
 
 
 def _store(path: Path, basis: DeformationBasis) -> None:
+    # no fsync: this is a cache; a file torn by a crash fails its checksum and is rebuilt
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as stream:
             np.savez(stream, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
-                     method=np.str_(basis.method),
-                     crc=np.uint32(_crc(basis.weights) ^ _crc(basis.static)))
-            stream.flush()
-            os.fsync(stream.fileno())
+                     method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -525,14 +773,31 @@ def _store(path: Path, basis: DeformationBasis) -> None:
         raise
 
 
+def _as_stored(basis: DeformationBasis, key: str, c_rows: tuple) -> DeformationBasis:
+    """The basis as the cache keeps it: float32 weights (4 bytes a weight: 140 MB instead of
+    280 MB at 1.75M vertices and 20 handles), with each single-vertex handle's row set to its
+    exact value e_j / w (the solve meets it to ~1e-15), so that handle still moves exactly."""
+    w = np.array(basis.weights, dtype=np.float32)
+    rows, cols, vals, k = c_rows
+    single = np.bincount(rows, minlength=k) == 1
+    for j in np.nonzero(single)[0]:
+        at = int(np.searchsorted(rows, j))
+        row = np.zeros(k, dtype=np.float32)
+        row[j] = np.float32(1.0 / vals[at])
+        if np.float32(vals[at]) * row[j] == 1.0 and np.abs(w[cols[at]] - row).max() < 1e-6:
+            w[cols[at]] = row
+    return DeformationBasis(w, basis.static, basis.method, key)
+
+
 def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],
                  static: np.ndarray | None = None, *, cache_dir: str | os.PathLike[str] | None = None,
                  method: str = "biharmonic", reduced: bool | None = None) -> DeformationBasis:
     """``build_basis`` through an on-disk cache (see ``cache_directory``).
 
-    The key hashes points, triangles, handles, the static mask and the method version; a
-    missing, unreadable or corrupt file is rebuilt and rewritten atomically.  An unwritable
-    cache folder only warns.
+    The key hashes points (as float32), triangles, handles, the static mask and the method
+    version; a missing, unreadable or corrupt file (CRC32 of the weights) is rebuilt and
+    rewritten atomically.  An unwritable cache folder only warns.  The weights are float32
+    (a built basis is rounded the same way, so a cold and a warm run agree exactly).
     """
     if method not in _METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {_METHODS}")
@@ -547,7 +812,7 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
     if hit is not None:
         return hit
     built = build_basis(pts, tris, handles, mask, method=method, reduced=reduced)
-    basis = DeformationBasis(built.weights, built.static, built.method, key)
+    basis = _as_stored(built, key, coo)
     try:
         _store(path, basis)
     except OSError as exc:
