@@ -198,19 +198,31 @@ def measure(labels: Sequence[str], neutral, smiling, *, mode: str = "fapu",
 def apply(labels: Sequence[str], neutral, parameters, *, mode: str = "fapu",
           paper_fallbacks: Sequence[str] = (), tol: Tolerances = TOLERANCES) -> np.ndarray:
     """The smiling key points (n, 3), head rotation not applied, of ``neutral`` under ``parameters``."""
+    n = len(labels)
+    neutral = as_points(neutral, n, name="neutral key points")
+    return apply_units(labels, neutral, parameters, unit_table(labels, neutral, tol), mode=mode,
+                       paper_fallbacks=paper_fallbacks)
+
+
+def apply_units(labels: Sequence[str], neutral, parameters, units, *, mode: str = "fapu",
+                paper_fallbacks: Sequence[str] = ()) -> np.ndarray:
+    """:func:`apply` with the face's units already measured (``units`` as :func:`unit_table` gives).
+
+    labels : n; neutral, parameters, units : (n, 3) float64 each.
+    """
     if mode not in MODES:
         raise UsageError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     n = len(labels)
     neutral = as_points(neutral, n, name="neutral key points")
     parameters = as_points(parameters, n, name="smile parameters")
+    units = as_points(units, n, name="facial units")
     if not np.all(np.isfinite(parameters)):
         bad = [labels[i] for i in np.nonzero(~np.isfinite(parameters).all(axis=1))[0]]
         raise KeyPointError(f"smile parameters are not finite: {', '.join(bad)}")
-    units = unit_table(labels, neutral, tol)
     if mode == "fapu":
         return neutral + parameters * units
     fallback = np.zeros((n, 3), dtype=bool)
-    idx = _index(labels)
+    idx = {l: i for i, l in enumerate(labels)}
     for item in paper_fallbacks:
         label, _, axis = str(item).rpartition(".")
         if label not in idx or axis not in AXES:

@@ -403,21 +403,12 @@ class SetView:
 
 def apply_rows(neutral: np.ndarray, parameters: np.ndarray, units: np.ndarray, mode: str,
                labels: Sequence[str], fallbacks: Sequence[str]) -> np.ndarray | None:
-    """:func:`usdsmile.params.apply` on rows whose units are already known (n, 3 each).
-
-    The rig's units are measured once per asset, not once per set; a test checks
-    this equals ``params.apply`` on every fixture. None if a fallback names no row.
-    """
-    if mode == "fapu":
-        return neutral + parameters * units
-    fallback = np.zeros(neutral.shape, dtype=bool)
-    pos = {l: i for i, l in enumerate(labels)}
-    for item in fallbacks:
-        label, _, axis = str(item).rpartition(".")
-        if label not in pos or axis not in ("x", "y", "z"):
-            return None
-        fallback[pos[label], "xyz".index(axis)] = True
-    return np.where(fallback, neutral + parameters * units, neutral * (1.0 + parameters))
+    """:func:`usdsmile.params.apply_units` (the rig's units are measured once per asset,
+    not once per set); None where the set cannot be applied (a finding elsewhere)."""
+    try:
+        return params.apply_units(labels, neutral, parameters, units, mode=mode, paper_fallbacks=fallbacks)
+    except (UsdSmileError, ValueError):
+        return None
 
 
 def _rows(value) -> np.ndarray:
