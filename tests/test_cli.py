@@ -67,3 +67,10 @@ def test_parser_builds_without_heavy_imports():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert build_parser() is not None
+
+
+def test_debug_shows_the_traceback_that_the_one_line_error_hides(tmp_path):
+    plain = run_cli("transfer", tmp_path / "a.usda", tmp_path / "b.usda", "--smile", "knowing")
+    debug = run_cli("--debug", "transfer", tmp_path / "a.usda", tmp_path / "b.usda", "--smile", "knowing")
+    assert plain.returncode == 1 and "Traceback" not in plain.stderr
+    assert debug.returncode == 1 and "Traceback" in debug.stderr and "InputError" in debug.stderr
