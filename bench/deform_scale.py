@@ -1,9 +1,12 @@
-"""Measure deform.build_basis / apply on subdivided MediaPipe faces (~100k and ~1M vertices).
+"""Measure deform's build / cache load / apply on subdivided MediaPipe faces (110k-1.75M vertices).
 
-Run:  python bench/deform_scale.py [levels ...]      (default: 4 5 6)
-Prints, per level: vertices, seconds to subdivide, build the static mask, build the basis
-(direct and/or subdivision-Galerkin), apply one smile, and the peak resident memory of the
-process so far (ru_maxrss).  Needs the shared data folder beside the repository.
+Run:  python bench/deform_scale.py [levels ...] [--direct]      (default: 4 5 6)
+Prints, per level: vertices, seconds to subdivide, the default static mask, build_basis
+(the solver it chose), cached_basis cold (build + float32 store) and warm (key + load),
+one apply of the cached basis, flipped triangles for the smile, and the process's peak RSS.
+The bench machine is shared with other processes: every timing is the best of two runs.
+``--direct`` also times the direct solve at <= 150k vertices (slow).  Needs the shared data
+folder beside the repository.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import json
 import resource
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -49,28 +53,47 @@ def peak_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def best_of(runs: int, fn):
+    """(best seconds, last result) of ``runs`` calls."""
+    best, out = float("inf"), None
+    for _ in range(runs):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
 def main(argv: list[str] | None = None) -> int:
-    levels = [int(a) for a in (argv if argv is not None else sys.argv[1:])] or [4, 5, 6]
+    args = list(argv if argv is not None else sys.argv[1:])
+    direct = "--direct" in args
+    levels = [int(a) for a in args if a != "--direct"] or [4, 5, 6]
     pts0, tris0, handles, disp = face()
     for level in levels:
-        t = time.perf_counter()
-        pts, tris = meshops.loop_subdivide(pts0, tris0, level)
-        t_sub = time.perf_counter() - t
-        t = time.perf_counter()
-        static = deform.default_static_mask(pts, tris, handles)
-        t_mask = time.perf_counter() - t
-        modes = [None, False] if len(pts) <= 150_000 else [None]
-        for reduced in modes:
-            t = time.perf_counter()
-            basis = deform.build_basis(pts, tris, handles, static, reduced=reduced)
-            t_build = time.perf_counter() - t
-            t = time.perf_counter()
-            moved = basis.apply(disp)
-            t_apply = time.perf_counter() - t
-            flips = len(meshops.flipped_triangles(pts, pts + moved, tris))
-            print(f"level {level}: {len(pts)} vertices  subdivide {t_sub:.2f} s  static mask {t_mask:.2f} s  "
-                  f"build {t_build:.2f} s ({basis.method.rsplit('/', 1)[-1]})  apply {t_apply * 1e3:.1f} ms  "
-                  f"flipped {flips}  peak RSS {peak_mb():.0f} MB", flush=True)
+        t_sub, (pts, tris) = best_of(1, lambda: meshops.loop_subdivide(pts0, tris0, level))
+        pts = pts.astype(np.float32).astype(np.float64)  # as read from a USD asset
+        tris = tris.astype(np.int32)
+        t_mask, _ = best_of(2, lambda: deform.default_static_mask(pts, tris, handles))
+        t_build, basis = best_of(2, lambda: deform.build_basis(pts, tris, handles))
+        cold, warm = [], []
+        for _ in range(2):
+            with tempfile.TemporaryDirectory() as cache:
+                t = time.perf_counter()
+                deform.cached_basis(pts, tris, handles, cache_dir=cache)
+                cold.append(time.perf_counter() - t)
+                t_load, cached = best_of(1, lambda: deform.cached_basis(pts, tris, handles, cache_dir=cache))
+                warm.append(t_load)
+        t_apply, moved = best_of(2, lambda: cached.apply(disp))
+        flips = len(meshops.flipped_triangles(pts, pts + moved, tris))
+        print(f"level {level}: {len(pts)} vertices  subdivide {t_sub:.2f} s  static mask {t_mask:.2f} s  "
+              f"build {t_build:.2f} s ({basis.method.rsplit('/', 1)[-1]})  cached cold {min(cold):.2f} s  "
+              f"warm {min(warm):.3f} s  apply {t_apply * 1e3:.1f} ms  flipped {flips}  "
+              f"peak RSS {peak_mb():.0f} MB", flush=True)
+        if direct and len(pts) <= 150_000:
+            static = basis.static
+            t_direct, ref = best_of(1, lambda: deform.build_basis(pts, tris, handles, static, reduced=False))
+            a, b = ref.apply(disp), basis.apply(disp)
+            print(f"  direct {t_direct:.2f} s; max |coarse - direct| / max |direct| = "
+                  f"{np.abs(a - b).max() / np.abs(a).max():.4f}", flush=True)
     return 0
 
 

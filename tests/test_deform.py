@@ -232,3 +232,71 @@ def test_apply_rejects_wrong_shapes(face):
     basis = deform.build_basis(points, tris, handles)
     with pytest.raises(ValueError, match=rf"\({len(handles)}, 3\)"):
         basis.apply(np.zeros((3, 3)))
+
+
+@pytest.fixture(scope="module")
+def level3(face):
+    points, tris, handles, labels = face
+    p, t = meshops.loop_subdivide(points, tris, 3)
+    return p, t, handles, labels
+
+
+def test_coarse_solve_is_exact_on_the_fine_mesh(level3, monkeypatch):
+    # 27614-vertex face solved on its 6990-vertex ancestor and prolongated
+    points, tris, handles, labels = level3
+    monkeypatch.setattr(deform, "REDUCED_TARGET", 8000)
+    monkeypatch.setattr(deform, "DIRECT_MAX_FREE", 20000)
+    basis = deform.build_basis(points, tris, handles)  # auto: the coarse path, default mask
+    assert "coarse" in basis.method
+    d = smile(labels)
+    moved = basis.apply(d)
+    reached = constraint(handles, len(points)) @ moved  # pupils are weighted handles
+    assert np.abs(reached - d).max() <= 1e-9 * np.abs(d).max()
+    # the default mask is the ancestor's, lifted; its vertices are exactly still
+    static = deform.default_static_mask(points, tris, handles)
+    np.testing.assert_array_equal(basis.static, static)
+    assert static.any() and np.all(moved[static] == 0.0)
+    outline = meshops.boundary_loops(tris)[0]
+    lowest = min(points[idx, 1].min() for idx, _ in handles)
+    assert np.all(static[outline[points[outline, 1] >= lowest]])
+    # lips part
+    assert np.all(moved[[87, 317, 178, 402], 1] < -0.5 * 5.2)
+    assert np.all(moved[[82, 312, 81, 311], 1] > 0.5 * 1.2)
+    # an explicit mask holds too
+    explicit = np.zeros(len(points), dtype=bool)
+    explicit[outline] = True
+    explicit[np.nonzero(points[:, 1] > 4.0)[0]] = True
+    held = deform.build_basis(points, tris, handles, explicit, reduced="coarse")
+    moved = held.apply(d)
+    assert np.all(moved[explicit] == 0.0)
+    assert np.abs(constraint(handles, len(points)) @ moved - d).max() <= 1e-9 * np.abs(d).max()
+
+
+def test_coarse_solve_refuses_a_mesh_without_loop_ancestry(face):
+    points, tris, handles, _ = face
+    with pytest.raises(ValueError, match="loop_subdivide"):
+        deform.build_basis(points, tris[::-1], handles, reduced="coarse")
+
+
+def test_cache_stores_float32_weights_and_keeps_handles_exact(face, tmp_path):
+    points, tris, handles, labels = face
+    built = deform.build_basis(points, tris, handles)
+    first = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    second = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    assert first.weights.dtype == second.weights.dtype == np.float32
+    np.testing.assert_array_equal(first.weights, second.weights)  # cold == warm
+    np.testing.assert_array_equal(first.static, built.static)
+    assert np.abs(second.weights - built.weights).max() <= 1e-6 * np.abs(built.weights).max()
+    d = smile(labels)
+    moved = second.apply(d)
+    assert moved.dtype == np.float64 and np.all(moved[second.static] == 0.0)
+    single = [j for j, (idx, _) in enumerate(handles) if len(idx) == 1]
+    reached = constraint(handles, len(points)) @ moved
+    assert np.abs(reached[single] - d[single]).max() <= 1e-12 * np.abs(d).max()  # exact rows
+    assert np.abs(reached - d).max() <= 1e-6 * np.abs(d).max()  # weighted: float32 rounding
+    with pytest.raises(ValueError):
+        second.weights[0, 0] = 1.0
+    # still a plain .npz
+    (path,) = tmp_path.glob("basis-*.npz")
+    with np.load(path) as data:
+        np.testing.assert_array_equal(data["weights"], second.weights)

@@ -127,14 +127,18 @@ def _as_points(points: np.ndarray) -> np.ndarray:
 
 
 def _as_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
-    tris = np.asarray(triangles)
+    return np.ascontiguousarray(_checked_triangles(triangles, n), dtype=np.int64)
+
+
+def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
+    """Validated triangles in their own integer dtype (a cache hit needs no int64 copy)."""
+    tris = np.ascontiguousarray(triangles)
     if tris.ndim != 2 or tris.shape[1] != 3:
         raise ValueError(f"triangles must have shape (t, 3), got {tris.shape}")
     if len(tris) == 0:
         raise ValueError("triangles is empty: nothing to deform")
     if not np.issubdtype(tris.dtype, np.integer):
         raise ValueError(f"triangles must be integer vertex indices, got dtype {tris.dtype}")
-    tris = np.ascontiguousarray(tris, dtype=np.int64)
     if tris.min() < 0 or tris.max() >= n:
         raise ValueError(f"triangles index vertices outside 0..{n - 1} (points has shape ({n}, 3))")
     return tris
@@ -271,7 +275,20 @@ def _static_via_ancestor(pts: np.ndarray, handles: Sequence[Handle], hierarchy: 
     for s_mat in levels:
         c_coarse = (c_coarse @ s_mat).tocsr()
     static_c = _coarse_static(pts[:n0], tris_c, c_coarse, handles, n0)
-    return _lift_static(levels, static_c, used), static_c
+    static = _lift_static(levels, static_c, used)
+    # the fine outline above the lowest handle is static as on the mesh itself, also where it
+    # crosses that height between two ancestor vertices (those few rows are zeroed)
+    loops = boundary_loops(tris_c)
+    if loops:
+        perimeter = [np.linalg.norm(pts[lp] - pts[np.roll(lp, -1)], axis=1).sum() for lp in loops]
+        on = np.zeros(n0)
+        on[loops[int(np.argmax(perimeter))]] = 1.0
+        for s_mat in reversed(levels):  # boundary rules: 1/2 1/2 and 1/8 3/4 1/8 sum to 1
+            on = (s_mat @ on == 1.0).astype(np.float64)
+        positions = np.asarray(c @ pts) / np.asarray(c.sum(axis=1)).reshape(-1, 1)
+        static |= (on == 1.0) & (pts[:, 1] >= float(positions[:, 1].min()))
+        static[np.unique(c.indices[c.data != 0])] = False
+    return static, static_c
 
 
 def _default_static(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle]) -> np.ndarray:
@@ -663,9 +680,10 @@ def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
 
 
 def _digests(buffers: list) -> list[bytes]:
-    """blake2b digests of large buffers, two threads (hashlib releases the GIL)."""
+    """SHA-256 digests of large buffers in two threads (hashlib releases the GIL; SHA-256 has
+    CPU instructions on x86 and ARM: 2x blake2b's speed on the bench machine)."""
     def one(buf) -> bytes:
-        return hashlib.blake2b(buf, digest_size=20).digest()
+        return hashlib.sha256(buf).digest()
     if sum(memoryview(b).nbytes for b in buffers) < (8 << 20):
         return [one(b) for b in buffers]
     with ThreadPoolExecutor(2) as pool:
@@ -803,7 +821,7 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
         raise ValueError(f"unknown method {method!r}; choose from {_METHODS}")
     pts = _as_points(points)
     n = len(pts)
-    tris = _as_triangles(triangles, n)
+    tris = _checked_triangles(triangles, n)
     coo = _handle_arrays(handles, n)
     mask = _as_static(static, n)
     key = _basis_key(pts, tris, coo, mask, method, reduced)
