@@ -74,3 +74,15 @@ def test_debug_shows_the_traceback_that_the_one_line_error_hides(tmp_path):
     debug = run_cli("--debug", "transfer", tmp_path / "a.usda", tmp_path / "b.usda", "--smile", "knowing")
     assert plain.returncode == 1 and "Traceback" not in plain.stderr
     assert debug.returncode == 1 and "Traceback" in debug.stderr and "InputError" in debug.stderr
+
+
+def test_a_closed_pipe_is_not_an_error():
+    import subprocess
+    import sys
+
+    from conftest import ROOT
+
+    proc = subprocess.run(f"{sys.executable} -m usdsmile catalogue | head -n 2", shell=True, cwd=ROOT,
+                          capture_output=True, text=True)
+    assert len(proc.stdout.splitlines()) == 2
+    assert "error" not in proc.stderr

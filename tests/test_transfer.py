@@ -227,3 +227,9 @@ def test_profiles_that_differ_are_an_error_unless_common_is_asked(hero, villain,
     assert digest(villain) == before
     assert run_cli("transfer", hero, villain, "--smile", "knowing", "--common").returncode == 0
     assert "LH" not in rig_of(villain).smiles["knowing"].labels
+
+
+def test_an_unknown_smile_name_also_lists_the_sets_src_has(hero, villain):
+    proc = run_cli("transfer", hero, villain, "--smile", "grin")
+    assert proc.returncode == 1
+    assert "unknown smile name 'grin'; the asset has: knowing, paper_table4" in _err(proc)

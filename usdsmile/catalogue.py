@@ -140,9 +140,13 @@ def select(name: str, available: Iterable[str], *, file: str | None = None,
     from .errors import AssetError
 
     available = sorted(available)
-    chosen = resolve(name, extra=available)
+    have = ", ".join(available) if available else "none"
+    try:
+        chosen = resolve(name, extra=available)
+    except SmileNameError as exc:
+        raise SmileNameError(f"{exc.message}; the asset has: {have}", candidates=exc.candidates,
+                             file=file, prim=prim, hint=exc.hint) from None
     if chosen not in available:
-        have = ", ".join(available) if available else "none"
         raise AssetError(f"no smile set {chosen!r} (from {name!r}); the asset has: {have}",
                          file=file, prim=prim)
     return chosen

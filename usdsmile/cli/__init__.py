@@ -21,10 +21,10 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("author", "put a smile rig (key points, face frame) on a face asset"),
     ("measure", "measure a smile parameter set from a neutral and a smiling pose"),
     ("transfer", "put one face's smile on another: key points and the whole mesh"),
-    ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
-    ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
-    ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
     ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
+    ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
+    ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
+    ("schema_path", "print the folder to put on PXR_PLUGINPATH_NAME"),
 )
 
 
@@ -64,6 +64,11 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"usdsmile {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # `usdsmile catalogue | head`: the reader left, nothing is wrong
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except Exception as exc:  # an unexpected fault: one line, still no traceback
         if args.debug:
             raise
