@@ -1161,8 +1161,8 @@ class DefaultPrim(Rule):
 class BakeConsistent(SetRule):
     name = "bake-consistent"
     category = "stage"
-    description = ("a BlendShape baked for a smile set (named for the set) moves the key points' vertices as the "
-                   "set says (skipped when there is no bake)")
+    description = ("the BlendShape transfer/bake write for a smile set (<mesh>/Smile_<set>) moves the key "
+                   "points' vertices as the set says (skipped when there is none)")
 
     def check(self, asset: Asset) -> Iterator[Finding]:
         if not asset.prims("BlendShape"):
@@ -1170,9 +1170,11 @@ class BakeConsistent(SetRule):
         return super().check(asset)
 
     def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+        from .skelio import shape_path
+
+        mine = shape_path(rig.mesh_path, s.name) if rig.mesh_path else None
         shapes = [p for p in asset.prims("BlendShape")
-                  if p.GetName() in (s.name, f"smile_{s.name}", f"{s.name}Smile")
-                  or (p.GetCustomDataByKey("usdsmile:smileSet") == s.name)]
+                  if str(p.GetPath()) == mine or p.GetCustomDataByKey("usdsmile:smileSet") == s.name]
         if not shapes:
             return
         smiling = s.smiling if s.smiling is not None else s.expected_smiling()

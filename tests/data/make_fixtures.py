@@ -176,8 +176,6 @@ def add_blend_shape(asset: Asset, smile, *, name: str | None = None, error_row: 
     offsets are mesh-local (smiling - neutral) of each vertex-bound key point;
     ``error_row`` shifts one key point's offset to seed a bake mismatch.
     """
-    from pxr import UsdSkel, Vt
-
     from usdsmile.frame import vectors_to_mesh
 
     labels = list(smile.labels)
@@ -191,9 +189,9 @@ def add_blend_shape(asset: Asset, smile, *, name: str | None = None, error_row: 
             if label == error_row:
                 d[1] += 0.3  # mesh units (cm): a quarter of an eye width
             off.append(d)
-    shape = UsdSkel.BlendShape.Define(asset.stage, f"/Face/Head/{name or smile.name}")
-    shape.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(off, dtype=np.float32)))
-    shape.CreatePointIndicesAttr(Vt.IntArray(idx))
+    from usdsmile import skelio
+
+    skelio.write_blend_shape(asset.stage, "/Face/Head", name or smile.name, idx, np.asarray(off))
 
 
 # ------------------------------------------------------------------ valid assets
@@ -215,7 +213,7 @@ def valid_placed(out: Path, face) -> None:
 def valid_baked(out: Path, face) -> None:
     a = Asset(out, *face)
     add_blend_shape(a, a.rig.smiles["knowing"])
-    a.save("Valid: a baked BlendShape 'knowing' whose key-point offsets match the set.")
+    a.save("Valid: a baked BlendShape (Smile_knowing) whose key-point offsets match the set.")
 
 
 VALID: dict[str, Callable] = {"hero.usda": valid_hero, "placed_zup_metres.usda": valid_placed,
@@ -423,7 +421,7 @@ def d_no_default_prim(a: Asset):
 
 def d_bake_mismatch(a: Asset):
     add_blend_shape(a, a.rig.smiles["knowing"], error_row="LI")
-    return "the baked BlendShape knowing moves LI's vertex 0.3 cm more than the set says"
+    return "the baked BlendShape Smile_knowing moves LI's vertex 0.3 cm more than the set says"
 
 
 def d_missing_reference(a: Asset):
