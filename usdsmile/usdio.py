@@ -253,8 +253,9 @@ def read_mesh(stage, mesh_path: str | None, *, time=None) -> MeshData:
     if not np.all(np.isfinite(pts)):
         bad = int(np.nonzero(~np.isfinite(pts).all(axis=1))[0][0])
         raise AssetError(f"point {bad} is not finite", file=file, prim=mesh_path, attribute="points")
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+    # int32 views of USD's own arrays (no copy: a 1.75M-point face has 10M indices)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
+    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
     if counts.sum() != len(indices):
         raise AssetError("faceVertexCounts do not add up to faceVertexIndices",
                          file=file, prim=mesh_path, attribute="faceVertexCounts")
