@@ -26,7 +26,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,7 +63,7 @@ def timed(cmd: list[str], env: dict) -> dict:
 
 def make_face(levels: int, folder: Path) -> tuple[Path, Path, int]:
     sys.path.insert(0, str(ROOT))
-    from usdsmile import samplefaces, usdio
+    from usdsmile import samplefaces
 
     face = samplefaces.canonical_face(levels)
     dst = folder / f"face{levels}.usdc"

@@ -396,7 +396,7 @@ def test_golden_comparison_catches_a_different_smile(gl, tmp_path):
 def test_exr_keeps_linear_float_values_of_the_png(gl, tmp_path):
     import OpenImageIO as oiio
 
-    from usdsmile import contact, render
+    from usdsmile import contact
 
     png, exr, jpg = tmp_path / "a.png", tmp_path / "a.exr", tmp_path / "a.jpg"
     scene, img = rendered_scene(SAMPLES / "hero.usda", "knowing")

@@ -96,7 +96,7 @@ def test_a_copy_under_a_turned_moved_z_up_metre_parent_gets_the_same_smile_in_it
         if label not in ("LH", "RH"):
             assert np.allclose(b[label] * 100.0, a[label], atol=1e-4), label
     # and the whole mesh: offsets in the face frame agree up to the unit
-    st_src, st_dst = usdio.open_stage(hero), usdio.open_stage(dst)
+    st_dst = usdio.open_stage(dst)
     n = len(usdio.read_mesh(st_dst, got.mesh).points)
     off_dst = skelio.read_blend_shape(st_dst, got.mesh, "knowing", n)
     plain = _copy_with(tmp_path, "Plain", lambda p, r: p)

@@ -64,8 +64,11 @@ def test_every_rule_but_schema_registered_has_a_seeded_fixture():
 
 
 def test_when_the_schema_types_are_unknown_then_schema_registered_fails(monkeypatch):
-    monkeypatch.setattr(validation, "_type_known", lambda name: name not in validation.SCHEMA_TYPES)
-    res = validation.validate_file(os.fspath(VALID / "hero.usda"), [validation.SchemaRegistered])
+    from usdsmile import rules
+    from usdsmile._plugin import SCHEMA_TYPES
+
+    monkeypatch.setattr(rules, "_type_known", lambda name: name not in SCHEMA_TYPES)
+    res = validation.validate_file(os.fspath(VALID / "hero.usda"), [rules.SchemaRegistered])
     assert [f.rule for f in res.findings] == ["schema-registered"]
     assert "PXR_PLUGINPATH_NAME" in res.findings[0].hint
 
@@ -129,7 +132,9 @@ def test_rules_select_by_name_category_and_exclusion():
 def test_a_rule_that_crashes_becomes_an_error_finding_not_a_traceback(monkeypatch):
     def boom(self, asset):
         raise ZeroDivisionError("bug")
-    monkeypatch.setattr(validation.MirrorSymmetry, "check", boom)
+    from usdsmile import rules
+
+    monkeypatch.setattr(rules.MirrorSymmetry, "check", boom)
     res = validation.validate_file(os.fspath(VALID / "hero.usda"))
     assert [(f.rule, f.severity) for f in res.findings] == [("mirror-symmetry", "error")]
     assert "internal error" in res.findings[0].message

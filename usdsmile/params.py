@@ -54,7 +54,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import DegenerateFaceError, KeyPointError, UsageError
-from .model import MODES, REGIONS, as_points, region_of
+from .model import MODES, as_points, region_of
 from .rotation import unpose
 from .tolerances import TOLERANCES, Tolerances
 

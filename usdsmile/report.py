@@ -19,7 +19,8 @@ import json
 from xml.sax.saxutils import escape, quoteattr
 
 from . import __version__
-from .validation import RULES_BY_NAME, AssetResult, Finding, Result
+from .findings import AssetResult, Finding, Result
+from .rules import RULES_BY_NAME
 
 JSON_FORMAT = "usdsmile.validate"
 JSON_VERSION = 1

@@ -36,7 +36,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .validation import RULES, Finding, Readable, Rule, validate_stage
+from .findings import Finding
+from .rules import RULES, Readable, Rule
+from .validation import validate_stage
 
 PLUGIN_NAME = "usdsmile.usdvalidators"
 KEYWORD = "usdsmile"
