@@ -100,9 +100,15 @@ def main(argv: list[str] | None = None) -> int:
         files = generate(folder, args.assets)
         print(f"generated {len(files)} assets in {time.perf_counter() - t:.1f} s under {folder}")
         floor(files[:20])  # warm the file cache and the schema registry for both loops
-        t_floor, rigs = best(lambda: floor(files), args.repeat)
-        t_one, _ = best(lambda: validate_paths([os.fspath(folder)], jobs=1), args.repeat)
-        t_val, result = best(lambda: validate_paths([os.fspath(folder)], jobs=0), args.repeat)
+        # interleaved rounds, best of each: drifting machine load hits all three alike
+        t_floor = t_one = t_val = float("inf")
+        for _ in range(args.repeat):
+            t, rigs = best(lambda: floor(files), 1)
+            t_floor = min(t_floor, t)
+            t, _ = best(lambda: validate_paths([os.fspath(folder)], jobs=1), 1)
+            t_one = min(t_one, t)
+            t, result = best(lambda: validate_paths([os.fspath(folder)], jobs=0), 1)
+            t_val = min(t_val, t)
         n = len(files)
         ratio = t_val / t_floor
         print(f"validate --jobs 1 (one process):                 {n / t_one:8.1f} assets/s "

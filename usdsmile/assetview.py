@@ -75,6 +75,8 @@ class RigView:
         self.finite = bool(ok.all()) and not self.unauthored
         self.index = {l: i for i, l in enumerate(self.labels)}
         self._units = self._unit_rows = self._mesh = self._sets = self._bound = None
+        self._size: float | None = None
+        self._frame_ok: bool | None = None
         self._units_error: str | None = None
 
     @property
@@ -118,12 +120,15 @@ class RigView:
     @property
     def size(self) -> float:
         """ES when the face has one, else the key points' largest extent (mesh units)."""
-        units = self.units
-        if units and units.get("ES", 0.0) > 0:
-            return units["ES"]
-        finite = self.neutral[np.isfinite(self.neutral).all(axis=1)]
-        extent = float(np.ptp(finite, axis=0).max()) if len(finite) > 1 else 0.0
-        return extent if extent > 0 else 1.0
+        if self._size is None:
+            units = self.units
+            if units and units.get("ES", 0.0) > 0:
+                self._size = units["ES"]
+            else:
+                finite = self.neutral[np.isfinite(self.neutral).all(axis=1)]
+                extent = float(np.ptp(finite, axis=0).max()) if len(finite) > 1 else 0.0
+                self._size = extent if extent > 0 else 1.0
+        return self._size
 
     def get(self, label: str) -> np.ndarray | None:
         """The neutral position of ``label`` if it is there and finite."""
@@ -131,10 +136,12 @@ class RigView:
 
     @property
     def frame_ok(self) -> bool:
-        from .frame import orthonormality_error
+        if self._frame_ok is None:
+            from .frame import orthonormality_error
 
-        f = self.frame
-        return bool(np.isfinite(f).all()) and orthonormality_error(f) <= self.tol.orthonormal
+            f = self.frame
+            self._frame_ok = bool(np.isfinite(f).all()) and orthonormality_error(f) <= self.tol.orthonormal
+        return self._frame_ok
 
     # -- the mesh, read only when a rule needs it
     @property
@@ -156,12 +163,20 @@ class RigView:
                 return self._bound
             n = len(mesh.points)
             labels, rows = [], []
+            single, single_idx = [], []  # vertex bindings: one gather for all of them
             for label in self.on_mesh:
                 b = self.keypoints[label].binding
                 if (b.vertex_indices and len(b.weights) == len(b.vertex_indices)
                         and all(0 <= i < n for i in b.vertex_indices)):
-                    labels.append(label)
-                    rows.append(b.position(mesh.points))
+                    if len(b.vertex_indices) == 1 and b.weights[0] == 1.0:
+                        single.append(label)
+                        single_idx.append(b.vertex_indices[0])
+                    else:
+                        labels.append(label)
+                        rows.append(b.position(mesh.points))
+            if single:
+                labels = single + labels
+                rows = list(mesh.points[single_idx]) + rows
             if rows:
                 from .frame import to_face
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import contextlib
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Iterable
 
 import numpy as np
@@ -55,39 +54,53 @@ class MeshData:
 
 def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     """Open a USD stage, or raise :class:`InputError` with one clear line."""
-    from pxr import Tf, Usd
+    import stat
 
-    path = Path(path)
-    if not path.exists():
-        raise InputError("no such file", file=str(path))
-    if path.is_dir():
-        raise InputError("is a folder, not a USD file", file=str(path))
-    if not os.access(path, os.R_OK):
-        raise InputError("cannot read the file (permission denied)", file=str(path))
-    if path.suffix.lower() not in USD_SUFFIXES:
-        raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=str(path))
-    if path.stat().st_size == 0:
-        raise InputError("empty file, not a USD layer", file=str(path))
+    from pxr import Sdf, Tf, Usd
+
+    file = os.fspath(path)
     try:
-        from pxr import Sdf
-
-        cached = Sdf.Layer.Find(os.fspath(path))
+        st = os.stat(file)
+    except FileNotFoundError:
+        if os.path.islink(file):
+            raise InputError(f"dangling symbolic link (to {os.readlink(file)})", file=file) from None
+        raise InputError("no such file", file=file) from None
+    except OSError as exc:
+        raise InputError(f"cannot stat: {exc.strerror or exc}", file=file) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError("is a folder, not a USD file", file=file)
+    if not file.lower().endswith(USD_SUFFIXES):
+        raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=file)
+    if st.st_size == 0:
+        raise InputError("empty file, not a USD layer", file=file)
+    if not os.access(file, os.R_OK):
+        raise InputError("cannot read the file (permission denied)", file=file)
+    try:
+        cached = Sdf.Layer.Find(file)
         if cached is not None and not cached.dirty:
             cached.Reload()  # another handle may hold a stale copy of a file changed on disk
-        stage = Usd.Stage.Open(os.fspath(path), Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+        stage = Usd.Stage.Open(file, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
     except Tf.ErrorException as exc:
-        raise InputError(f"cannot open as USD: {_first_error(exc)}", file=str(path)) from None
+        raise InputError(f"cannot open as USD: {_first_error(exc)}", file=file,
+                         hint="is the file truncated or corrupt, or not USD at all?") from None
+    except Exception as exc:  # noqa: BLE001 - anything else the USD bindings raise
+        raise InputError(f"cannot open as USD: {type(exc).__name__}: {exc}", file=file) from None
     if stage is None:
-        raise InputError("cannot open as USD", file=str(path))
+        raise InputError("cannot open as USD", file=file)
     return stage
 
 
 def _first_error(exc: Exception) -> str:
-    """The gist of a TF error: drop the C++ function/file/line preamble."""
+    """The useful part of a Tf.ErrorException: the quoted commentary of its first error."""
+    import re
+
     text = " ".join(str(exc).split())
-    if " : " in text:
-        text = text.split(" : ", 1)[1]
-    return text.strip("'\" ")[:300]
+    start = text.find(" : '")
+    if start >= 0:
+        end = text.find("'", start + 4)
+        if end > start:
+            text = text[start + 4:end]
+    return re.sub(r"pxrInternal_v[0-9_]+__pxrReserved__::", "", text)[:300]
 
 
 _ALIASES: dict[str, str] = {}

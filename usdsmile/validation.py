@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import glob as _glob
 import os
-import stat as _stat
 from typing import Callable, Iterable, Sequence
 
 
@@ -64,53 +63,16 @@ def _unreadable(file: str, message: str, hint: str | None = None) -> AssetResult
                        (Readable.name,), readable=False)
 
 
-def _tf_message(exc: Exception) -> str:
-    """The useful part of a Tf.ErrorException: the quoted commentary of its first error."""
-    text = " ".join(str(exc).split())
-    start = text.find(" : '")
-    if start >= 0:
-        end = text.find("'", start + 4)
-        if end > start:
-            return text[start + 4:end]
-    return text[:300]
-
-
-def _clean(text: str) -> str:
-    import re
-
-    return re.sub(r"pxrInternal_v[0-9_]+__pxrReserved__::", "", text)
-
-
 def open_asset(path: str, tol: Tolerances = TOLERANCES):
     """``(Asset, None)`` or ``(None, AssetResult with a 'readable' finding)``."""
-    from pxr import Tf, Usd
+    from .errors import InputError
+    from .usdio import open_stage
 
     file = os.fspath(path)
     try:
-        st = os.stat(file)
-    except FileNotFoundError:
-        if os.path.islink(file):
-            return None, _unreadable(file, f"dangling symbolic link (to {os.readlink(file)})")
-        return None, _unreadable(file, "no such file")
-    except OSError as exc:
-        return None, _unreadable(file, f"cannot stat: {exc.strerror or exc}")
-    if _stat.S_ISDIR(st.st_mode):
-        return None, _unreadable(file, "is a folder, not a USD file")
-    if not file.lower().endswith(USD_SUFFIXES):
-        return None, _unreadable(file, f"not a USD file (expected {', '.join(USD_SUFFIXES)})")
-    if st.st_size == 0:
-        return None, _unreadable(file, "empty file, not a USD layer")
-    if not os.access(file, os.R_OK):
-        return None, _unreadable(file, "cannot read the file (permission denied)")
-    try:
-        stage = Usd.Stage.Open(file, Usd.Stage.LoadAll)
-    except Tf.ErrorException as exc:
-        return None, _unreadable(file, f"cannot open as USD: {_clean(_tf_message(exc))}",
-                                 hint="is the file truncated or corrupt, or not USD at all?")
-    except Exception as exc:  # anything else the USD bindings raise
-        return None, _unreadable(file, f"cannot open as USD: {type(exc).__name__}: {exc}")
-    if stage is None:
-        return None, _unreadable(file, "cannot open as USD")
+        stage = open_stage(file)
+    except InputError as exc:
+        return None, _unreadable(file, exc.message, exc.hint)
     return Asset(stage, file, tol), None
 
 
@@ -267,9 +229,17 @@ def _validate_parallel(files: list[str], rules, tol: Tolerances, jobs: int):
     size = max(8, len(files) // (jobs * 4))
     chunks = [files[i:i + size] for i in range(0, len(files), size)]
     names = tuple(r.name for r in rules)
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-        for chunk in pool.map(_validate_chunk, [(c, names, tol) for c in chunks]):
-            yield from chunk
+    # one USD work thread per worker: the workers are the parallelism (else 2 workers x N
+    # TBB threads oversubscribe the cores); read by pxr when the forkserver first imports it
+    saved = os.environ.get("PXR_WORK_THREAD_LIMIT")
+    os.environ.setdefault("PXR_WORK_THREAD_LIMIT", "1")
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            for chunk in pool.map(_validate_chunk, [(c, names, tol) for c in chunks]):
+                yield from chunk
+    finally:
+        if saved is None:
+            os.environ.pop("PXR_WORK_THREAD_LIMIT", None)
 
 
 class quiet_usd:
