@@ -114,7 +114,7 @@ def test_stage_metadata_timing_and_the_assets_units(hero_bakes):
     assert layer.defaultPrim == "Hero"
 
 
-def test_skel_layout_skelroot_skeleton_animation_binding_and_sparse_shape(hero_bakes):
+def test_skel_layout_skelroot_skeleton_animation_binding_and_shape(hero_bakes):
     from pxr import Usd, UsdGeom, UsdSkel
 
     stage = Usd.Stage.Open(hero_bakes["skel"].written[0])
@@ -140,8 +140,13 @@ def test_skel_layout_skelroot_skeleton_animation_binding_and_sparse_shape(hero_b
     shape = UsdSkel.BlendShape(stage.GetPrimAtPath(skelio.shape_path("/Hero/Face", "knowing")))
     n_points = len(UsdGeom.Mesh(mesh).GetPointsAttr().Get())
     indices = shape.GetPointIndicesAttr().Get()
-    assert 0 < len(indices) == len(shape.GetOffsetsAttr().Get()) < n_points
-    assert hero_bakes["skel"].moving_points["knowing"] == len(indices)
+    moving = hero_bakes["skel"].moving_points["knowing"]
+    # sparse when that is smaller (16 bytes a moving point against 12 a point), else dense
+    if moving * 16 < n_points * 12:
+        assert len(indices) == len(shape.GetOffsetsAttr().Get()) == moving
+    else:  # the hero's mask: nearly every point moves (all but the upper outline)
+        assert len(indices) == 0 and len(shape.GetOffsetsAttr().Get()) == n_points
+    assert 0 < moving < n_points
 
 
 @pytest.mark.parametrize("pivot", ["O", "K"])

@@ -233,3 +233,20 @@ def test_an_unknown_smile_name_also_lists_the_sets_src_has(hero, villain):
     proc = run_cli("transfer", hero, villain, "--smile", "grin")
     assert proc.returncode == 1
     assert "unknown smile name 'grin'; the asset has: knowing, paper_table4" in _err(proc)
+
+
+def test_a_shape_where_few_points_move_is_written_sparse(tmp_path):
+    from pxr import Usd, UsdGeom, UsdSkel
+
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.Mesh.Define(stage, "/M")
+    offsets = np.zeros((1000, 3))
+    offsets[[3, 500, 999]] = [[0.1, 0, 0], [0, 0.2, 0], [0, 0, 0.3]]
+    skelio.write_blend_shape(stage, "/M", "warm", offsets, face_size=1.0)
+    shape = UsdSkel.BlendShape(stage.GetPrimAtPath("/M/Smile_warm"))
+    assert list(shape.GetPointIndicesAttr().Get()) == [3, 500, 999]
+    assert np.allclose(skelio.read_blend_shape(stage, "/M", "warm", 1000), offsets)
+    offsets[:] = 0.01  # everything moves: dense, no indices
+    skelio.write_blend_shape(stage, "/M", "warm", offsets, face_size=1.0)
+    assert len(shape.GetPointIndicesAttr().Get()) == 0 and len(shape.GetOffsetsAttr().Get()) == 1000
+    assert np.allclose(skelio.read_blend_shape(stage, "/M", "warm", 1000), offsets)

@@ -379,9 +379,7 @@ def _write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resu
     head_skel = _rotation_into(geom_bind, head_mesh, what="skeleton space", prim=mesh.path)
     quats = _quats_wxyz(head_skel)[:, None, :]
     for name in tl.smiles:
-        idx, sparse = shapes.sparse_offsets(offsets[name], size)
-        skelio.write_blend_shape(stage, mesh.path, name, idx, sparse)
-        result.moving_points[name] = int(len(idx))
+        _, result.moving_points[name] = skelio.write_blend_shape(stage, mesh.path, name, offsets[name], size)
     skelio.write_animation(stage, anim_path, [skelio.HEAD_JOINT], list(tl.smiles), tl.frames,
                            tl.weights, quats, [pivot_skel], [(1.0, 1.0, 1.0)])
     skelio.bind_rigidly(stage, mesh.path, skel_path, geom_bind)

@@ -1,8 +1,8 @@
 """UsdSkel on a face asset: a BlendShape per smile on the face mesh.
 
 ``transfer`` writes the shape (the whole-mesh result of a smile), ``bake``
-animates it; both go through here. Offsets are sparse (``pointIndices``: only
-the points that move) and in the mesh's local space.
+animates it; both go through here. Offsets are in the mesh's local space, sparse
+(``pointIndices``: only the points that move) unless most points move.
 """
 
 from __future__ import annotations
@@ -18,17 +18,31 @@ def shape_path(mesh_path: str, smile: str) -> str:
     return f"{mesh_path}/{SHAPE_PREFIX}{smile}"
 
 
-def write_blend_shape(stage, mesh_path: str, smile: str, indices, offsets) -> str:
-    """Define the BlendShape of ``smile`` under the mesh and register it on the mesh's binding."""
+def write_blend_shape(stage, mesh_path: str, smile: str, offsets, face_size: float) -> tuple[str, int]:
+    """Define the BlendShape of ``smile`` under the mesh and register it on the mesh's binding.
+
+    offsets : (n, 3) mesh-local offsets of every point. Written sparse (``pointIndices``: only
+    the points that move more than 1e-7 of ``face_size``) when that is smaller, else dense
+    (an empty ``pointIndices``: one offset per point), as UsdSkel allows both.
+    Returns the shape's path and how many points move.
+    """
     from pxr import Sdf, UsdSkel, Vt
+
+    from .shapes import sparse_offsets
 
     mesh = stage.GetPrimAtPath(mesh_path)
     if not mesh:
         raise AssetError("no mesh prim there", prim=mesh_path)
+    offsets = np.asarray(offsets, dtype=np.float64)
+    indices, moving = sparse_offsets(offsets, face_size)
     path = shape_path(mesh_path, smile)
     shape = UsdSkel.BlendShape.Define(stage, path)
-    shape.CreateOffsetsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(offsets, dtype=np.float32)))
-    shape.CreatePointIndicesAttr().Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32)))
+    if len(indices) * 16 < len(offsets) * 12:  # 12 bytes an offset, 4 an index
+        shape.CreateOffsetsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(moving, dtype=np.float32)))
+        shape.CreatePointIndicesAttr().Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32)))
+    else:
+        shape.CreateOffsetsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(offsets, dtype=np.float32)))
+        shape.CreatePointIndicesAttr().Set(Vt.IntArray())
     binding = UsdSkel.BindingAPI.Apply(mesh)
     names = list(binding.GetBlendShapesAttr().Get() or [])
     targets = list(binding.GetBlendShapeTargetsRel().GetTargets())
@@ -41,7 +55,7 @@ def write_blend_shape(stage, mesh_path: str, smile: str, indices, offsets) -> st
         targets.append(Sdf.Path(path))
     binding.CreateBlendShapesAttr().Set(Vt.TokenArray(names))
     binding.CreateBlendShapeTargetsRel().SetTargets(targets)
-    return path
+    return path, int(len(indices))
 
 
 def read_blend_shape(stage, mesh_path: str, smile: str, n_points: int) -> np.ndarray | None:

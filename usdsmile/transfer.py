@@ -92,9 +92,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             result.sets.append(moved)
             if mesh:
                 offsets = shapes.mesh_offsets(dst, moved, face_basis)
-                idx, sparse = shapes.sparse_offsets(offsets, size)
-                skelio.write_blend_shape(edit.stage, dst.mesh, name, idx, sparse)
-                result.shapes[name] = int(len(idx))
+                _, result.shapes[name] = skelio.write_blend_shape(edit.stage, dst.mesh, name, offsets, size)
         if dry_run:
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)

@@ -189,9 +189,11 @@ def add_blend_shape(asset: Asset, smile, *, name: str | None = None, error_row: 
             if label == error_row:
                 d[1] += 0.3  # mesh units (cm): a quarter of an eye width
             off.append(d)
-    from usdsmile import skelio
+    from usdsmile import shapes, skelio
 
-    skelio.write_blend_shape(asset.stage, "/Face/Head", name or smile.name, idx, np.asarray(off))
+    dense = np.zeros_like(asset.points)
+    dense[idx] = off
+    skelio.write_blend_shape(asset.stage, "/Face/Head", name or smile.name, dense, shapes.face_size(asset.rig))
 
 
 # ------------------------------------------------------------------ valid assets
