@@ -84,25 +84,23 @@ def main(argv=None) -> int:
         for levels in args.levels:
             src, dst, n = make_face(levels, tmp)
             usd = [sys.executable, "-m", "usdsmile", "transfer", str(src)]
-            rows = {}
-            best = lambda runs: min(runs, key=lambda r: r["seconds"])  # noqa: E731
-            rows["floor"] = best([timed([sys.executable, "-c", FLOOR, str(dst), str(tmp / f"floor{i}.usdc"),
-                                         "/Face/Face"], env) for i in range(args.repeat)])
-            cold = []
-            for i in range(args.repeat):
-                cache = tmp / f"cache{levels}-{i}"
-                cold.append(timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"c{i}.usdc")],
-                                  dict(env, USDSMILE_CACHE_DIR=str(cache))))
-            rows["cold"] = best(cold)
+            rows: dict[str, dict] = {}
+
+            def keep(what: str, run: dict) -> None:
+                if what not in rows or run["seconds"] < rows[what]["seconds"]:
+                    rows[what] = run
+
             warm_env = dict(env, USDSMILE_CACHE_DIR=str(tmp / f"cache{levels}-0"))
-            rows["warm"] = best([timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"w{i}.usdc")],
-                                       warm_env) for i in range(args.repeat)])
-            inplace = []
-            for i in range(args.repeat):
+            for i in range(args.repeat):  # interleaved rounds: machine drift hits all alike
+                keep("floor", timed([sys.executable, "-c", FLOOR, str(dst), str(tmp / f"floor{i}.usdc"),
+                                     "/Face/Face"], env))
+                keep("cold", timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"c{i}.usdc")],
+                                   dict(env, USDSMILE_CACHE_DIR=str(tmp / f"cache{levels}-{i}"))))
+                keep("warm", timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"w{i}.usdc")],
+                                   warm_env))
                 copy = tmp / f"inplace{i}.usdc"
                 shutil.copy(dst, copy)
-                inplace.append(timed(usd + [str(copy), "--smile", "knowing"], warm_env))
-            rows["inplace"] = best(inplace)
+                keep("inplace", timed(usd + [str(copy), "--smile", "knowing"], warm_env))
             floor = rows["floor"]["seconds"]
             goals = {"cold": "<= 10x", "warm": "<= 2x", "inplace": "", "floor": ""}
             for what, r in rows.items():
