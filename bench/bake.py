@@ -30,6 +30,9 @@ import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _measure import timed  # noqa: E402
 
 FLOOR = r"""
 import sys, numpy as np
@@ -43,25 +46,6 @@ out.OverridePrim(sys.argv[3]).CreateAttribute("points", Sdf.ValueTypeNames.Point
     Vt.Vec3fArray.FromNumpy(pts))
 layer.Save()
 """
-
-MEASURE = r"""
-import resource, subprocess, sys, time, json
-t = time.perf_counter()
-p = subprocess.run(sys.argv[1:], capture_output=True, text=True)
-dt = time.perf_counter() - t
-rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-print(json.dumps({"seconds": dt, "peak_mb": rss, "rc": p.returncode, "err": p.stderr[-600:]}))
-"""
-
-
-def timed(cmd: list[str], env: dict, out: Path | None = None) -> dict:
-    proc = subprocess.run([sys.executable, "-c", MEASURE, *cmd], capture_output=True, text=True, env=env)
-    res = json.loads(proc.stdout)
-    if res["rc"] != 0:
-        raise SystemExit(f"bench: {' '.join(cmd)} failed:\n{res['err']}")
-    res["bytes"] = out.stat().st_size if out is not None and out.exists() else None
-    return res
-
 
 def make_face(levels: int, folder: Path) -> tuple[Path, int]:
     """A rigged face asset /Hero (mesh /Hero/Face) with the hero's ``knowing`` parameters."""

@@ -20,15 +20,16 @@ at ~1M points.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _measure import timed  # noqa: E402
 
 FLOOR = r"""
 import sys, numpy as np
@@ -42,24 +43,6 @@ out.OverridePrim(sys.argv[3]).CreateAttribute("bench:offsets", Sdf.ValueTypeName
     Vt.Vec3fArray.FromNumpy((pts * 0.01).astype(np.float32)))
 layer.Save()
 """
-
-MEASURE = r"""
-import resource, subprocess, sys, time, json
-t = time.perf_counter()
-p = subprocess.run(sys.argv[1:], capture_output=True, text=True)
-dt = time.perf_counter() - t
-rss = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
-print(json.dumps({"seconds": dt, "peak_mb": rss, "rc": p.returncode, "err": p.stderr[-400:]}))
-"""
-
-
-def timed(cmd: list[str], env: dict) -> dict:
-    out = subprocess.run([sys.executable, "-c", MEASURE, *cmd], capture_output=True, text=True, env=env)
-    res = json.loads(out.stdout)
-    if res["rc"] != 0:
-        raise SystemExit(f"bench: {' '.join(cmd)} failed:\n{res['err']}")
-    return res
-
 
 def make_face(levels: int, folder: Path) -> tuple[Path, Path, int]:
     sys.path.insert(0, str(ROOT))

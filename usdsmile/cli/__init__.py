@@ -28,6 +28,21 @@ COMMANDS: tuple[tuple[str, str], ...] = (
 )
 
 
+def report(args, edit, summary: dict, line: str) -> None:
+    """What an editing command prints: the dry-run diff, then ``line`` (or ``summary`` as JSON).
+
+    ``line`` starts after the verb: "wrote OUT: ..." / "would write OUT: ...".
+    """
+    import json
+
+    if args.dry_run and not args.json:
+        print("\n".join(edit.diff()))
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(("would write " if args.dry_run else "wrote ") + line)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="usdsmile",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 
 
 def register(sub, help_text: str) -> None:
@@ -25,6 +24,7 @@ def register(sub, help_text: str) -> None:
 def run(args) -> int:
     from .. import author, keypoints_io, usdio
     from ..edit import editing
+    from . import report
 
     table = (author.topology_profile(args.profile) if args.profile
              else keypoints_io.read(args.keypoints, allow_custom=True))
@@ -47,13 +47,8 @@ def run(args) -> int:
         "unbound": [l for l, k in rig.keypoints.items() if not k.binding.on_mesh],
         "origin": [float(x) for x in rig.frame[3, :3]], "smile_sets_refitted": sorted(old),
     }
-    if args.dry_run and not args.json:
-        print("\n".join(edit.diff()))
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        verb = "would write" if args.dry_run else "wrote"
-        print(f"{verb} {edit.target}: rig {rig_path} on {args.mesh}, {len(rig.keypoints)} key points "
-              f"({bound} bound, unbound: {', '.join(summary['unbound']) or 'none'})"
-              + (f", refitted sets: {', '.join(sorted(old))}" if old else ""))
+    report(args, edit, summary,
+           f"{edit.target}: rig {rig_path} on {args.mesh}, {len(rig.keypoints)} key points "
+           f"({bound} bound, unbound: {', '.join(summary['unbound']) or 'none'})"
+           + (f", refitted sets: {', '.join(sorted(old))}" if old else ""))
     return 0

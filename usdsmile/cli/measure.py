@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 
 
 def _angles(text: str):
@@ -39,6 +38,7 @@ def run(args) -> int:
     from ..edit import editing
     from ..errors import UsageError
     from ..measure import fit_to, load_poses, measure_set
+    from . import report
 
     if args.custom:
         from pxr import Sdf
@@ -60,13 +60,8 @@ def run(args) -> int:
                "rig": rig.path, "smile": name, "mode": stored.mode, "keypoints": len(stored.labels),
                "rotation": [float(x) for x in stored.rotation],
                "paper_fallbacks": list(stored.paper_fallbacks), "source": stored.provenance.source}
-    if args.dry_run and not args.json:
-        print("\n".join(edit.diff()))
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        verb = "would write" if args.dry_run else "wrote"
-        fb = f", paper fallbacks {' '.join(stored.paper_fallbacks)}" if stored.paper_fallbacks else ""
-        print(f"{verb} {edit.target}: smile set {name} ({stored.mode}, {len(stored.labels)} key points, "
-              f"rotation {tuple(round(float(x), 3) for x in stored.rotation)}{fb}) on {rig.path}")
+    fb = f", paper fallbacks {' '.join(stored.paper_fallbacks)}" if stored.paper_fallbacks else ""
+    report(args, edit, summary,
+           f"{edit.target}: smile set {name} ({stored.mode}, {len(stored.labels)} key points, "
+           f"rotation {tuple(round(float(x), 3) for x in stored.rotation)}{fb}) on {rig.path}")
     return 0
