@@ -37,14 +37,17 @@ Scale: a direct factorisation of the bi-Laplacian grows faster than n (measured 
 subdivided MediaPipe face: 27k vertices 0.8 s, 110k vertices 4.7 s and 0.7 GB peak; 1M would
 be about a minute and several GB).  When a mesh has more than ``DIRECT_MAX_FREE`` free
 vertices and is, combinatorially, a ``meshops.loop_subdivide`` result (checked exactly by
-``meshops.loop_parent``, triangle by triangle), the same energy with the same exact
-constraints is minimised in the space of Loop subdivision functions of its finest ancestor
-with at most ``REDUCED_TARGET`` vertices (subdivision finite elements, Cirak et al. 2000):
-``w = D S_L ... S_1 a``, with ``S_l`` the subdivision matrices and D zeroing static rows.
-The coarse matrix ``S^T Q S`` is formed level by level.  Handle constraints hold exactly,
-static vertices stay exactly still; on the 110k face the weights differ from the direct
-solve by at most 0.6 % of the largest displacement.  Other large meshes take the direct
-solve (correct, slow).  ``bench/deform_scale.py`` prints the measured times.
+``meshops.loop_parent``, triangle by triangle), the default (``reduced="coarse"``) solves
+the biharmonic problem on its finest ancestor with at most ``REDUCED_TARGET`` vertices and
+prolongates the weights through the subdivision matrices (``w = S_L ... S_1 a``, Loop's
+limit functions as finite elements, Cirak et al. 2000), imposing the handle constraints on
+the *fine* mesh (``C S a = e``: they hold exactly) and the static set on the ancestor (a
+fine vertex whose subdivision row touches only static ancestor vertices is exactly still).
+On the 110k face this differs from the direct solve by at most 2.7 % of the largest
+displacement (0.3 % rms); 1.75M vertices build in ~3 s.  ``reduced=True`` minimises the
+fine mesh's own energy in that subspace instead (``S^T Q S`` formed level by level: closer
+to the direct solve, 0.6 % at 110k, but ~20 s at 1.75M).  Other large meshes take the
+direct solve (correct, slow).  ``bench/deform_scale.py`` prints the measured times.
 
 Default static region (``default_static_mask``): the outer boundary loop of the mesh (the
 face outline on a mask, the neck on a head) and a band next to it, *except below the
