@@ -169,3 +169,37 @@ def test_author_refuses_coincident_key_points(bare_face, tmp_path):
     f.write_text("label,vertex\n" + "".join(f"{l},{'' if v is None else v}\n" for l, v in rows.items()))
     proc = run_cli("author", bare_face, "--mesh", "/Face/Face", "--keypoints", f)
     assert proc.returncode == 1 and "LA and LB are at the same place" in _one_line(proc.stderr)
+
+
+def test_author_dry_run_and_rig_path(bare_face, capsys):
+    before = digest(bare_face)
+    assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
+                 "--rig", "/Face/Rigs/Smile", "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "would write" in out and 'def SmileRig "Smile"' in out
+    assert digest(bare_face) == before
+    assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
+                 "--rig", "/Face/Rigs/Smile", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["rig"] == "/Face/Rigs/Smile"
+    assert usdio.read_rig(usdio.open_stage(bare_face)).path == "/Face/Rigs/Smile"
+
+
+def test_measure_strict_paper_refuses_near_zero_denominators(hero):
+    before = digest(hero)
+    proc = run_cli("measure", SAMPLES / "paper_table4.csv", "--smile", "warm", "--mode", "paper",
+                   "--strict-paper", "--into", hero)
+    assert proc.returncode == 1 and "LD.y" in _one_line(proc.stderr)
+    assert digest(hero) == before
+
+
+def test_measure_dry_run_json_and_rotation_order(hero, capsys):
+    before = digest(hero)
+    assert main(["measure", str(SAMPLES / "paper_table4.csv"), "--smile", "warm", "--into", str(hero),
+                 "--rotation", "1,2,3", "--rotation-order", "ZYX", "--dry-run", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["written"] is None and doc["rotation"] == [1.0, 2.0, 3.0]
+    assert digest(hero) == before
+    assert main(["measure", str(SAMPLES / "paper_table4.csv"), "--smile", "warm", "--into", str(hero),
+                 "--rotation-order", "ZYX", "--notes", "from the paper"]) == 0
+    s = usdio.read_rig(usdio.open_stage(hero)).smiles["warm"]
+    assert s.rotation_order == "ZYX" and s.provenance.notes == "from the paper"
