@@ -122,3 +122,15 @@ def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     assert got["method"] == "authored"
     assert got["frame"] == rig.frame.tolist()
     assert got["params"] == rig.smiles["knowing"].parameters.tolist()
+
+
+def test_importing_usdsmile_after_the_schema_registry_was_built_says_what_to_do():
+    code = ("from pxr import Usd\n"
+            "Usd.Stage.CreateInMemory().DefinePrim('/x', 'Xform')\n"
+            "import usdsmile\n")
+    env = dict(os.environ, PYTHONPATH=str(usdsmile.schema_path().parent))
+    env.pop("PXR_PLUGINPATH_NAME", None)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd="/")
+    assert proc.returncode != 0
+    assert "Import usdsmile before opening any stage" in proc.stderr
+    assert "PXR_PLUGINPATH_NAME" in proc.stderr

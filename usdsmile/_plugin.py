@@ -49,6 +49,7 @@ def register_schema_plugin() -> None:
     for name in SCHEMA_TYPES:
         if not Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name):
             raise RuntimeError(
-                f"usdsmile: schema type {name} is unknown after registering {PLUGIN_NAME}; "
-                "was the schema registry built before usdsmile was imported?"
+                f"usdsmile: schema type {name} is unknown after registering {PLUGIN_NAME}: OpenUSD's "
+                "schema registry was built before usdsmile was imported. Import usdsmile before opening "
+                "any stage, or put the folder `usdsmile schema-path` prints on PXR_PLUGINPATH_NAME"
             )
