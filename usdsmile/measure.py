@@ -17,7 +17,7 @@ import numpy as np
 from . import __version__, keypoints_io, params
 from .errors import InputError, KeyPointError, UsageError
 from .frame import to_face
-from .model import PAPER_LABELS, FaceRig, Provenance, SmileSet
+from .model import FaceRig, Provenance, SmileSet
 from .usdio import USD_SUFFIXES
 
 
@@ -118,5 +118,3 @@ def fit_to(rig: FaceRig, smile: SmileSet) -> SmileSet:
 
     return refit(rig, smile)
 
-
-__all__ = ["Pose", "load_poses", "measure_set", "fit_to", "now_iso", "PAPER_LABELS"]

@@ -20,7 +20,6 @@ from xml.sax.saxutils import escape, quoteattr
 
 from . import __version__
 from .findings import AssetResult, Finding, Result
-from .rules import RULES_BY_NAME
 
 JSON_FORMAT = "usdsmile.validate"
 JSON_VERSION = 1
@@ -134,10 +133,6 @@ def to_junit(result: Result) -> str:
             f'<testsuites name="usdsmile validate" tests="{total}" failures="{failures}" errors="0" '
             f'skipped="{skipped}">\n')
     return head + "\n".join(suites) + ("\n" if suites else "") + "</testsuites>\n"
-
-
-def rule_doc(name: str) -> str:
-    return RULES_BY_NAME[name].description
 
 
 __all__ = ["JSON_FORMAT", "JSON_VERSION", "to_text", "to_json", "to_json_doc", "to_junit", "summary_line",

@@ -84,6 +84,3 @@ def face_size(rig: FaceRig) -> float:
     units = params.face_units(rig.labels, rig.neutral())
     return float(units.get("ES", max(units["EXTX"], units["EXTY"])))
 
-
-def mesh_in_face_frame(rig: FaceRig, mesh_points) -> np.ndarray:
-    return to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)

@@ -8,7 +8,6 @@ from __future__ import annotations
 import contextlib
 import os
 from dataclasses import dataclass
-from typing import Iterable
 
 import numpy as np
 
@@ -360,6 +359,3 @@ def remove_smile_set(rig, name: str) -> None:
         if prop.startswith(f"smileSet:{name}:"):
             rig.RemoveProperty(prop)
 
-
-def sort_names(names: Iterable[str]) -> list[str]:
-    return sorted(names)
