@@ -99,3 +99,15 @@ def test_measure_from_table4_then_apply_returns_table4_smiling_points(mode):
     m = params.measure(L, neutral, smiling, mode=mode)
     back = params.apply(L, neutral, m.parameters, mode=mode, paper_fallbacks=m.paper_fallbacks)
     assert np.abs(back - smiling).max() <= 1e-9 * np.abs(smiling).max()
+
+
+def test_the_bundled_samples_are_what_build_samples_makes(tmp_path):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, str(SAMPLES / "build_samples.py"), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("hero.usda", "villain.usda"):
+        strip = lambda p: [l for l in p.read_text().splitlines() if "provenance:created" not in l]  # noqa: E731
+        assert strip(tmp_path / name) == strip(SAMPLES / name), f"samples/{name} is stale: rebuild it"
