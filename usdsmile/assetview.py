@@ -20,6 +20,59 @@ def _f(x: float) -> str:
     return f"{x:.3g}"
 
 
+class _Binding:
+    """:class:`usdsmile.model.Binding`'s attributes and methods, without a frozen dataclass's cost
+    (a rig builds one per key point per asset)."""
+
+    __slots__ = ("kind", "vertex_indices", "weights", "face_index", "eye")
+
+    def __init__(self, kind: str = "none", vertex_indices: tuple = (), weights: tuple = (),
+                 face_index: int = -1, eye: str | None = None):
+        self.kind = kind
+        self.vertex_indices = vertex_indices
+        self.weights = weights
+        self.face_index = face_index
+        self.eye = eye
+
+    on_mesh = Binding.on_mesh
+    position = Binding.position
+
+    def __repr__(self) -> str:
+        return (f"Binding(kind={self.kind!r}, vertex_indices={self.vertex_indices!r}, weights={self.weights!r}, "
+                f"face_index={self.face_index!r}, eye={self.eye!r})")
+
+
+_NO_BINDING = _Binding()
+
+
+class _KeyPoint:
+    """:class:`usdsmile.model.KeyPoint`'s attributes (label, neutral, binding), lighter."""
+
+    __slots__ = ("label", "neutral", "binding")
+
+    def __init__(self, label: str, neutral: np.ndarray, binding: _Binding = _NO_BINDING):
+        self.label = label
+        self.neutral = neutral
+        self.binding = binding
+
+    def __repr__(self) -> str:
+        return f"KeyPoint(label={self.label!r}, neutral={self.neutral!r}, binding={self.binding!r})"
+
+
+_NAN3 = (np.nan, np.nan, np.nan)
+
+
+def _positions(values: list) -> np.ndarray | None:
+    """The neutral positions (None: NaN) as one (n, 3) float64 array, or None if some value is not a 3-vector."""
+    if not values:
+        return np.zeros((0, 3))
+    try:
+        arr = np.array([_NAN3 if v is None else v for v in values], dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return arr if arr.ndim == 2 and arr.shape[1] == 3 else None
+
+
 class RigView:
     """One SmileRig prim, read once (tolerantly: defects become findings, not exceptions)."""
 
@@ -38,40 +91,57 @@ class RigView:
         self._children = None
         self.keypoints: dict[str, KeyPoint] = {}
         self.unauthored: list[str] = []
-        nan3 = np.full(3, np.nan)
+        labels, values, attrs, bindings = [], [], [], []
         for kp in keypoint_prims:
-            label = kp.GetName()
+            labels.append(kp.GetName())
             attr = kp.GetAttribute("neutralPosition")
-            value = attr.Get()
-            neutral = nan3 if value is None else np.array(value, dtype=np.float64)
-            if value is None or (not neutral.any() and not attr.HasAuthoredValue()):
-                self.unauthored.append(label)
+            attrs.append(attr)
+            values.append(attr.Get())
             kind = kp.GetAttribute("binding").Get()
             kind = "none" if kind is None else str(kind)
-            idx = w = ()
+            if kind == "none":
+                bindings.append(_NO_BINDING)
+                continue
+            v = kp.GetAttribute("vertexIndices").Get()
+            idx = tuple(np.asarray(v, dtype=np.int64).tolist()) if v else ()
+            v = kp.GetAttribute("weights").Get()
+            w = tuple(np.asarray(v, dtype=np.float64).tolist()) if v else ()
             face_index, eye = -1, None
-            if kind != "none":
-                v = kp.GetAttribute("vertexIndices").Get()
-                idx = tuple(np.asarray(v, dtype=np.int64).tolist()) if v else ()
-                v = kp.GetAttribute("weights").Get()
-                w = tuple(np.asarray(v, dtype=np.float64).tolist()) if v else ()
-                if kind == "barycentric":
-                    fi = kp.GetAttribute("faceIndex").Get()
-                    face_index = -1 if fi is None else int(fi)
-                elif kind == "eye":
-                    r = kp.GetRelationship("eye")
-                    t = r.GetTargets() if r else []
-                    eye = str(t[0]) if t else ""
-            self.keypoints[label] = KeyPoint(label, neutral, Binding(kind, idx, w, face_index, eye))
-        order = [l for l in PAPER_LABELS if l in self.keypoints]
-        order += sorted(l for l in self.keypoints if l not in PAPER_LABELS and l != ORIGIN)
+            if kind == "barycentric":
+                fi = kp.GetAttribute("faceIndex").Get()
+                face_index = -1 if fi is None else int(fi)
+            elif kind == "eye":
+                r = kp.GetRelationship("eye")
+                t = r.GetTargets() if r else []
+                eye = str(t[0]) if t else ""
+            bindings.append(_Binding(kind, idx, w, face_index, eye))
+        allpos = _positions(values)
+        if allpos is not None:  # one conversion for every key point (the usual case)
+            neutrals = list(allpos)
+            nonzero = allpos.any(axis=1).tolist()
+        else:  # an oddly typed neutralPosition somewhere: convert one by one, as ever
+            nan3 = np.full(3, np.nan)
+            neutrals = [nan3 if v is None else np.array(v, dtype=np.float64) for v in values]
+            nonzero = [bool(n.any()) for n in neutrals]
+        keypoints = self.keypoints
+        for label, value, attr, neutral, nz, b in zip(labels, values, attrs, neutrals, nonzero, bindings):
+            if value is None or (not nz and not attr.HasAuthoredValue()):
+                self.unauthored.append(label)
+            keypoints[label] = _KeyPoint(label, neutral, b)
+        order = [l for l in PAPER_LABELS if l in keypoints]
+        order += sorted(l for l in keypoints if l not in PAPER_LABELS and l != ORIGIN)
         self.labels = tuple(order)
-        self.neutral = (np.array([self.keypoints[l].neutral for l in self.labels], dtype=np.float64)
-                        .reshape(-1, 3))
-        every = list(self.keypoints)
-        ok = np.isfinite(np.array([self.keypoints[l].neutral for l in every]).reshape(-1, 3)).all(axis=1)
+        every = list(keypoints)
+        if allpos is not None and len(every) == len(labels):
+            row = {l: i for i, l in enumerate(labels)}
+            self.neutral = allpos[[row[l] for l in order]] if order else np.zeros((0, 3))
+            ok = np.isfinite(allpos).all(axis=1)
+        else:
+            self.neutral = (np.array([keypoints[l].neutral for l in self.labels], dtype=np.float64)
+                            .reshape(-1, 3))
+            ok = np.isfinite(np.array([keypoints[l].neutral for l in every]).reshape(-1, 3)).all(axis=1)
         #: label -> neutral position, for the key points whose position is finite
-        self.good = {l: self.keypoints[l].neutral for l, good in zip(every, ok.tolist()) if good}
+        self.good = {l: keypoints[l].neutral for l, good in zip(every, ok.tolist()) if good}
         self.finite = bool(ok.all()) and not self.unauthored
         self.index = {l: i for i, l in enumerate(self.labels)}
         self._units = self._unit_rows = self._mesh = self._sets = self._bound = None
@@ -95,8 +165,7 @@ class RigView:
         try:
             units = params.face_units(self.labels, self.neutral, self.tol)
             # params.unit_table, without measuring the face a second time
-            self._unit_rows = np.array([[units.get(n, units[f"EXT{'XYZ'[a]}"]) for a, n in enumerate(names)]
-                                        for names in params.unit_names(self.labels)],
+            self._unit_rows = np.array([units.get(n, units[ext]) for n, ext in _unit_lookup(self.labels)],
                                        dtype=np.float64).reshape(-1, 3)
             self._units = units
         except (DegenerateFaceError, UsdSmileError, ValueError) as exc:
@@ -202,6 +271,32 @@ class RigView:
         return f"{self.path}/{label}"
 
 
+_UNIT_LOOKUP: dict[tuple, list] = {}
+
+
+def _unit_lookup(labels: tuple) -> list[tuple[str, str]]:
+    """Per key point and axis (flat), the unit's name and the extent it falls back to (cached per profile)."""
+    lookup = _UNIT_LOOKUP.get(labels)
+    if lookup is None:
+        lookup = [(n, f"EXT{'XYZ'[a]}") for names in params.unit_names(labels) for a, n in enumerate(names)]
+        if len(_UNIT_LOOKUP) < 64:
+            _UNIT_LOOKUP[labels] = lookup
+    return lookup
+
+
+_USD_ATTRIBUTE = _USD_RELATIONSHIP = None
+
+
+def _usd_attribute():
+    """``Usd.Attribute`` (an isinstance test is much cheaper than ``hasattr`` on a USD object)."""
+    global _USD_ATTRIBUTE, _USD_RELATIONSHIP
+    if _USD_ATTRIBUTE is None:
+        from pxr import Usd
+
+        _USD_ATTRIBUTE, _USD_RELATIONSHIP = Usd.Attribute, Usd.Relationship
+    return _USD_ATTRIBUTE
+
+
 def _getter(prim) -> Callable:
     def get(name):
         attr = prim.GetAttribute(name)
@@ -248,9 +343,11 @@ class SetView:
         prim = rig.prim
         self.attrs: dict[str, object] = {}
         self.authored: set[str] = set()
+        cut = len(f"smileSet:{name}:")
+        attribute = _usd_attribute()
         for attr in prim.GetAuthoredPropertiesInNamespace(["smileSet", name]):
-            if hasattr(attr, "Get"):
-                key = attr.GetName()[len(f"smileSet:{name}:"):]
+            if isinstance(attr, attribute) or (not isinstance(attr, _USD_RELATIONSHIP) and hasattr(attr, "Get")):
+                key = attr.GetName()[cut:]
                 self.attrs[key] = attr.Get()
                 self.authored.add(key)
         a = self.attrs
