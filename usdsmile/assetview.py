@@ -147,6 +147,7 @@ class RigView:
         self._units = self._unit_rows = self._mesh = self._sets = self._bound = None
         self._size: float | None = None
         self._frame_ok: bool | None = None
+        self._good_xyz: dict | None = None
         self._units_error: str | None = None
 
     @property
@@ -202,6 +203,14 @@ class RigView:
     def get(self, label: str) -> np.ndarray | None:
         """The neutral position of ``label`` if it is there and finite."""
         return self.good.get(label)
+
+    @property
+    def good_xyz(self) -> dict[str, list[float]]:
+        """:attr:`good` with each position as plain floats (cheaper to index one coordinate at a time)."""
+        if self._good_xyz is None:
+            good = self.good
+            self._good_xyz = dict(zip(good, np.array(list(good.values())).reshape(-1, 3).tolist()))
+        return self._good_xyz
 
     @property
     def frame_ok(self) -> bool:

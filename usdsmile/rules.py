@@ -9,6 +9,7 @@ eye separation unit of :func:`usdsmile.params.face_units`).
 from __future__ import annotations
 
 import datetime as _dt
+import math
 from typing import ClassVar, Iterable, Iterator
 
 import numpy as np
@@ -279,7 +280,7 @@ class FaceFrame(RigRule):
                                prim=rig.path, attribute="faceFrame")
         if not rig.finite:
             return  # keypoints-finite / keypoints-complete report those
-        g = rig.get
+        g = rig.good_xyz.get  # plain floats: these checks compare single coordinates
         wrong_side = [l for l in _LEFT if g(l) is not None and g(l)[0] <= 0]
         wrong_side += [r for r in _RIGHT if g(r) is not None and g(r)[0] >= 0]
         if wrong_side:
@@ -315,6 +316,21 @@ class FaceFrame(RigRule):
             yield self.finding(asset, rig.units_error, prim=rig.path)
 
 
+_REFLECT_X = np.array((-1.0, 1.0, 1.0))
+_MIRROR_ROWS: dict[tuple, tuple] = {}
+
+
+def _mirror_rows(labels: tuple, index: dict) -> tuple[list, list, list]:
+    """The mirror pairs a rig's labels have, and their rows (cached per profile)."""
+    found = _MIRROR_ROWS.get(labels)
+    if found is None:
+        pairs = [(l, r) for l, r in MIRROR_PAIRS if l in index and r in index]
+        found = (pairs, [index[l] for l, _ in pairs], [index[r] for _, r in pairs])
+        if len(_MIRROR_ROWS) < 64:
+            _MIRROR_ROWS[labels] = found
+    return found
+
+
 class MirrorSymmetry(RigRule):
     name = "mirror-symmetry"
     category = "geometry"
@@ -325,12 +341,10 @@ class MirrorSymmetry(RigRule):
         if not rig.finite:
             return
         size, tol = rig.size, rig.tol.mirror
-        pairs = [(l, r) for l, r in MIRROR_PAIRS if l in rig.index and r in rig.index]
+        pairs, il, ir = _mirror_rows(rig.labels, rig.index)
         if not pairs:
             return
-        il = [rig.index[l] for l, _ in pairs]
-        ir = [rig.index[r] for _, r in pairs]
-        d = np.linalg.norm(rig.neutral[il] - rig.neutral[ir] * (-1.0, 1.0, 1.0), axis=1) / size
+        d = np.linalg.norm(rig.neutral[il] - rig.neutral[ir] * _REFLECT_X, axis=1) / size
         for k in np.nonzero(d > tol)[0]:
             l, r = pairs[k]
             yield self.finding(asset, f"{l} and {r} do not mirror each other: {_f(d[k])} ES apart after "
@@ -384,7 +398,7 @@ class BindingIndices(RigRule):
             if len(b.weights) != len(idx):
                 yield self.finding(asset, f"{label}: {len(b.weights)} weights for {len(idx)} vertexIndices",
                                    prim=p, attribute="weights")
-            elif not np.isfinite(b.weights).all() or abs(sum(b.weights) - 1.0) > 1e-6:
+            elif not all(map(math.isfinite, b.weights)) or abs(sum(b.weights) - 1.0) > 1e-6:
                 yield self.finding(asset, f"{label}: weights sum to {_f(sum(b.weights))}, not 1", prim=p,
                                    attribute="weights")
             if b.kind == "barycentric" and not 0 <= b.face_index < max(nfaces, 0):
