@@ -360,13 +360,13 @@ class SetView:
                 self.attrs[key] = attr.Get()
                 self.authored.add(key)
         a = self.attrs
-        self.labels = tuple(str(t) for t in (a.get("keyPoints") or ()))
+        self.labels = tuple(map(str, a.get("keyPoints") or ()))
         self.mode = str(a.get("mode") or "fapu")
         self.parameters = _rows(a.get("parameters"))
         self.smiling = _rows(a.get("smilingPositions")) if a.get("smilingPositions") else None
         self.rotation = np.array(a.get("rotation") or (0.0, 0.0, 0.0), dtype=np.float64).reshape(-1)
         self.rotation_order = str(a.get("rotationOrder") or "XYZ")
-        self.fallbacks = tuple(str(t) for t in (a.get("paperFallbacks") or ()))
+        self.fallbacks = tuple(map(str, a.get("paperFallbacks") or ()))
         self.provenance = Provenance(
             method=str(a.get("provenance:method") or "authored"),
             source=str(a.get("provenance:source") or ""),
