@@ -7,8 +7,10 @@ rigged as ``usdsmile author`` does, one measured smile set; a tenth of them carr
 one seeded defect each, so the finding paths are exercised too) in a temporary
 folder, then times, best of ``--repeat``:
 
-* floor: a bare usd-core loop that opens each stage and traverses it for its
-  SmileRig prims (what any validator must at least do);
+* floor (the issue's): a bare usd-core loop that opens each stage and reads its rig
+  prims -- every authored attribute of each SmileRig and of its SmileKeyPoint
+  children (what any validator of them must at least do); also printed, as a lower
+  bound, the same loop without the reads;
 * validate: :func:`usdsmile.validation.validate_paths` on the folder, every rule.
 
 Prints both throughputs and their ratio (goal: <= 1.5). Exit status 0 always,
@@ -58,6 +60,24 @@ def generate(folder: Path, count: int) -> list[Path]:
 
 
 def floor(files: list[Path]) -> int:
+    """The issue's floor: open each stage and read its rig prims (every authored attribute of
+    each SmileRig and of its SmileKeyPoint children), nothing else."""
+    from pxr import Usd
+
+    rigs = 0
+    for f in files:
+        stage = Usd.Stage.Open(os.fspath(f))
+        for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
+            if prim.GetTypeName() == "SmileRig":
+                rigs += 1
+                for p in [prim, *prim.GetChildren()]:
+                    for attr in p.GetAuthoredAttributes():
+                        attr.Get()
+    return rigs
+
+
+def open_only(files: list[Path]) -> int:
+    """A lower bound: open and traverse for SmileRig prims without reading them."""
     from pxr import Usd
 
     rigs = 0
@@ -101,10 +121,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"generated {len(files)} assets in {time.perf_counter() - t:.1f} s under {folder}")
         floor(files[:20])  # warm the file cache and the schema registry for both loops
         # interleaved rounds, best of each: drifting machine load hits all three alike
-        t_floor = t_one = t_val = float("inf")
+        t_floor = t_open = t_one = t_val = float("inf")
         for _ in range(args.repeat):
             t, rigs = best(lambda: floor(files), 1)
             t_floor = min(t_floor, t)
+            t_open = min(t_open, best(lambda: open_only(files), 1)[0])
             t, _ = best(lambda: validate_paths([os.fspath(folder)], jobs=1), 1)
             t_one = min(t_one, t)
             t, result = best(lambda: validate_paths([os.fspath(folder)], jobs=0), 1)
@@ -113,7 +134,9 @@ def main(argv: list[str] | None = None) -> int:
         ratio = t_val / t_floor
         print(f"validate --jobs 1 (one process):                 {n / t_one:8.1f} assets/s "
               f"({1e3 * t_one / n:.3f} ms/asset, ratio {t_one / t_floor:.2f})")
-        print(f"floor    (Usd.Stage.Open + traverse for SmileRig): {n / t_floor:8.1f} assets/s "
+        print(f"open only (Usd.Stage.Open + traverse, no reads):   {n / t_open:8.1f} assets/s "
+              f"({1e3 * t_open / n:.3f} ms/asset; validate is {t_val / t_open:.2f}x this)")
+        print(f"floor    (open + read the rig prims' attributes):  {n / t_floor:8.1f} assets/s "
               f"({1e3 * t_floor / n:.3f} ms/asset, {rigs} rigs)")
         print(f"validate (default --jobs: {os.cpu_count()} CPUs, {len(result.rules)} rules):  {n / t_val:8.1f} assets/s "
               f"({1e3 * t_val / n:.3f} ms/asset, {result.errors} errors, {result.warnings} warnings, "
