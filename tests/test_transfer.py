@@ -250,3 +250,35 @@ def test_a_shape_where_few_points_move_is_written_sparse(tmp_path):
     skelio.write_blend_shape(stage, "/M", "warm", offsets, face_size=1.0)
     assert len(shape.GetPointIndicesAttr().Get()) == 0 and len(shape.GetOffsetsAttr().Get()) == 1000
     assert np.allclose(skelio.read_blend_shape(stage, "/M", "warm", 1000), offsets)
+
+
+def test_the_fast_cache_path_skips_the_topology_and_never_serves_a_changed_mesh(hero, villain, tmp_path,
+                                                                              monkeypatch):
+    from pxr import Usd, UsdGeom, Vt
+
+    cache = tmp_path / "cache"
+    transfer(hero, villain, "knowing", cache_dir=cache)  # in place: records the edited file
+    reads = []
+    real = usdio.read_mesh
+    monkeypatch.setattr(usdio, "read_mesh", lambda *a, **k: reads.append(k.get("topology", True)) or real(*a, **k))
+    transfer(hero, villain, "paper_table4", cache_dir=cache)
+    assert reads == [False, False]  # the warm path read points only (then recorded the edited file)
+    first = skelio.read_blend_shape(usdio.open_stage(villain), "/Villain/Face", "paper_table4", 6990)
+    # re-sculpt the mesh: the record no longer matches the file, the content key decides
+    stage = Usd.Stage.Open(str(villain))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Villain/Face"))
+    pts = np.array(mesh.GetPointsAttr().Get())
+    pts[1000:1500] *= 1.05
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts))
+    stage.GetRootLayer().Save()
+    reads.clear()
+    transfer(hero, villain, "paper_table4", cache_dir=cache)
+    assert reads == [False, True, False]  # the record missed: the topology was read and hashed
+    second = skelio.read_blend_shape(usdio.open_stage(villain), "/Villain/Face", "paper_table4", 6990)
+    assert not np.allclose(first, second)
+    stage = usdio.open_stage(villain)
+    rig = usdio.read_rig(stage)
+    m = real(stage, rig.mesh)
+    fresh = shapes.mesh_offsets(rig, rig.smiles["paper_table4"], shapes.basis(rig, m.points, m.triangles,
+                                                                              cache_dir=tmp_path / "fresh"))
+    assert np.allclose(second, fresh, atol=1e-5)

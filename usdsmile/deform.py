@@ -94,6 +94,7 @@ __all__ = [
     "default_static_mask",
     "cotangent_laplacian",
     "cache_directory",
+    "load_cached",
     "METHOD_VERSION",
 ]
 
@@ -840,6 +841,16 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
         warnings.warn(f"could not write the deformation cache {path}: {exc}", RuntimeWarning,
                       stacklevel=2)
     return basis
+
+
+def load_cached(key: str, n: int, k: int, *, cache_dir: str | os.PathLike[str] | None = None
+                ) -> DeformationBasis | None:
+    """The cached basis stored under ``key`` (``DeformationBasis.key``) for n points and k
+    handles, or None when it is missing, corrupt or of another shape."""
+    if not key or not all(c in "0123456789abcdef" for c in key):
+        return None
+    path = cache_directory(cache_dir) / f"basis-{key}.npz"
+    return _load(path, key, n, k) if path.exists() else None
 
 
 def deform(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],

@@ -80,11 +80,9 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         dst = usdio.read_rig(edit.stage)
         dst = dst.with_(file=str(dst_path))
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
-        face_basis = mesh_data = None
+        face_basis = None
         if mesh:
-            mesh_data = usdio.read_mesh(edit.stage, dst.mesh)
-            usdio.check_bindings(dst, mesh_data)
-            face_basis = shapes.basis(dst, mesh_data.points, mesh_data.triangles, cache_dir=cache_dir)
+            face_basis, _ = shapes.asset_basis(edit.stage, dst, cache_dir=cache_dir)
             size = shapes.face_size(dst)
         for name in names:
             moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
@@ -96,4 +94,6 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         if dry_run:
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)
+    if face_basis is not None and edit.written and edit.in_place:
+        shapes.remember_basis(dst_path, dst, face_basis.key, cache_dir=cache_dir)  # the mesh is unchanged
     return result

@@ -116,6 +116,11 @@ def file_alias(working_copy: str | os.PathLike, shown_as: str | os.PathLike):
         _ALIASES.pop(key, None)
 
 
+def original_file(path: str) -> str:
+    """The asset a working copy stands for (see :func:`file_alias`), else ``path`` itself."""
+    return _ALIASES.get(os.path.realpath(path), path)
+
+
 def stage_file(stage) -> str:
     """The file a stage's messages should name (the asset, not a working copy or edit layer)."""
     root = stage.GetRootLayer()
@@ -244,8 +249,11 @@ def read_rig(stage, rig_path: str | None = None) -> FaceRig:
                    topology=str(_get(prim, "topology", "")), smiles=smiles, file=file)
 
 
-def read_mesh(stage, mesh_path: str | None, *, time=None) -> MeshData:
-    """Points and topology of the Mesh at ``mesh_path`` (mesh-local space)."""
+def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True) -> MeshData:
+    """Points and topology of the Mesh at ``mesh_path`` (mesh-local space).
+
+    ``topology=False`` reads the points only (``face_vertex_counts``/``indices`` empty).
+    """
     from pxr import Usd, UsdGeom
 
     file = stage_file(stage)
@@ -265,6 +273,9 @@ def read_mesh(stage, mesh_path: str | None, *, time=None) -> MeshData:
     if not np.all(np.isfinite(pts)):
         bad = int(np.nonzero(~np.isfinite(pts).all(axis=1))[0][0])
         raise AssetError(f"point {bad} is not finite", file=file, prim=mesh_path, attribute="points")
+    if not topology:
+        empty = np.zeros(0, np.int32)
+        return MeshData(mesh_path, pts, empty, empty)
     # int32 views of USD's own arrays (no copy: a 1.75M-point face has 10M indices)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
