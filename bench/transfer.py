@@ -11,7 +11,8 @@ DST (.usdc) and times, each in a fresh subprocess (wall time, peak RSS):
            the same size to a new layer;
 * cold   - the first transfer onto that face (empty deformation cache), -o OUT;
 * warm   - a further transfer onto the same face (basis from the cache), -o OUT;
-* inplace- a further transfer editing DST in place (atomic rewrite of its root layer).
+* inplace- a further transfer editing one copy of DST in place, again and again (each
+           run replaces the file atomically, as a user's repeated transfers would).
 
 and prints each ratio to the floor. Goals (issue 4): cold <= 10x, warm <= 2x the floor
 at ~1M points.
@@ -74,6 +75,8 @@ def main(argv=None) -> int:
                     rows[what] = run
 
             warm_env = dict(env, USDSMILE_CACHE_DIR=str(tmp / f"cache{levels}-0"))
+            inplace = tmp / f"inplace{levels}.usdc"  # further in-place transfers onto one face
+            shutil.copy(dst, inplace)
             for i in range(args.repeat):  # interleaved rounds: machine drift hits all alike
                 keep("floor", timed([sys.executable, "-c", FLOOR, str(dst), str(tmp / f"floor{i}.usdc"),
                                      "/Face/Face"], env))
@@ -81,9 +84,7 @@ def main(argv=None) -> int:
                                    dict(env, USDSMILE_CACHE_DIR=str(tmp / f"cache{levels}-{i}"))))
                 keep("warm", timed(usd + [str(dst), "--smile", "knowing", "-o", str(tmp / f"w{i}.usdc")],
                                    warm_env))
-                copy = tmp / f"inplace{i}.usdc"
-                shutil.copy(dst, copy)
-                keep("inplace", timed(usd + [str(copy), "--smile", "knowing"], warm_env))
+                keep("inplace", timed(usd + [str(inplace), "--smile", "knowing"], warm_env))
             floor = rows["floor"]["seconds"]
             goals = {"cold": "<= 10x", "warm": "<= 2x", "inplace": "", "floor": ""}
             for what, r in rows.items():

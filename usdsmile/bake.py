@@ -402,7 +402,7 @@ def _write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, re
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
     for name in tl.smiles:
-        result.moving_points[name] = int(len(shapes.sparse_offsets(offsets[name], size)[0]))
+        result.moving_points[name] = int(len(shapes.moving_points(offsets[name], size)))
     prim = geom.GetPrim()
     _set_order(prim, [], _head_ops(prim, pivot_mesh, _quats_wxyz(head_mesh), tl.frames))
     result.prims.update(mesh=mesh.path, head=mesh.path)

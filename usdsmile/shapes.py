@@ -156,11 +156,11 @@ def mesh_offsets(rig: FaceRig, smile: SmileSet, face_basis) -> np.ndarray:
     return vectors_to_mesh(face_basis.apply(handle_displacements(rig, smile)), rig.frame)
 
 
-def sparse_offsets(offsets, face_size: float, rel_tol: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
-    """Only the points that move: (indices (m,), offsets (m, 3)), |offset| > rel_tol * face_size."""
-    offsets = np.asarray(offsets, dtype=np.float64)
-    moving = np.nonzero(np.abs(offsets).max(axis=1) > rel_tol * face_size)[0]
-    return moving, offsets[moving]
+def moving_points(offsets, face_size: float, rel_tol: float = 1e-7) -> np.ndarray:
+    """Indices (m,) of the points whose offset exceeds ``rel_tol * face_size`` on some axis."""
+    o = np.asarray(offsets)
+    largest = np.maximum(np.maximum(np.abs(o[:, 0]), np.abs(o[:, 1])), np.abs(o[:, 2]))  # 6x axis=1
+    return np.nonzero(largest > rel_tol * face_size)[0]
 
 
 def face_size(rig: FaceRig) -> float:

@@ -28,16 +28,17 @@ def write_blend_shape(stage, mesh_path: str, smile: str, offsets, face_size: flo
     """
     from pxr import Sdf, UsdSkel, Vt
 
-    from .shapes import sparse_offsets
+    from .shapes import moving_points
 
     mesh = stage.GetPrimAtPath(mesh_path)
     if not mesh:
         raise AssetError("no mesh prim there", prim=mesh_path)
-    offsets = np.asarray(offsets, dtype=np.float64)
-    indices, moving = sparse_offsets(offsets, face_size)
+    offsets = np.asarray(offsets)
+    indices = moving_points(offsets, face_size)
     path = shape_path(mesh_path, smile)
     shape = UsdSkel.BlendShape.Define(stage, path)
     if len(indices) * 16 < len(offsets) * 12:  # 12 bytes an offset, 4 an index
+        moving = offsets[indices]
         shape.CreateOffsetsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(moving, dtype=np.float32)))
         shape.CreatePointIndicesAttr().Set(Vt.IntArray.FromNumpy(np.ascontiguousarray(indices, dtype=np.int32)))
     else:
