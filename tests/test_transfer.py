@@ -282,3 +282,30 @@ def test_the_fast_cache_path_skips_the_topology_and_never_serves_a_changed_mesh(
     fresh = shapes.mesh_offsets(rig, rig.smiles["paper_table4"], shapes.basis(rig, m.points, m.triangles,
                                                                               cache_dir=tmp_path / "fresh"))
     assert np.allclose(second, fresh, atol=1e-5)
+
+
+def test_compact_keeps_a_usdc_from_growing_over_repeated_in_place_edits(hero, tmp_path):
+    from pxr import Sdf, Usd
+
+    other = tmp_path / "hero_bigger_smile.usda"
+    other.write_bytes(hero.read_bytes())
+    stage = Usd.Stage.Open(str(other))
+    rig = usdio.read_rig(stage)
+    s = rig.smiles["knowing"]
+    usdio.write_smile_set(stage.GetPrimAtPath(rig.path), s.with_(parameters=s.parameters * 1.5, smiling=None))
+    stage.GetRootLayer().Save()
+
+    def sizes(compact: bool) -> list[int]:
+        dst = tmp_path / f"dst_{compact}.usdc"
+        Sdf.Layer.FindOrOpen(str(SAMPLES / "villain.usda")).Export(str(dst))
+        out = []
+        for src in (hero, other, hero, other):  # the same shape, other values each time
+            transfer(src, dst, "knowing", compact=compact)
+            out.append(dst.stat().st_size)
+        return out
+
+    grows, compact = sizes(False), sizes(True)
+    assert grows[-1] > grows[0] * 1.5  # incremental crate saves keep the replaced arrays
+    assert compact[-1] <= compact[0] * 1.01  # a compact rewrite holds only the live data
+    dst = tmp_path / "dst_True.usdc"
+    assert main(["transfer", str(hero), str(dst), "--smile", "knowing", "--compact"]) == 0

@@ -61,8 +61,13 @@ def relative_sublayer(asset: Path, target: Path) -> str:
 
 @contextlib.contextmanager
 def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
-            dry_run: bool = False) -> Iterator[Edit]:
-    """Open ``asset`` for editing; write on success (see module doc)."""
+            dry_run: bool = False, compact: bool = False) -> Iterator[Edit]:
+    """Open ``asset`` for editing; write on success (see module doc).
+
+    In place, a crate (.usdc) layer is saved incrementally: USD appends the values that
+    changed and leaves the old ones in the file, so repeated edits that change large
+    arrays grow it. ``compact`` rewrites the whole layer instead (slower on big meshes).
+    """
     asset = Path(asset)
     if out is None:
         if dry_run:
@@ -70,6 +75,13 @@ def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
             yield Edit(stage, asset, asset, True, True, stage.GetRootLayer().ExportToString())
             return
         atomic.check_writable(asset, what="asset")
+        if compact:  # edit the asset's layer in memory, export it whole beside it, rename
+            stage = open_stage(asset)
+            edit = Edit(stage, asset, asset, True, False)
+            yield edit
+            atomic.export_layer(stage.GetRootLayer(), asset)
+            edit.written = True
+            return
         open_stage(asset)  # fail on an unreadable asset before making any copy
         # edit a copy beside the asset and rename it over the asset: Save() of a crate file
         # appends only what changed (Export would rewrite every array), and relative asset

@@ -66,7 +66,7 @@ def transfer_set(src: FaceRig, dst: FaceRig, name: str, *, mode: str | None = No
 
 def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: str, *,
              mode: str | None = None, out: str | os.PathLike | None = None, dry_run: bool = False,
-             common: bool = False, mesh: bool = True, cache_dir=None) -> TransferResult:
+             common: bool = False, mesh: bool = True, cache_dir=None, compact: bool = False) -> TransferResult:
     """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"``."""
     src_path, dst_path = Path(src_path), Path(dst_path)
     if same_file(src_path, dst_path):
@@ -76,7 +76,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
     names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
     result = TransferResult(str(src_path), str(dst_path), None)
-    with editing(dst_path, out, dry_run=dry_run) as edit:
+    with editing(dst_path, out, dry_run=dry_run, compact=compact) as edit:
         dst = usdio.read_rig(edit.stage)
         dst = dst.with_(file=str(dst_path))
         rig_prim = edit.stage.GetPrimAtPath(dst.path)

@@ -19,6 +19,9 @@ def register(sub, help_text: str) -> None:
                    help="if the key-point profiles differ, transfer the key points both have")
     p.add_argument("--no-mesh", dest="mesh", action="store_false",
                    help="key points only: no BlendShape of DST's mesh")
+    p.add_argument("--compact", action="store_true",
+                   help="in place: rewrite DST whole instead of saving incrementally (a .usdc saved "
+                        "incrementally keeps the replaced arrays of earlier edits)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=run)
 
@@ -27,7 +30,7 @@ def run(args) -> int:
     from ..transfer import transfer
 
     result = transfer(args.src, args.dst, args.smile, mode=args.mode, out=args.output,
-                      dry_run=args.dry_run, common=args.common, mesh=args.mesh)
+                      dry_run=args.dry_run, common=args.common, mesh=args.mesh, compact=args.compact)
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
         return 0
