@@ -203,3 +203,24 @@ def test_measure_dry_run_json_and_rotation_order(hero, capsys):
                  "--rotation-order", "ZYX", "--notes", "from the paper"]) == 0
     s = usdio.read_rig(usdio.open_stage(hero)).smiles["warm"]
     assert s.rotation_order == "ZYX" and s.provenance.notes == "from the paper"
+
+
+def test_polygon_meshes_are_fan_triangulated_as_meshops_does(tmp_path):
+    from pxr import Usd, UsdGeom
+
+    from usdsmile import meshops
+
+    stage = Usd.Stage.CreateInMemory()
+    mesh = UsdGeom.Mesh.Define(stage, "/Quad")
+    mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0)])
+    mesh.CreateFaceVertexCountsAttr([4, 4])
+    mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 1, 4, 5, 2])
+    data = usdio.read_mesh(stage, "/Quad")
+    tris, faces = meshops.triangulate([4, 4], [0, 1, 2, 3, 1, 4, 5, 2])
+    assert data.triangles.tolist() == tris.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]]
+    assert data.triangle_faces().tolist() == faces.tolist() == [0, 0, 1, 1]
+    mesh.GetFaceVertexCountsAttr().Set([2, 6])
+    from usdsmile.errors import AssetError
+
+    with pytest.raises(AssetError, match="face 0 has fewer than 3 vertices"):
+        usdio.read_mesh(stage, "/Quad")

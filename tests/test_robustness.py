@@ -184,3 +184,30 @@ def test_relative_asset_paths_stay_relative_after_edits(hero, villain, tmp_path)
     text = villain.read_text()
     assert "@./tex/skin.png@" in text
     assert "@./villain.usda@" in (tmp_path / "over.usda").read_text()
+
+
+def test_ctrl_c_mid_transfer_exits_130_and_leaves_the_asset_as_it_was(hero, villain, monkeypatch, capsys):
+    from usdsmile import skelio
+    from usdsmile.cli import main
+
+    original = villain.read_bytes()
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(skelio, "write_blend_shape", interrupted)  # mid-edit, before any write
+    assert main(["transfer", str(hero), str(villain), "--smile", "knowing"]) == 130
+    assert capsys.readouterr().err.strip() == "usdsmile transfer: interrupted"
+    assert villain.read_bytes() == original
+    assert [p for p in villain.parent.iterdir() if p.name.startswith(".villain.")] == []
+
+
+def test_in_place_errors_name_the_asset_never_its_working_copy(tmp_path):
+    from conftest import run_cli
+
+    junk = tmp_path / "junk.usda"
+    junk.write_text("#usda 1.0\ndef Xform \"A\" {\n  this is not usda\n")
+    proc = run_cli("author", junk, "--mesh", "/A", "--profile", "mediapipe468")
+    assert proc.returncode == 1
+    assert proc.stderr.startswith(f"usdsmile author: error: {junk}:") and ".tmp" not in proc.stderr
+    assert [p.name for p in tmp_path.iterdir()] == ["junk.usda"]

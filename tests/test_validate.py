@@ -14,7 +14,6 @@ import pytest
 
 import usdsmile  # noqa: F401  (registers the schema)
 from usdsmile import params, report, validation
-from usdsmile.cli import validate as cli_validate
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -25,14 +24,10 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTH
 
 
 def run_cli(*argv: str) -> int:
-    """The validate command in-process, through the parser (as ``usdsmile validate ...``)."""
-    import argparse
+    """The validate command in-process, through the real entry point (``usdsmile validate ...``)."""
+    from usdsmile.cli import main
 
-    parser = argparse.ArgumentParser()
-    sub = parser.add_subparsers()
-    cli_validate.register(sub, "validate")
-    args = parser.parse_args(["validate", *argv])
-    return cli_validate.run(args)
+    return main(["validate", *argv])
 
 
 def rules_found(path: Path) -> set[str]:

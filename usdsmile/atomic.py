@@ -74,10 +74,6 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
     return write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
 
 
-def write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    return write_with(path, lambda tmp: tmp.write_bytes(data))
-
-
 def export_layer(layer, path: str | os.PathLike) -> Path:
     """Export an Sdf.Layer to ``path`` atomically (the format follows the suffix)."""
 

@@ -77,6 +77,7 @@ from typing import Sequence
 
 import numpy as np
 from ._lazy import LazyModule
+from .model import as_points
 
 # scipy loads only when a basis is built: a cache hit needs numpy alone
 sparse = LazyModule("scipy.sparse")
@@ -122,9 +123,7 @@ _METHODS = ("biharmonic",)
 
 
 def _as_points(points: np.ndarray) -> np.ndarray:
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
+    pts = as_points(points)
     if not np.all(np.isfinite(pts)):
         raise ValueError("points hold NaN or inf")
     return np.ascontiguousarray(pts)

@@ -82,19 +82,21 @@ def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
             atomic.export_layer(stage.GetRootLayer(), asset)
             edit.written = True
             return
-        open_stage(asset)  # fail on an unreadable asset before making any copy
         # edit a copy beside the asset and rename it over the asset: Save() of a crate file
         # appends only what changed (Export would rewrite every array), and relative asset
-        # paths resolve the same from the same folder
-        with atomic.replacing(asset) as tmp:
-            shutil.copyfile(asset, tmp)
-            with usdio.file_alias(tmp, asset):
-                stage = open_stage(tmp)
-                edit = Edit(stage, asset, asset, True, False)
-                yield edit
-                if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
-                    raise OutputError("USD could not save the layer", file=str(asset))
-            edit.written = True
+        # paths resolve the same from the same folder; messages about the copy name the asset
+        with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, asset):
+            try:
+                shutil.copyfile(asset, tmp)
+            except (FileNotFoundError, PermissionError):
+                open_stage(asset)  # the one clear line for a missing or unreadable asset
+                raise
+            stage = open_stage(tmp)
+            edit = Edit(stage, asset, asset, True, False)
+            yield edit
+            if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
+                raise OutputError("USD could not save the layer", file=str(asset))
+        edit.written = True
         return
     stage = open_stage(asset)
     target = Path(out)

@@ -24,6 +24,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 from ._lazy import LazyModule
+from .model import as_points
 
 sparse = LazyModule("scipy.sparse")
 csgraph = LazyModule("scipy.sparse.csgraph")
@@ -162,10 +163,7 @@ def read_obj(path: str | os.PathLike[str]) -> ObjMesh:
 
 
 def _as_points(points: np.ndarray) -> np.ndarray:
-    pts = np.asarray(points, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 3:
-        raise ValueError(f"points must have shape (n, 3), got {pts.shape}")
-    return pts
+    return as_points(points)
 
 
 def _as_triangles(triangles: np.ndarray, n: int | None = None) -> np.ndarray:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import contextlib
 import os
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -33,22 +34,23 @@ class MeshData:
     face_vertex_counts: np.ndarray  # (f,) int
     face_vertex_indices: np.ndarray  # (m,) int
 
+    @cached_property
+    def _fan(self) -> tuple[np.ndarray, np.ndarray]:
+        counts, idx = self.face_vertex_counts, self.face_vertex_indices
+        if counts.size and np.all(counts == 3):  # a view of USD's own array, no copy
+            return idx.reshape(-1, 3), np.arange(len(counts))
+        from .meshops import triangulate
+
+        return triangulate(counts, idx)
+
     @property
     def triangles(self) -> np.ndarray:
-        """Fan triangulation (t, 3) of the faces."""
-        counts = self.face_vertex_counts
-        idx = self.face_vertex_indices
-        if counts.size and np.all(counts == 3):
-            return idx.reshape(-1, 3)
-        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        tris = [np.stack([idx[s] * np.ones(c - 2, int), idx[s + 1:s + c - 1], idx[s + 2:s + c]], axis=1)
-                for s, c in zip(starts, counts) if c >= 3]
-        return np.concatenate(tris) if tris else np.zeros((0, 3), int)
+        """Fan triangulation (t, 3) of the faces (:func:`usdsmile.meshops.triangulate`)."""
+        return self._fan[0]
 
     def triangle_faces(self) -> np.ndarray:
         """For each fan triangle, the index of the face it comes from."""
-        counts = np.maximum(self.face_vertex_counts - 2, 0)
-        return np.repeat(np.arange(len(counts)), counts)
+        return self._fan[1]
 
 
 def open_stage(path: str | os.PathLike, *, load_all: bool = True):
@@ -57,30 +59,31 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
 
     from pxr import Sdf, Tf, Usd
 
-    file = os.fspath(path)
+    file = original_file(os.fspath(path))  # messages name the asset, not a working copy
+    path = os.fspath(path)
     try:
-        st = os.stat(file)
+        st = os.stat(path)
     except FileNotFoundError:
-        if os.path.islink(file):
-            raise InputError(f"dangling symbolic link (to {os.readlink(file)})", file=file) from None
+        if os.path.islink(path):
+            raise InputError(f"dangling symbolic link (to {os.readlink(path)})", file=file) from None
         raise InputError("no such file", file=file) from None
     except OSError as exc:
         raise InputError(f"cannot stat: {exc.strerror or exc}", file=file) from None
     if stat.S_ISDIR(st.st_mode):
         raise InputError("is a folder, not a USD file", file=file)
-    if not file.lower().endswith(USD_SUFFIXES):
+    if not path.lower().endswith(USD_SUFFIXES):
         raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=file)
     if st.st_size == 0:
         raise InputError("empty file, not a USD layer", file=file)
-    if not os.access(file, os.R_OK):
+    if not os.access(path, os.R_OK):
         raise InputError("cannot read the file (permission denied)", file=file)
     try:
-        cached = Sdf.Layer.Find(file)
+        cached = Sdf.Layer.Find(path)
         if cached is not None and not cached.dirty:
             cached.Reload()  # another handle may hold a stale copy of a file changed on disk
-        stage = Usd.Stage.Open(file, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+        stage = Usd.Stage.Open(path, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
     except Tf.ErrorException as exc:
-        raise InputError(f"cannot open as USD: {_first_error(exc)}", file=file,
+        raise InputError(f"cannot open as USD: {_first_error(exc).replace(path, file)}", file=file,
                          hint="is the file truncated or corrupt, or not USD at all?") from None
     except Exception as exc:  # noqa: BLE001 - anything else the USD bindings raise
         raise InputError(f"cannot open as USD: {type(exc).__name__}: {exc}", file=file) from None
@@ -279,6 +282,9 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True)
     # int32 views of USD's own arrays (no copy: a 1.75M-point face has 10M indices)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
+    if counts.size and counts.min() < 3:
+        raise AssetError(f"face {int(np.argmin(counts))} has fewer than 3 vertices", file=file, prim=mesh_path,
+                         attribute="faceVertexCounts")
     if counts.sum() != len(indices):
         raise AssetError("faceVertexCounts do not add up to faceVertexIndices",
                          file=file, prim=mesh_path, attribute="faceVertexCounts")

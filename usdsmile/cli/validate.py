@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import EXIT_FAILURE, EXIT_OK, EXIT_USAGE
+from ..errors import EXIT_FAILURE, EXIT_OK, UsageError
 
 
 def register(sub, help_text: str) -> None:
@@ -41,26 +41,22 @@ def run(args) -> int:
     try:
         rules = validation.select_rules(args.rules)
     except ValueError as exc:
-        print(f"usdsmile validate: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+        raise UsageError(str(exc)) from None
     if args.list_rules:
         sys.stdout.write(report.rules_json(rules) if args.json else report.rules_text(rules))
         return EXIT_OK
     if not args.paths:
-        print("usdsmile validate: error: give at least one PATH (or --list-rules)", file=sys.stderr)
-        return EXIT_USAGE
+        raise UsageError("give at least one PATH (or --list-rules)")
     if args.junit and args.junit != "-":
         from ..atomic import check_writable
         from ..errors import OutputError
 
         try:
             check_writable(args.junit, what="--junit file")
-        except OutputError as exc:
-            print(f"usdsmile validate: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
+        except OutputError as exc:  # a flag's value, checked before any work: a usage error
+            raise UsageError(exc.message, file=exc.file) from None
     if args.jobs < 0:
-        print("usdsmile validate: error: --jobs must be >= 0", file=sys.stderr)
-        return EXIT_USAGE
+        raise UsageError("--jobs must be >= 0")
     result = validation.validate_paths(args.paths, rules, strict=args.strict, jobs=args.jobs)
     if getattr(args, "debug", False) and validation.quiet_usd.captured:
         sys.stderr.write(validation.quiet_usd.captured)
