@@ -50,9 +50,11 @@ layer.Save()
 def make_face(levels: int, folder: Path) -> tuple[Path, int]:
     """A rigged face asset /Hero (mesh /Hero/Face) with the hero's ``knowing`` parameters."""
     sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(ROOT / "samples"))
+    import samplefaces
     from pxr import Usd
 
-    from usdsmile import samplefaces, usdio
+    from usdsmile.usd import usdio
 
     face = samplefaces.canonical_face(levels)
     path = folder / f"face{levels}.usdc"
@@ -67,7 +69,9 @@ def make_face(levels: int, folder: Path) -> tuple[Path, int]:
 
 PHASES = r"""
 import json, sys, time
-from usdsmile import bake, shapes, usdio
+from usdsmile.usd import usdio
+from usdsmile import bake
+from usdsmile.mesh import shapes
 asset, out = sys.argv[1], sys.argv[2]
 t = {}
 t0 = time.perf_counter()

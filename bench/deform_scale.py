@@ -5,8 +5,8 @@ Prints, per level: vertices, seconds to subdivide, the default static mask, buil
 (the solver it chose), cached_basis cold (build + float32 store) and warm (key + load),
 one apply of the cached basis, flipped triangles for the smile, and the process's peak RSS.
 The bench machine is shared with other processes: every timing is the best of two runs.
-``--direct`` also times the direct solve at <= 150k vertices (slow).  Needs the shared data
-folder beside the repository.
+``--direct`` also times the direct solve at <= 150k vertices (slow).  Reads the canonical face
+shipped in samples/source/
 """
 
 from __future__ import annotations
@@ -23,9 +23,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from usdsmile import deform, meshops  # noqa: E402
+from usdsmile.mesh import cache as basis_cache
+from usdsmile.mesh import deform, holes, obj, subdivision, topology
 
-DATA = ROOT.parent / "shared" / "data"
+DATA = ROOT / "samples" / "source"
 
 SMILE = {  # cm on the canonical face (paper's Table 4 x ~0.25; lids scaled to close, not cross)
     "K": (0, -5.2, 0), "J": (0, 1.2, 0), "LI": (-1.9, 0.7, 0), "RI": (1.9, 0.7, 0),
@@ -35,14 +36,14 @@ SMILE = {  # cm on the canonical face (paper's Table 4 x ~0.25; lids scaled to c
 
 
 def face():
-    mesh = meshops.read_obj(DATA / "mediapipe_canonical_face.obj")
-    tris, _ = meshops.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
+    mesh = obj.read_obj(DATA / "mediapipe_canonical_face.obj")
+    tris, _ = topology.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
     pts = mesh.points - (mesh.points[362] + mesh.points[133]) / 2
-    tris = meshops.open_mediapipe_face(pts, tris)
+    tris = holes.open_mediapipe_face(pts, tris)
     kp = json.loads((DATA / "keypoints_mediapipe468.json").read_text())["keypoints"]
     labels = [k for k, v in kp.items() if v["vertex"] is not None]
     handles = [([kp[k]["vertex"]], [1.0]) for k in labels]
-    for label, loop in (("LH", meshops.MEDIAPIPE_LEFT_EYE_LOOP), ("RH", meshops.MEDIAPIPE_RIGHT_EYE_LOOP)):
+    for label, loop in (("LH", holes.MEDIAPIPE_LEFT_EYE_LOOP), ("RH", holes.MEDIAPIPE_RIGHT_EYE_LOOP)):
         handles.append((list(loop), [1.0 / len(loop)] * len(loop)))
         labels.append(label)
     disp = np.array([SMILE.get(k, (0, 0, 0)) for k in labels], dtype=np.float64)
@@ -69,21 +70,21 @@ def main(argv: list[str] | None = None) -> int:
     levels = [int(a) for a in args if a != "--direct"] or [4, 5, 6]
     pts0, tris0, handles, disp = face()
     for level in levels:
-        t_sub, (pts, tris) = best_of(1, lambda: meshops.loop_subdivide(pts0, tris0, level))
+        t_sub, (pts, tris) = best_of(1, lambda: subdivision.loop_subdivide(pts0, tris0, level))
         pts = pts.astype(np.float32).astype(np.float64)  # as read from a USD asset
         tris = tris.astype(np.int32)
-        t_mask, _ = best_of(2, lambda: deform.default_static_mask(pts, tris, handles))
+        t_mask, _ = best_of(2, lambda: static.default_static_mask(pts, tris, handles))
         t_build, basis = best_of(2, lambda: deform.build_basis(pts, tris, handles))
         cold, warm = [], []
         for _ in range(2):
             with tempfile.TemporaryDirectory() as cache:
                 t = time.perf_counter()
-                deform.cached_basis(pts, tris, handles, cache_dir=cache)
+                basis_cache.cached_basis(pts, tris, handles, cache_dir=cache)
                 cold.append(time.perf_counter() - t)
-                t_load, cached = best_of(1, lambda: deform.cached_basis(pts, tris, handles, cache_dir=cache))
+                t_load, cached = best_of(1, lambda: basis_cache.cached_basis(pts, tris, handles, cache_dir=cache))
                 warm.append(t_load)
         t_apply, moved = best_of(2, lambda: cached.apply(disp))
-        flips = len(meshops.flipped_triangles(pts, pts + moved, tris))
+        flips = len(topology.flipped_triangles(pts, pts + moved, tris))
         print(f"level {level}: {len(pts)} vertices  subdivide {t_sub:.2f} s  static mask {t_mask:.2f} s  "
               f"build {t_build:.2f} s ({basis.method.rsplit('/', 1)[-1]})  cached cold {min(cold):.2f} s  "
               f"warm {min(warm):.3f} s  apply {t_apply * 1e3:.1f} ms  flipped {flips}  "

@@ -47,7 +47,8 @@ layer.Save()
 
 def make_face(levels: int, folder: Path) -> tuple[Path, Path, int]:
     sys.path.insert(0, str(ROOT))
-    from usdsmile import samplefaces
+    sys.path.insert(0, str(ROOT / "samples"))
+    import samplefaces
 
     face = samplefaces.canonical_face(levels)
     dst = folder / f"face{levels}.usdc"

@@ -11,7 +11,7 @@ folder, then times, best of ``--repeat``:
   prims -- every authored attribute of each SmileRig and of its SmileKeyPoint
   children (what any validator of them must at least do); also printed, as a lower
   bound, the same loop without the reads;
-* validate: :func:`usdsmile.validation.validate_paths` on the folder, every rule.
+* validate: :func:`usdsmile.validate.runner.validate_paths` on the folder, every rule.
 
 Prints both throughputs and their ratio (goal: <= 1.5). Exit status 0 always,
 unless ``--check`` is given and the ratio exceeds ``--goal``.
@@ -106,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     import usdsmile  # noqa: F401  registers the schema (both loops see typed prims)
-    from usdsmile.validation import validate_paths
+    from usdsmile.validate.runner import validate_paths
 
     tmp = None
     if args.keep:

@@ -21,10 +21,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from usdsmile import frame, meshops, samplefaces, usdio  # noqa: E402
-from usdsmile.edit import editing  # noqa: E402
+import samplefaces
+
+from usdsmile.core import frame
+from usdsmile.core.model import PAPER_LABELS, Provenance, SmileSet  # noqa: E402
 from usdsmile.measure import fit_to, load_poses, measure_set, now_iso  # noqa: E402
-from usdsmile.model import PAPER_LABELS, Provenance, SmileSet  # noqa: E402
+from usdsmile.usd import usdio
+from usdsmile.usd.edit import editing  # noqa: E402
 
 #: The authored knowing smile, in fapu units (fractions of the face's own distances):
 #: a closed-mouth, one-sided smile -- the left lip corner drawn up and back more than
@@ -50,7 +53,7 @@ def build(out: Path, levels: int = 2) -> list[Path]:
     # the villain: other proportions, Z-up metres, away from the origin
     rig_frame = frame.fit({l: face.points[v] for l, v in _vertices().items()})
     in_face = frame.to_face(face.points, rig_frame)
-    warped = frame.to_mesh(meshops.reshape_face(in_face, **samplefaces.VILLAIN), rig_frame)
+    warped = frame.to_mesh(samplefaces.reshape_face(in_face, **samplefaces.VILLAIN), rig_frame)
     villain = samplefaces.FaceMesh(warped, face.triangles, face.uvs)
     samplefaces.write_face_asset(
         villain_path, villain, name="Villain",

@@ -1,5 +1,8 @@
 """Build face assets from MediaPipe's canonical face: the samples, test and bench meshes.
 
+Sample-building code: not part of the installed package (tests and samples/build_samples.py
+import it from samples/).
+
 The 468-vertex canonical face (Apache-2.0, see samples/NOTICE) is opened at the
 eyes and the mouth, Loop-subdivided (the first 468 vertices stay the key-point
 vertices), optionally warped to other proportions and written as a rigged USD
@@ -14,22 +17,20 @@ from pathlib import Path
 
 import numpy as np
 
-from . import frame as face_frame
-from . import meshops
-from .author import build_rig, topology_profile
-from .model import Binding, FaceRig, KeyPoint
-from .usdio import MeshData
+from usdsmile.author import build_rig, topology_profile
+from usdsmile.core import frame as face_frame
+from usdsmile.core.model import Binding, FaceRig, KeyPoint
+from usdsmile.mesh import holes, subdivision, topology
+from usdsmile.mesh.obj import read_obj
+from usdsmile.mesh.topology import _as_points
+from usdsmile.usd.usdio import MeshData
 
 REPO = Path(__file__).resolve().parent.parent
 
 
 def source_obj() -> Path:
-    """The canonical face OBJ: samples/source/ in a checkout, else ../shared/data."""
-    for p in (REPO / "samples" / "source" / "mediapipe_canonical_face.obj",
-              REPO.parent / "shared" / "data" / "mediapipe_canonical_face.obj"):
-        if p.is_file():
-            return p
-    raise FileNotFoundError("mediapipe_canonical_face.obj not found in samples/source or ../shared/data")
+    """The canonical face OBJ shipped in samples/source/ (see samples/NOTICE)."""
+    return REPO / "samples" / "source" / "mediapipe_canonical_face.obj"
 
 
 @dataclass(frozen=True)
@@ -41,17 +42,17 @@ class FaceMesh:
 
 def canonical_face(levels: int = 2, *, obj: str | os.PathLike | None = None) -> FaceMesh:
     """The opened, subdivided canonical face (cm, +X subject's left, +Y up, +Z out)."""
-    mesh = meshops.read_obj(obj or source_obj())
-    tris, _ = meshops.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
-    tris = meshops.open_mediapipe_face(mesh.points, tris)
+    mesh = read_obj(obj or source_obj())
+    tris, _ = topology.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
+    tris = holes.open_mediapipe_face(mesh.points, tris)
     uv = None
     if mesh.uvs is not None:  # MediaPipe's UVs are per vertex: gather one per point
         uv = np.zeros((len(mesh.points), 2))
         uv[mesh.face_vertex_indices] = mesh.uvs
-    pts, new_tris = meshops.loop_subdivide(mesh.points, tris, levels)
+    pts, new_tris = subdivision.loop_subdivide(mesh.points, tris, levels)
     if uv is not None:
         uv3 = np.c_[uv, np.zeros(len(uv))]
-        uv = meshops.loop_subdivide(uv3, tris, levels, smooth=False)[0][:, :2]
+        uv = subdivision.loop_subdivide(uv3, tris, levels, smooth=False)[0][:, :2]
     return FaceMesh(pts, new_tris, uv)
 
 
@@ -82,7 +83,7 @@ def write_face_asset(path: str | os.PathLike, face: FaceMesh, *, name: str = "Fa
     """Write a rigged face asset (mesh + SmileRig, optional eye prims) to ``path``."""
     from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
-    from . import usdio
+    from usdsmile.usd import usdio
 
     local = placement.to_local(face.points)
     stage = Usd.Stage.CreateInMemory()
@@ -112,7 +113,7 @@ def write_face_asset(path: str | os.PathLike, face: FaceMesh, *, name: str = "Fa
         st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
                                                      UsdGeom.Tokens.vertex)
         st.Set(Vt.Vec2fArray.FromNumpy(face.uvs.astype(np.float32)))
-    from .atomic import export_layer
+    from usdsmile.core.atomic import export_layer
 
     if not rig:
         export_layer(stage.GetRootLayer(), path)
@@ -147,3 +148,56 @@ def _add_eyes(stage, name: str, rig: FaceRig, placement: Placement) -> FaceRig:
         sphere.CreateExtentAttr([Gf.Vec3f(-radius), Gf.Vec3f(radius)])
         keypoints[label] = KeyPoint(label, pupil, Binding("eye", eye=str(eye.GetPath())))
     return rig.with_(keypoints=keypoints)
+
+
+# --------------------------------------------------------------------------- proportion warps
+
+
+def _softplus(x: np.ndarray) -> np.ndarray:
+    return np.logaddexp(0.0, x)
+
+
+def reshape_face(points: np.ndarray, *, jaw_width: float = 1.0, eye_narrow: float = 0.0,
+                 face_length: float = 1.0) -> np.ndarray:
+    """Smooth, monotone proportion warp of a face given in the face frame.
+
+    points : (n, 3) float64, face frame (origin between the inner eye corners, +x subject's
+    left, +y up, +z out of the face).  Lengths of the blends are fractions of the points'
+    height, so the warp is scale-invariant.
+
+    * ``face_length`` (> 0): vertical stretch of everything below the eye line, blended in
+      smoothly (dy'/dy = 1 + (face_length - 1) * s(y), s a logistic step) -- 1 keeps it.
+    * ``jaw_width`` (> 0): horizontal scale of the lower face, blended from 1 at the nose
+      to ``jaw_width`` at the jaw (x' = x * (1 + (jaw_width - 1) * s(y))).
+    * ``eye_narrow`` (in [0, 1)): pulls the middle of the face in horizontally around the
+      eye line (eyes closer together) with a Gaussian falloff so the outline stays;
+      dx'/dx >= 1 - eye_narrow > 0.
+
+    Every factor keeps the map's Jacobian determinant positive, so small triangles do not flip.
+    Returns new (n, 3) points.
+    """
+    pts = _as_points(points).copy()
+    if not (jaw_width > 0 and face_length > 0 and 0 <= eye_narrow < 1):
+        raise ValueError(
+            f"need jaw_width > 0, face_length > 0, 0 <= eye_narrow < 1; got "
+            f"{jaw_width}, {face_length}, {eye_narrow}")
+    if len(pts) == 0:
+        return pts
+    height = float(np.ptp(pts[:, 1])) or 1.0
+    width = float(np.ptp(pts[:, 0])) or 1.0
+    x, y = pts[:, 0].copy(), pts[:, 1].copy()
+    # eye_narrow first, on the original heights
+    if eye_narrow:
+        sy = 0.12 * height
+        sx = 0.3 * width
+        pts[:, 0] = x * (1.0 - eye_narrow * np.exp(-(y / sy) ** 2) * np.exp(-(x / sx) ** 2))
+    if jaw_width != 1.0:
+        y0, w = -0.3 * height, 0.08 * height
+        s = 1.0 / (1.0 + np.exp(np.clip((y - y0) / w, -60, 60)))
+        pts[:, 0] = pts[:, 0] * (1.0 + (jaw_width - 1.0) * s)
+    if face_length != 1.0:
+        w = 0.06 * height
+        # integral of the logistic step 1/(1+exp(t/w)) from 0 to y
+        ramp = y - w * (_softplus(y / w) - np.log(2.0))
+        pts[:, 1] = y + (face_length - 1.0) * ramp
+    return pts

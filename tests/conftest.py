@@ -12,6 +12,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLES = ROOT / "samples"
+# sample-building code (samplefaces) lives beside the samples, outside the installed package
+if str(SAMPLES) not in sys.path:
+    sys.path.insert(0, str(SAMPLES))
 
 os.environ.setdefault("USDSMILE_CACHE_DIR", str(Path(os.environ.get("TMPDIR", "/tmp")) / "usdsmile-test-cache"))
 
@@ -38,7 +41,7 @@ def villain(tmp_path) -> Path:
 
 @pytest.fixture(scope="session")
 def canonical_face():
-    from usdsmile import samplefaces
+    import samplefaces
 
     return samplefaces.canonical_face(1)
 
@@ -46,7 +49,7 @@ def canonical_face():
 @pytest.fixture
 def bare_face(tmp_path, canonical_face) -> Path:
     """A face asset with a mesh (/Face/Face) and no rig, Y-up centimetres."""
-    from usdsmile import samplefaces
+    import samplefaces
 
     path = tmp_path / "bare.usda"
     samplefaces.write_face_asset(path, canonical_face, name="Face", rig=False)

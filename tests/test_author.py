@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
-
-from usdsmile import samplefaces, usdio
-from usdsmile.cli import main
-
+import samplefaces
 from conftest import SAMPLES, digest, run_cli
+
+from usdsmile.cli import main
+from usdsmile.usd import usdio
 
 MP = json.loads((SAMPLES / "source" / "keypoints_mediapipe468.json").read_text())["keypoints"]
 
@@ -89,7 +89,8 @@ def test_measure_table4_into_a_face(hero, capsys):
 
 
 def test_measure_from_two_rigged_assets_with_a_posed_head(tmp_path, canonical_face):
-    from usdsmile import frame as ff, rotation
+    from usdsmile.core import frame as ff
+    from usdsmile.core import rotation
 
     neutral, smiling = tmp_path / "n.usda", tmp_path / "s.usda"
     rig = samplefaces.write_face_asset(neutral, canonical_face, name="F")
@@ -208,7 +209,7 @@ def test_measure_dry_run_json_and_rotation_order(hero, capsys):
 def test_polygon_meshes_are_fan_triangulated_as_meshops_does(tmp_path):
     from pxr import Usd, UsdGeom
 
-    from usdsmile import meshops
+    from usdsmile.mesh import topology
 
     stage = Usd.Stage.CreateInMemory()
     mesh = UsdGeom.Mesh.Define(stage, "/Quad")
@@ -216,11 +217,11 @@ def test_polygon_meshes_are_fan_triangulated_as_meshops_does(tmp_path):
     mesh.CreateFaceVertexCountsAttr([4, 4])
     mesh.CreateFaceVertexIndicesAttr([0, 1, 2, 3, 1, 4, 5, 2])
     data = usdio.read_mesh(stage, "/Quad")
-    tris, faces = meshops.triangulate([4, 4], [0, 1, 2, 3, 1, 4, 5, 2])
+    tris, faces = topology.triangulate([4, 4], [0, 1, 2, 3, 1, 4, 5, 2])
     assert data.triangles.tolist() == tris.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]]
     assert data.triangle_faces().tolist() == faces.tolist() == [0, 0, 1, 1]
     mesh.GetFaceVertexCountsAttr().Set([2, 6])
-    from usdsmile.errors import AssetError
+    from usdsmile.core.errors import AssetError
 
     with pytest.raises(AssetError, match="face 0 has fewer than 3 vertices"):
         usdio.read_mesh(stage, "/Quad")

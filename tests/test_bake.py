@@ -18,12 +18,14 @@ from conftest import digest, run_cli
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usdsmile import bake as bk
-from usdsmile import frame as face_frame
-from usdsmile import rotation, shapes, skelio, usdio
+from usdsmile import bake
 from usdsmile.cli import main
-from usdsmile.errors import AssetError, KeyPointError, UsageError
-
+from usdsmile.core import frame as face_frame
+from usdsmile.core import rotation
+from usdsmile.core.errors import AssetError, KeyPointError, UsageError
+from usdsmile.mesh import shapes
+from usdsmile.usd import skel as skelio
+from usdsmile.usd import usdio
 
 # ---------------------------------------------------------------- helpers
 
@@ -83,9 +85,9 @@ def hero_bakes(tmp_path_factory, samples):
     asset = folder / "hero.usda"
     shutil.copy(samples / "hero.usda", asset)
     before = digest(asset)
-    skel = bk.bake(asset, "knowing")
-    points = bk.bake(asset, "knowing", as_="points", out=folder / "hero.points.usda")
-    keys = bk.bake(asset, "knowing", as_="keypoints")
+    skel = bake.bake(asset, "knowing")
+    points = bake.bake(asset, "knowing", as_="points", out=folder / "hero.points.usda")
+    keys = bake.bake(asset, "knowing", as_="keypoints")
     return dict(asset=asset, before=before, skel=skel, points=points, keys=keys, folder=folder)
 
 
@@ -154,7 +156,7 @@ def test_usdskel_evaluation_gives_the_smile_at_the_apex_and_neutral_at_the_first
         tmp_path, samples, pivot):
     asset = tmp_path / "hero.usda"
     shutil.copy(samples / "hero.usda", asset)
-    result = bk.bake(asset, "knowing", pivot=pivot, frames="1:48")
+    result = bake.bake(asset, "knowing", pivot=pivot, frames="1:48")
     apex = result.segments[0]["apex"]
     skinned = skinned_world_points(Path(result.written[0]), [1, apex])
     tol = 1e-5 * face_size(asset)
@@ -221,7 +223,7 @@ def test_a_sequence_of_smiles_on_one_timeline(tmp_path, samples):
 
     asset = tmp_path / "hero.usda"
     shutil.copy(samples / "hero.usda", asset)
-    result = bk.bake(asset, "knowing:1-24,paper_table4:25-60", out=tmp_path / "seq.usda")
+    result = bake.bake(asset, "knowing:1-24,paper_table4:25-60", out=tmp_path / "seq.usda")
     stage = Usd.Stage.Open(result.written[0])
     assert (stage.GetStartTimeCode(), stage.GetEndTimeCode()) == (1, 60)
     anim = UsdSkel.Animation(stage.GetPrimAtPath("/Hero/SmileSkel/SmileAnim"))
@@ -244,8 +246,8 @@ def test_a_placed_z_up_metre_face_bakes_in_its_own_space(tmp_path, samples, vill
 
     transfer(samples / "hero.usda", villain, "knowing")
     before = digest(villain)
-    skel = bk.bake(villain, "knowing", frames="1:12", fps=12)
-    points = bk.bake(villain, "knowing", frames="1:12", fps=12, as_="points", out=tmp_path / "v.points.usdc")
+    skel = bake.bake(villain, "knowing", frames="1:12", fps=12)
+    points = bake.bake(villain, "knowing", frames="1:12", fps=12, as_="points", out=tmp_path / "v.points.usdc")
     assert digest(villain) == before
     stage = Usd.Stage.Open(skel.written[0])
     assert stage.GetMetadata("upAxis") == "Z" and stage.GetMetadata("metersPerUnit") == 1
@@ -269,7 +271,7 @@ def test_the_transfers_blend_shape_is_reused_not_duplicated(tmp_path, samples, v
     stage0 = usdio.open_stage(villain)
     n = len(usdio.read_mesh(stage0, "/Villain/Face").points)
     transferred = skelio.read_blend_shape(stage0, "/Villain/Face", "knowing", n)
-    result = bk.bake(villain, "knowing")
+    result = bake.bake(villain, "knowing")
     stage = Usd.Stage.Open(result.written[0])
     binding = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Villain/Face"))
     assert list(binding.GetBlendShapesAttr().Get()) == ["knowing"]
@@ -288,24 +290,24 @@ def test_numpy_rotation_helpers_match_scipy(v, w):
     from scipy.spatial.transform import Rotation
 
     v = np.asarray(v)
-    r = bk._from_rotvec(v)[0]
+    r = rotation.from_rotvec(v)[0]
     assert np.allclose(r, Rotation.from_rotvec(v).as_matrix(), atol=1e-12)
-    q = bk.quat_from_matrix(r)[0]
+    q = rotation.quat_from_matrix(r)[0]
     ref = Rotation.from_rotvec(v).as_quat()  # x, y, z, w
     ref = np.r_[ref[3], ref[:3]] * (1 if ref[3] >= 0 else -1)
     assert np.allclose(q, ref, atol=1e-9) or np.isclose(abs(q[0]), 0, atol=1e-9)
-    assert np.allclose(bk._from_rotvec(w * bk._rotvec(r))[0], Rotation.from_rotvec(w * Rotation.from_matrix(r).as_rotvec()).as_matrix(), atol=1e-9)
+    assert np.allclose(rotation.from_rotvec(w * rotation.rotvec(r))[0], Rotation.from_rotvec(w * Rotation.from_matrix(r).as_rotvec()).as_matrix(), atol=1e-9)
 
 
 def test_a_warm_usd_bake_loads_no_scipy(tmp_path, hero):
-    bk.bake(hero, "knowing", out=tmp_path / "warmup.usda")  # fills the basis cache
+    bake.bake(hero, "knowing", out=tmp_path / "warmup.usda")  # fills the basis cache
     code = ("import sys; from usdsmile import bake; "
             f"bake.bake({str(hero)!r}, 'knowing', out={str(tmp_path / 'w.usda')!r}); "
             "print([m for m in sys.modules if m.startswith('scipy')])")
     import subprocess
     import sys
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=Path(bk.__file__).parent.parent)
+                          cwd=Path(bake.__file__).parent.parent)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "[]"
 
@@ -396,20 +398,20 @@ def test_a_mesh_that_lost_the_rigs_bound_vertices_is_refused(tmp_path, hero, as_
     _truncated_mesh(hero)
     before = digest(hero)
     with pytest.raises(KeyPointError, match="past the mesh's 300 points"):
-        bk.bake(hero, "knowing", as_=as_)
+        bake.bake(hero, "knowing", as_=as_)
     assert digest(hero) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hero.usda"]
 
 
 def test_an_asset_without_smile_sets_is_refused(villain):
     with pytest.raises(AssetError, match="no smile sets"):
-        bk.bake(villain, "knowing")
+        bake.bake(villain, "knowing")
     assert not villain.with_name("villain.bake.usda").exists()
 
 
 def test_library_flags_are_checked_before_the_asset_is_opened(tmp_path):
     with pytest.raises(UsageError, match="--as"):
-        bk.bake(tmp_path / "missing.usda", "knowing", as_="fbx")
+        bake.bake(tmp_path / "missing.usda", "knowing", as_="fbx")
 
 
 # ---------------------------------------------------------------- optional real client

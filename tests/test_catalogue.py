@@ -6,9 +6,9 @@ import json
 
 import pytest
 
-from usdsmile import catalogue
 from usdsmile.cli import main
-from usdsmile.errors import SmileNameError
+from usdsmile.core import catalogue
+from usdsmile.core.errors import SmileNameError
 
 
 def test_the_catalogue_holds_table1s_32_types_and_184_adjectives():
@@ -58,7 +58,7 @@ def test_custom_types_on_an_asset_resolve_to_themselves():
 
 
 def test_select_says_which_sets_the_asset_has():
-    from usdsmile.errors import AssetError
+    from usdsmile.core.errors import AssetError
 
     with pytest.raises(AssetError, match="the asset has: knowing, paper_table4"):
         catalogue.select("warm", ["knowing", "paper_table4"], file="hero.usda")

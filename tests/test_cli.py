@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from conftest import run_cli
 
 from usdsmile import __version__
 from usdsmile.cli import COMMANDS, build_parser, main
-
-from conftest import run_cli
 
 COMMAND_NAMES = [m.replace("_", "-") for m, _ in COMMANDS]
 

@@ -8,9 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from usdsmile import deform, meshops
+from usdsmile.mesh import cache, deform, holes, obj, settings, subdivision, topology
+from usdsmile.mesh.static import default_static_mask
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = Path(__file__).resolve().parents[1] / "samples" / "source"  # shipped with the repo
 OBJ = DATA / "mediapipe_canonical_face.obj"
 KEYPOINTS = DATA / "keypoints_mediapipe468.json"
 
@@ -30,17 +31,15 @@ SMILE = {
 @pytest.fixture(scope="module")
 def face():
     """(points in the face frame, opened triangles, handles, labels) of the 468 face."""
-    if not (OBJ.exists() and KEYPOINTS.exists()):
-        pytest.skip(f"shared data folder absent: {DATA} not found")
-    mesh = meshops.read_obj(OBJ)
-    tris, _ = meshops.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
+    mesh = obj.read_obj(OBJ)
+    tris, _ = topology.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
     points = mesh.points - (mesh.points[362] + mesh.points[133]) / 2
-    tris = meshops.open_mediapipe_face(points, tris)
+    tris = holes.open_mediapipe_face(points, tris)
     kp = json.loads(KEYPOINTS.read_text())["keypoints"]
     labels = [k for k, v in kp.items() if v["vertex"] is not None]
     handles = [([kp[k]["vertex"]], [1.0]) for k in labels]
     # pupils: no vertex in the 468 topology -> the mean of the lid-margin ring (a weighted handle)
-    for label, ring in (("LH", meshops.MEDIAPIPE_LEFT_EYE_LOOP), ("RH", meshops.MEDIAPIPE_RIGHT_EYE_LOOP)):
+    for label, ring in (("LH", holes.MEDIAPIPE_LEFT_EYE_LOOP), ("RH", holes.MEDIAPIPE_RIGHT_EYE_LOOP)):
         handles.append((list(ring), [1.0 / len(ring)] * len(ring)))
         labels.append(label)
     return points, tris, handles, labels
@@ -60,7 +59,7 @@ def constraint(handles, n):
 @pytest.fixture(scope="module")
 def subdivided(face):
     points, tris, handles, labels = face
-    p, t = meshops.loop_subdivide(points, tris, 2)
+    p, t = subdivision.loop_subdivide(points, tris, 2)
     return p, t, handles, labels
 
 
@@ -92,9 +91,9 @@ def test_weighted_handle_is_a_linear_constraint(face):
 @pytest.mark.parametrize("levels", [0, 1, 2])
 def test_paper_like_smile_flips_no_triangle(face, levels):
     points, tris, handles, labels = face
-    p, t = meshops.loop_subdivide(points, tris, levels)
+    p, t = subdivision.loop_subdivide(points, tris, levels)
     moved = deform.deform(p, t, handles, smile(labels))
-    assert len(meshops.flipped_triangles(p, p + moved, t)) == 0
+    assert len(topology.flipped_triangles(p, p + moved, t)) == 0
 
 
 def test_lips_part_lower_lip_follows_k_upper_lip_follows_j(subdivided):
@@ -109,8 +108,8 @@ def test_lips_part_lower_lip_follows_k_upper_lip_follows_j(subdivided):
 def test_without_the_opening_the_lower_lip_drags_the_upper_one(face):
     # the reason the mouth must be opened: on the closed mesh moving K alone pulls J's lip
     points, _, handles, labels = face
-    mesh = meshops.read_obj(OBJ)
-    closed, _ = meshops.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
+    mesh = obj.read_obj(OBJ)
+    closed, _ = topology.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
     only_k = smile(labels, {"K": (0.0, -5.2, 0.0)})
     upper = [82, 312]
     opened_move = deform.deform(points, face[1], handles, only_k)[upper, 1]
@@ -142,11 +141,11 @@ def test_basis_reuse_matches_direct_deform(face):
 
 def test_cache_hit_returns_the_same_basis_and_a_corrupt_file_is_rebuilt(face, tmp_path):
     points, tris, handles, labels = face
-    first = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    first = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
     files = list(tmp_path.glob("basis-*.npz"))
     assert len(files) == 1 and not list(tmp_path.glob("*.tmp"))
     stamp = files[0].stat().st_mtime_ns
-    second = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    second = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
     assert files[0].stat().st_mtime_ns == stamp  # served from the file, not rewritten
     np.testing.assert_array_equal(first.weights, second.weights)
     # flip bytes in the middle of the weights: the checksum catches it
@@ -154,31 +153,31 @@ def test_cache_hit_returns_the_same_basis_and_a_corrupt_file_is_rebuilt(face, tm
     middle = len(raw) // 2
     raw[middle:middle + 64] = bytes(64)
     files[0].write_bytes(bytes(raw))
-    third = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    third = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
     np.testing.assert_array_equal(first.weights, third.weights)
     # a truncated file too
     files[0].write_bytes(b"not a cache file")
-    fourth = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    fourth = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
     np.testing.assert_array_equal(first.weights, fourth.weights)
     # a different mesh is a different key
-    deform.cached_basis(points * 1.01, tris, handles, cache_dir=tmp_path)
+    cache.cached_basis(points * 1.01, tris, handles, cache_dir=tmp_path)
     assert len(list(tmp_path.glob("basis-*.npz"))) == 2
 
 
 def test_cache_directory_follows_argument_env_and_xdg(monkeypatch, tmp_path):
     monkeypatch.setenv("USDSMILE_CACHE_DIR", str(tmp_path / "env"))
-    assert deform.cache_directory(tmp_path / "arg") == tmp_path / "arg"
-    assert deform.cache_directory() == tmp_path / "env"
+    assert cache.cache_directory(tmp_path / "arg") == tmp_path / "arg"
+    assert cache.cache_directory() == tmp_path / "env"
     monkeypatch.delenv("USDSMILE_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
-    assert deform.cache_directory() == tmp_path / "xdg" / "usdsmile"
+    assert cache.cache_directory() == tmp_path / "xdg" / "usdsmile"
 
 
 def test_explicit_static_mask_holds_and_unused_vertices_stay(face):
     points, tris, handles, labels = face
     extra = np.vstack([points, [[0.0, 0.0, 20.0]]])  # a vertex in no triangle
     static = np.zeros(len(extra), dtype=bool)
-    static[meshops.boundary_loops(tris)[0]] = True
+    static[topology.boundary_loops(tris)[0]] = True
     moved = deform.deform(extra, tris, handles, smile(labels), static)
     assert np.all(moved[static] == 0.0)
     assert np.all(moved[-1] == 0.0)
@@ -186,16 +185,16 @@ def test_explicit_static_mask_holds_and_unused_vertices_stay(face):
 
 def test_subdivision_galerkin_solve_is_close_to_the_direct_one(face):
     points, tris, handles, labels = face
-    points, tris = meshops.loop_subdivide(points, tris, 3)
+    points, tris = subdivision.loop_subdivide(points, tris, 3)
     d = smile(labels)
-    static = deform.default_static_mask(points, tris, handles)
+    static = default_static_mask(points, tris, handles)
     direct = deform.build_basis(points, tris, handles, static, reduced=False)
-    saved = deform.REDUCED_TARGET
+    saved = settings.REDUCED_TARGET
     try:
-        deform.REDUCED_TARGET = 8000  # 27614-vertex face solved on its 6990-vertex parent
+        settings.REDUCED_TARGET = 8000  # 27614-vertex face solved on its 6990-vertex parent
         reduced = deform.build_basis(points, tris, handles, static, reduced=True)
     finally:
-        deform.REDUCED_TARGET = saved
+        settings.REDUCED_TARGET = saved
     assert "subdivision" in reduced.method and "subdivision" not in direct.method
     a, b = direct.apply(d), reduced.apply(d)
     reached = constraint(handles, len(points)) @ b
@@ -237,15 +236,15 @@ def test_apply_rejects_wrong_shapes(face):
 @pytest.fixture(scope="module")
 def level3(face):
     points, tris, handles, labels = face
-    p, t = meshops.loop_subdivide(points, tris, 3)
+    p, t = subdivision.loop_subdivide(points, tris, 3)
     return p, t, handles, labels
 
 
 def test_coarse_solve_is_exact_on_the_fine_mesh(level3, monkeypatch):
     # 27614-vertex face solved on its 6990-vertex ancestor and prolongated
     points, tris, handles, labels = level3
-    monkeypatch.setattr(deform, "REDUCED_TARGET", 8000)
-    monkeypatch.setattr(deform, "DIRECT_MAX_FREE", 20000)
+    monkeypatch.setattr(settings, "REDUCED_TARGET", 8000)
+    monkeypatch.setattr(settings, "DIRECT_MAX_FREE", 20000)
     basis = deform.build_basis(points, tris, handles)  # auto: the coarse path, default mask
     assert "coarse" in basis.method
     d = smile(labels)
@@ -253,10 +252,10 @@ def test_coarse_solve_is_exact_on_the_fine_mesh(level3, monkeypatch):
     reached = constraint(handles, len(points)) @ moved  # pupils are weighted handles
     assert np.abs(reached - d).max() <= 1e-9 * np.abs(d).max()
     # the default mask is the ancestor's, lifted; its vertices are exactly still
-    static = deform.default_static_mask(points, tris, handles)
+    static = default_static_mask(points, tris, handles)
     np.testing.assert_array_equal(basis.static, static)
     assert static.any() and np.all(moved[static] == 0.0)
-    outline = meshops.boundary_loops(tris)[0]
+    outline = topology.boundary_loops(tris)[0]
     lowest = min(points[idx, 1].min() for idx, _ in handles)
     assert np.all(static[outline[points[outline, 1] >= lowest]])
     # lips part
@@ -281,8 +280,8 @@ def test_coarse_solve_refuses_a_mesh_without_loop_ancestry(face):
 def test_cache_stores_float32_weights_and_keeps_handles_exact(face, tmp_path):
     points, tris, handles, labels = face
     built = deform.build_basis(points, tris, handles)
-    first = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
-    second = deform.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    first = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
+    second = cache.cached_basis(points, tris, handles, cache_dir=tmp_path)
     assert first.weights.dtype == second.weights.dtype == np.float32
     np.testing.assert_array_equal(first.weights, second.weights)  # cold == warm
     np.testing.assert_array_equal(first.static, built.static)

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import os
 
 import numpy as np
 import pytest
+from conftest import SAMPLES, run_cli
 
 from usdsmile.cli import main
-
-from conftest import SAMPLES, run_cli
 
 
 def _weights(path):
@@ -40,7 +38,7 @@ def test_validate_quiet_prints_the_summary_line_only():
 def test_fsync_on_still_writes_atomically(hero, villain):
     proc = run_cli("transfer", hero, villain, "--smile", "knowing", "--no-mesh", env={"USDSMILE_FSYNC": "1"})
     assert proc.returncode == 0, proc.stderr
-    from usdsmile import usdio
+    from usdsmile.usd import usdio
 
     assert "knowing" in usdio.read_rig(usdio.open_stage(villain)).smiles
 

@@ -26,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from conftest import ROOT, SAMPLES, run_cli
+
+from usdsmile.preview import command, drawing, scene
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 GOLDEN_SIZE = (480, 270)
@@ -95,7 +96,7 @@ def no_display_env() -> dict:
 
 
 def read(path) -> np.ndarray:
-    from usdsmile import contact
+    from usdsmile.preview import contact
 
     return contact.read_image(path)
 
@@ -128,7 +129,7 @@ def test_other_commands_never_import_pyvista_or_vtk(argv):
 
 
 def test_importing_render_and_contact_loads_nothing_heavy():
-    rc, heavy, _ = heavy_modules_after("import usdsmile.render, usdsmile.contact, usdsmile.cli.inspect\nrc = 0")
+    rc, heavy, _ = heavy_modules_after("import usdsmile.preview.scene, usdsmile.preview.contact, usdsmile.cli.inspect\nrc = 0")
     assert heavy == []
 
 
@@ -195,14 +196,14 @@ def test_when_size_is_bad_then_exit_code_is_2(tmp_path, size):
 
 
 def test_srgb_decoding_is_the_iec_curve():
-    from usdsmile.contact import srgb_to_linear
+    from usdsmile.preview.contact import srgb_to_linear
 
     np.testing.assert_allclose(srgb_to_linear([0.0, 0.04045, 0.5, 1.0]),
                                [0.0, 0.04045 / 12.92, 0.21404114, 1.0], rtol=1e-6)
 
 
 def test_contact_grid_fits_its_sheet():
-    from usdsmile.contact import grid
+    from usdsmile.preview.contact import grid
 
     for n in range(1, 12):
         cols, rows, tw, th = grid(n, (1600, 900), header=30, band=20)
@@ -210,14 +211,15 @@ def test_contact_grid_fits_its_sheet():
 
 
 def test_frame_paths_number_the_frames():
-    from usdsmile.render import frame_paths
+    from usdsmile.preview.command import frame_paths
 
     assert [p.name for p in frame_paths("out/turn.png", 2)] == ["turn.0001.png", "turn.0002.png"]
     assert [p.name for p in frame_paths("f_%03d.exr", 2)] == ["f_001.exr", "f_002.exr"]
 
 
 def test_fitted_camera_sees_every_point():
-    from usdsmile.render import VIEWS, fit_camera
+    from usdsmile.preview.drawing import fit_camera
+    from usdsmile.preview.scene import VIEWS
 
     pts = np.random.default_rng(1).normal(size=(200, 3)) * [1.2, 1.5, 0.6] + [5, -3, 2]
     for view in VIEWS:
@@ -234,12 +236,10 @@ def test_fitted_camera_sees_every_point():
 
 def test_drawing_space_is_the_face_frame_in_es_for_any_placement(tmp_path):
     """Y-up cm hero and Z-up m villain: key points land at the same drawing coordinates."""
-    from usdsmile import render
-
-    hero = render.load_face(SAMPLES / "hero.usda")
-    villain = render.load_face(SAMPLES / "villain.usda")
+    hero = scene.load_face(SAMPLES / "hero.usda")
+    villain = scene.load_face(SAMPLES / "villain.usda")
     assert (hero.units, villain.units) == ("cm", "m")
-    a, b = render.neutral_panel(hero), render.neutral_panel(villain)
+    a, b = scene.neutral_panel(hero), scene.neutral_panel(villain)
     for label in ("LD", "RD", "O"):
         assert abs(a.keypoints[label][1]) < 1e-6 and abs(b.keypoints[label][1]) < 1e-6
     for k in (a.keypoints, b.keypoints):  # one unit = ES, the distance between the eye centres
@@ -292,19 +292,15 @@ def test_cli_render_is_not_blank_and_is_the_size_asked(gl, tmp_path):
 
 
 def rendered_scene(face_path, smile, view="front", size=GOLDEN_SIZE, **kw):
-    from usdsmile import render
-
-    face = render.load_face(face_path)
-    panels = [render.neutral_panel(face), render.smiling_panel(face, smile, **kw)]
-    scene = render.build_scene(panels, size=size, view=view, title=render.smile_title(face, smile))
-    return scene, render.screenshot(scene)
+    face = scene.load_face(face_path)
+    panels = [scene.neutral_panel(face), scene.smiling_panel(face, smile, **kw)]
+    built = drawing.build_scene(panels, size=size, view=view, title=scene.smile_title(face, smile))
+    return built, drawing.screenshot(built)
 
 
 @pytest.mark.gl
 @pytest.mark.parametrize("asset,view", [("hero", "front"), ("hero", "three-quarter"), ("villain", "front")])
 def test_key_point_markers_appear_where_the_camera_projects_them(gl, villain_smiling, asset, view):
-    from usdsmile import render
-
     path = SAMPLES / "hero.usda" if asset == "hero" else villain_smiling
     scene, img = rendered_scene(path, "knowing", view=view)
     try:
@@ -312,7 +308,7 @@ def test_key_point_markers_appear_where_the_camera_projects_them(gl, villain_smi
         h, w = marker.shape
         visible = ("LA", "LB", "RA", "RB", "LI", "RI", "J") if view == "front" else ("LA", "LB", "LI", "J")
         for viewport in (0, 1):
-            pixels = render.keypoint_pixels(scene, viewport)
+            pixels = drawing.keypoint_pixels(scene, viewport)
             assert set(visible) <= set(pixels)
             for label in visible:
                 x, y = pixels[label]
@@ -363,15 +359,13 @@ GOLDENS = {
 @pytest.mark.gl
 @pytest.mark.parametrize("name", sorted(GOLDENS))
 def test_renders_match_golden_images(gl, villain_smiling, tmp_path, name):
-    from usdsmile import render
-
     path, argv = GOLDENS[name](villain_smiling)
     out = tmp_path / f"{name}.png"
     kw = dict(out=out, size=GOLDEN_SIZE)
     args = iter(argv)
     for flag in args:
         kw[{"--smile": "smile", "--view": "view", "--compare": "compare"}[flag]] = next(args)
-    result = render.inspect(path, **kw)
+    result = command.inspect(path, **kw)
     assert result.written == [str(out)]
     compare_golden(out, name, tmp_path)
 
@@ -381,13 +375,13 @@ def test_golden_comparison_catches_a_different_smile(gl, tmp_path):
     """The tolerance is not so loose that another smile passes for the golden one."""
     import OpenImageIO as oiio
 
-    from usdsmile import render
+
 
     golden = GOLDEN / "hero_knowing_front.png"
     if not golden.exists():
         pytest.skip("no golden image yet")
     out = tmp_path / "other.png"
-    render.inspect(SAMPLES / "hero.usda", smile="paper_table4", out=out, size=GOLDEN_SIZE)
+    command.inspect(SAMPLES / "hero.usda", smile="paper_table4", out=out, size=GOLDEN_SIZE)
     result = oiio.ImageBufAlgo.compare(oiio.ImageBuf(str(out)), oiio.ImageBuf(str(golden)), GOLDEN_FAIL, GOLDEN_WARN)
     assert result.nfail / (GOLDEN_SIZE[0] * GOLDEN_SIZE[1]) > GOLDEN_FRACTION
 
@@ -396,7 +390,7 @@ def test_golden_comparison_catches_a_different_smile(gl, tmp_path):
 def test_exr_keeps_linear_float_values_of_the_png(gl, tmp_path):
     import OpenImageIO as oiio
 
-    from usdsmile import contact
+    from usdsmile.preview import contact
 
     png, exr, jpg = tmp_path / "a.png", tmp_path / "a.exr", tmp_path / "a.jpg"
     scene, img = rendered_scene(SAMPLES / "hero.usda", "knowing")
@@ -413,7 +407,7 @@ def test_exr_keeps_linear_float_values_of_the_png(gl, tmp_path):
 
 @pytest.mark.gl
 def test_contact_sheet_tiles_every_set_with_a_label(gl, tmp_path):
-    from usdsmile import contact
+    from usdsmile.preview import contact
 
     out = tmp_path / "sheet.png"
     proc = run_cli("inspect", SAMPLES / "hero.usda", "--smile", "all", "--size", "640x480", "-o", out)
@@ -447,10 +441,8 @@ def test_asset_without_rig_draws_the_mesh_and_says_so(gl, bare_face, tmp_path):
 
 @pytest.mark.gl
 def test_compare_draws_both_faces_on_one_colour_scale(gl, villain_smiling, tmp_path):
-    from usdsmile import render
-
-    hero, villain = render.load_face(SAMPLES / "hero.usda"), render.load_face(villain_smiling)
-    panels, title = render._panels(hero, "knowing", villain, True)
+    hero, villain = scene.load_face(SAMPLES / "hero.usda"), scene.load_face(villain_smiling)
+    panels, title = command._panels(hero, "knowing", villain, True)
     assert panels[0].clim == panels[1].clim and panels[0].scalar_title == "displacement (ES)"
     # the same smile, transferred: similar displacement in ES on both faces
     assert panels[1].scalars.max() == pytest.approx(panels[0].scalars.max(), rel=0.5)
@@ -475,11 +467,9 @@ def test_turntable_writes_a_numbered_sequence_that_turns(gl, tmp_path):
 
 
 def test_unposed_smile_differs_from_posed():
-    from usdsmile import render
-
-    face = render.load_face(SAMPLES / "hero.usda")
-    posed = render.smiling_panel(face, "knowing")
-    flat = render.smiling_panel(face, "knowing", pose=False)
+    face = scene.load_face(SAMPLES / "hero.usda")
+    posed = scene.smiling_panel(face, "knowing")
+    flat = scene.smiling_panel(face, "knowing", pose=False)
     np.testing.assert_allclose(posed.scalars, flat.scalars)  # colours: the deformation only
     assert np.abs(posed.points - flat.points).max() > 0.05  # geometry: turned about O
     np.testing.assert_allclose(np.linalg.norm(posed.points, axis=1), np.linalg.norm(flat.points, axis=1),
@@ -488,11 +478,12 @@ def test_unposed_smile_differs_from_posed():
 
 @pytest.mark.gl
 def test_when_openimageio_has_no_font_then_vtk_draws_the_tile_labels(gl, tmp_path, monkeypatch):
-    from usdsmile import contact, render
+    from usdsmile.preview import contact
+
 
     monkeypatch.setattr(contact, "font", lambda: None)
     out = tmp_path / "sheet.png"
-    result = render.inspect(SAMPLES / "hero.usda", smile="all", out=out, size=(480, 270))
+    result = command.inspect(SAMPLES / "hero.usda", smile="all", out=out, size=(480, 270))
     assert any("no font" in w for w in result.warnings)
     img = read(out)
     assert img.shape == (270, 480, 3)
@@ -504,8 +495,7 @@ def test_when_openimageio_has_no_font_then_vtk_draws_the_tile_labels(gl, tmp_pat
 def test_without_any_off_screen_gl_library_inspect_says_what_to_install(monkeypatch, tmp_path):
     import ctypes
 
-    from usdsmile import render
-    from usdsmile.errors import OutputError
+    from usdsmile.core.errors import OutputError
 
     def no_library(name, *a, **k):
         raise OSError(f"{name}: cannot open shared object file")
@@ -515,5 +505,5 @@ def test_without_any_off_screen_gl_library_inspect_says_what_to_install(monkeypa
     monkeypatch.setattr(ctypes, "CDLL", no_library)
     monkeypatch.setattr(sys, "platform", "linux")
     with pytest.raises(OutputError, match="libegl1 libgl1-mesa-dri"):
-        render.inspect(SAMPLES / "hero.usda", out=tmp_path / "x.png")
+        command.inspect(SAMPLES / "hero.usda", out=tmp_path / "x.png")
     assert not (tmp_path / "x.png").exists()

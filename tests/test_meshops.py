@@ -6,28 +6,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import samplefaces
 
-from usdsmile import meshops
+from usdsmile.mesh import holes, obj, subdivision, topology
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+DATA = Path(__file__).resolve().parents[1] / "samples" / "source"  # shipped with the repo
 OBJ = DATA / "mediapipe_canonical_face.obj"
 
-needs_shared = pytest.mark.skipif(not OBJ.exists(), reason=f"shared data folder absent: {OBJ} not found")
 
 
 @pytest.fixture(scope="module")
 def canonical():
-    if not OBJ.exists():
-        pytest.skip(f"shared data folder absent: {OBJ} not found")
-    mesh = meshops.read_obj(OBJ)
-    tris, _ = meshops.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
+    mesh = obj.read_obj(OBJ)
+    tris, _ = topology.triangulate(mesh.face_vertex_counts, mesh.face_vertex_indices)
     return mesh, tris
 
 
 @pytest.fixture(scope="module")
 def opened(canonical):
     mesh, tris = canonical
-    return mesh.points, meshops.open_mediapipe_face(mesh.points, tris)
+    return mesh.points, holes.open_mediapipe_face(mesh.points, tris)
 
 
 def test_read_obj_reads_the_canonical_face(canonical):
@@ -43,7 +41,7 @@ def test_read_obj_accepts_all_corner_forms_and_negative_indices(tmp_path):
     path = tmp_path / "quad.obj"
     path.write_text("# comment\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
                     "vn 0 0 1\nf 1/1/1 2/2/1 3/3/1 4/4/1\nf -4//1 -2//1 -1//1\n")
-    mesh = meshops.read_obj(path)
+    mesh = obj.read_obj(path)
     assert mesh.face_vertex_counts.tolist() == [4, 3]
     assert mesh.face_vertex_indices.tolist() == [0, 1, 2, 3, 0, 2, 3]
     assert mesh.uvs is None  # the second face has no vt
@@ -59,33 +57,33 @@ def test_read_obj_names_file_and_line_on_garbage(tmp_path, text, message):
     path = tmp_path / "bad.obj"
     path.write_text(text)
     with pytest.raises(ValueError, match=message) as info:
-        meshops.read_obj(path)
+        obj.read_obj(path)
     assert "bad.obj" in str(info.value)
 
 
 def test_triangulate_fans_polygons_and_maps_triangles_to_faces():
-    tris, face = meshops.triangulate([4, 3, 5], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11])
+    tris, face = topology.triangulate([4, 3, 5], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11])
     assert tris.tolist() == [[0, 1, 2], [0, 2, 3], [4, 5, 6], [7, 8, 9], [7, 9, 10], [7, 10, 11]]
     assert face.tolist() == [0, 0, 1, 2, 2, 2]
     with pytest.raises(ValueError, match="at least 3"):
-        meshops.triangulate([2], [0, 1])
+        topology.triangulate([2], [0, 1])
     with pytest.raises(ValueError, match="sums to"):
-        meshops.triangulate([3], [0, 1])
+        topology.triangulate([3], [0, 1])
 
 
 def test_canonical_face_has_only_its_outline_as_boundary(canonical):
     _, tris = canonical
-    assert len(meshops.boundary_loops(tris)) == 1
+    assert len(topology.boundary_loops(tris)) == 1
 
 
 def test_opening_leaves_exactly_four_boundary_loops(opened):
     points, tris = opened
-    loops = meshops.boundary_loops(tris)
+    loops = topology.boundary_loops(tris)
     assert len(loops) == 4
     sets = [set(lp.tolist()) for lp in loops[1:]]
-    assert set(meshops.MEDIAPIPE_LEFT_EYE_LOOP) in sets
-    assert set(meshops.MEDIAPIPE_RIGHT_EYE_LOOP) in sets
-    assert set(meshops.MEDIAPIPE_INNER_LIP_LOOP) in sets
+    assert set(holes.MEDIAPIPE_LEFT_EYE_LOOP) in sets
+    assert set(holes.MEDIAPIPE_RIGHT_EYE_LOOP) in sets
+    assert set(holes.MEDIAPIPE_INNER_LIP_LOOP) in sets
 
 
 def test_opening_removes_only_triangles_inside_the_openings(canonical, opened):
@@ -93,8 +91,8 @@ def test_opening_removes_only_triangles_inside_the_openings(canonical, opened):
     _, kept = opened
     removed = {tuple(sorted(t)) for t in tris.tolist()} - {tuple(sorted(t)) for t in kept.tolist()}
     assert len(removed) == 14 + 14 + 18  # a 16-gon per eye, a 20-gon for the mouth
-    rings = [set(meshops.MEDIAPIPE_LEFT_EYE_LOOP), set(meshops.MEDIAPIPE_RIGHT_EYE_LOOP),
-             set(meshops.MEDIAPIPE_INNER_LIP_LOOP)]
+    rings = [set(holes.MEDIAPIPE_LEFT_EYE_LOOP), set(holes.MEDIAPIPE_RIGHT_EYE_LOOP),
+             set(holes.MEDIAPIPE_INNER_LIP_LOOP)]
     assert all(any(set(t) <= r for r in rings) for t in removed)
     assert kept.max() == 467  # vertex indices unchanged
 
@@ -112,21 +110,21 @@ def test_after_opening_lids_and_lips_share_no_triangle(opened):
 def test_open_loops_rejects_a_loop_that_is_not_made_of_edges(canonical):
     _, tris = canonical
     with pytest.raises(ValueError, match="not an edge"):
-        meshops.open_loops(tris, [(13, 374, 152)])
+        holes.open_loops(tris, [(13, 374, 152)])
 
 
 @pytest.mark.parametrize("levels", [1, 2])
 def test_subdivision_keeps_first_vertices_counts_and_open_holes(opened, levels):
     points, tris = opened
-    edges, _, _ = meshops.unique_edges(tris)
-    new_points, new_tris = meshops.loop_subdivide(points, tris, levels)
+    edges, _, _ = topology.unique_edges(tris)
+    new_points, new_tris = subdivision.loop_subdivide(points, tris, levels)
     assert len(new_tris) == len(tris) * 4 ** levels
     if levels == 1:
         assert len(new_points) == len(points) + len(edges)
-    loops = meshops.boundary_loops(new_tris)
+    loops = topology.boundary_loops(new_tris)
     assert [len(lp) for lp in loops] == [36 * 2 ** levels, 20 * 2 ** levels, 16 * 2 ** levels, 16 * 2 ** levels]
     # original vertices stay first: plain midpoint subdivision keeps them bit for bit
-    flat_points, flat_tris = meshops.loop_subdivide(points, tris, levels, smooth=False)
+    flat_points, flat_tris = subdivision.loop_subdivide(points, tris, levels, smooth=False)
     np.testing.assert_array_equal(flat_points[:468], points)
     np.testing.assert_array_equal(flat_tris, new_tris)
     # and the smooth rule moves them only a little (a key point stays where it was)
@@ -135,36 +133,36 @@ def test_subdivision_keeps_first_vertices_counts_and_open_holes(opened, levels):
 
 def test_subdivision_matrix_and_parent_undo_one_step(opened):
     points, tris = opened
-    fine_points, fine_tris = meshops.loop_subdivide(points, tris, 1)
-    s = meshops.loop_subdivision_matrix(tris, len(points))
+    fine_points, fine_tris = subdivision.loop_subdivide(points, tris, 1)
+    s = subdivision.loop_subdivision_matrix(tris, len(points))
     np.testing.assert_allclose(s @ points, fine_points, atol=1e-12)
-    coarse, n = meshops.loop_parent(fine_tris, len(fine_points))
+    coarse, n = subdivision.loop_parent(fine_tris, len(fine_points))
     assert n == len(points)
     np.testing.assert_array_equal(coarse, tris)
-    assert meshops.loop_parent(tris, len(points)) is None
+    assert subdivision.loop_parent(tris, len(points)) is None
 
 
 def test_subdivision_of_a_closed_mesh_converges_towards_a_sphere():
     # octahedron: Loop subdivision must shrink towards a smooth, round surface
     pts = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
     tris = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
-    p, t = meshops.loop_subdivide(pts, tris, 3)
+    p, t = subdivision.loop_subdivide(pts, tris, 3)
     r = np.linalg.norm(p, axis=1)
     assert r.std() / r.mean() < 0.02
-    assert meshops.boundary_loops(t) == []
+    assert topology.boundary_loops(t) == []
 
 
 def test_normals_and_flip_detection():
     pts = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
     tris = np.array([[0, 1, 2]])
-    np.testing.assert_allclose(meshops.triangle_normals(pts, tris), [[0, 0, 1]])
-    np.testing.assert_allclose(meshops.vertex_normals(pts, tris), [[0, 0, 1]] * 3)
+    np.testing.assert_allclose(topology.triangle_normals(pts, tris), [[0, 0, 1]])
+    np.testing.assert_allclose(topology.vertex_normals(pts, tris), [[0, 0, 1]] * 3)
     mirrored = pts * [1, -1, 1]
-    assert meshops.flipped_triangles(pts, mirrored, tris).tolist() == [0]
-    assert meshops.flipped_triangles(pts, pts * 2, tris).tolist() == []
+    assert topology.flipped_triangles(pts, mirrored, tris).tolist() == [0]
+    assert topology.flipped_triangles(pts, pts * 2, tris).tolist() == []
     collapsed = pts.copy()
     collapsed[2] = [0.5, 0, 0]
-    assert meshops.flipped_triangles(pts, collapsed, tris).tolist() == [0]
+    assert topology.flipped_triangles(pts, collapsed, tris).tolist() == [0]
 
 
 @pytest.mark.parametrize("kwargs", [
@@ -175,9 +173,9 @@ def test_normals_and_flip_detection():
 def test_reshape_face_changes_proportions_without_flipping(opened, kwargs):
     points, tris = opened
     face = points - (points[362] + points[133]) / 2
-    warped = meshops.reshape_face(face, **kwargs)
+    warped = samplefaces.reshape_face(face, **kwargs)
     assert not np.allclose(warped, face)
-    assert len(meshops.flipped_triangles(face, warped, tris, max_angle_degrees=60)) == 0
+    assert len(topology.flipped_triangles(face, warped, tris, max_angle_degrees=60)) == 0
     np.testing.assert_allclose((warped[362] + warped[133]) / 2, 0.0, atol=1e-9)  # O stays put
 
 
@@ -185,8 +183,8 @@ def test_reshape_face_parameters_do_what_they_say(opened):
     points, _ = opened
     face = points - (points[362] + points[133]) / 2
     chin, jaw, eye = 152, 172, 263  # 172: right jaw line
-    assert meshops.reshape_face(face, face_length=1.2)[chin, 1] < face[chin, 1] - 1.0
-    assert abs(meshops.reshape_face(face, jaw_width=1.3)[jaw, 0]) > abs(face[jaw, 0]) + 0.5
-    assert abs(meshops.reshape_face(face, eye_narrow=0.3)[362, 0]) < abs(face[362, 0])
+    assert samplefaces.reshape_face(face, face_length=1.2)[chin, 1] < face[chin, 1] - 1.0
+    assert abs(samplefaces.reshape_face(face, jaw_width=1.3)[jaw, 0]) > abs(face[jaw, 0]) + 0.5
+    assert abs(samplefaces.reshape_face(face, eye_narrow=0.3)[362, 0]) < abs(face[362, 0])
     with pytest.raises(ValueError):
-        meshops.reshape_face(face, eye_narrow=1.0)
+        samplefaces.reshape_face(face, eye_narrow=1.0)

@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import SAMPLES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from usdsmile import params, rotation
-from usdsmile.errors import DegenerateFaceError, KeyPointError
-from usdsmile.model import PAPER_LABELS
-from usdsmile.keypoints_io import read
-
-from conftest import SAMPLES
+from usdsmile.core import params, rotation
+from usdsmile.core.errors import DegenerateFaceError, KeyPointError
+from usdsmile.core.keypoints_io import read
+from usdsmile.core.model import PAPER_LABELS
 
 L = PAPER_LABELS
 TABLE4 = read(SAMPLES / "paper_table4.csv")

@@ -9,13 +9,13 @@ import subprocess
 import sys
 import time
 
+from conftest import ROOT, SAMPLES, digest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from usdsmile import keypoints_io, usdio
-from usdsmile.errors import UsdSmileError
-
-from conftest import ROOT, SAMPLES, digest
+from usdsmile.core import keypoints_io
+from usdsmile.core.errors import UsdSmileError
+from usdsmile.usd import usdio
 
 ENV = dict(os.environ, PYTHONPATH=str(ROOT))
 
@@ -129,8 +129,8 @@ def test_mutated_samples_never_crash_never_write(tmp_path_factory, mutations, se
     asset = folder / "mutant.usda"
     asset.write_text("\n".join(lines))
     before = digest(asset)
-    from usdsmile import validation
     from usdsmile.transfer import transfer
+    from usdsmile.validate import runner as validation
 
     report = validation.validate_paths([str(asset)])
     assert report is not None
@@ -187,8 +187,8 @@ def test_relative_asset_paths_stay_relative_after_edits(hero, villain, tmp_path)
 
 
 def test_ctrl_c_mid_transfer_exits_130_and_leaves_the_asset_as_it_was(hero, villain, monkeypatch, capsys):
-    from usdsmile import skelio
     from usdsmile.cli import main
+    from usdsmile.usd import skel as skelio
 
     original = villain.read_bytes()
 

@@ -10,23 +10,23 @@ import textwrap
 
 import pytest
 
-import usdsmile
-from usdsmile import schemagen
+import usdsmile.usd
+from usdsmile.usd import schemagen
 
 
 def test_generated_schema_files_match_a_fresh_usdgenschema_run():
     pytest.importorskip("jinja2", reason="usdGenSchema needs jinja2 (pip install .[test])")
-    assert schemagen.check(usdsmile.schema_path()) == []
+    assert schemagen.check(usdsmile.usd.plugin.schema_path()) == []
 
 
 def test_plug_info_has_no_unresolved_placeholders():
-    text = (usdsmile.schema_path() / "plugInfo.json").read_text()
+    text = (usdsmile.usd.plugin.schema_path() / "plugInfo.json").read_text()
     assert "@PLUG_INFO" not in text
     info = json.loads("\n".join(l for l in text.splitlines() if not l.lstrip().startswith("#")))
     assert [p["Name"] for p in info["Plugins"]] == ["usdSmile"]
 
 
-def test_importing_usdsmile_registers_the_plugin_once_with_its_types():
+def test_importing_usdsmile_usd_registers_the_plugin_once_with_its_types():
     from pxr import Plug, Usd
 
     plugins = [p for p in Plug.Registry().GetAllPlugins() if p.name == "usdSmile"]
@@ -34,7 +34,7 @@ def test_importing_usdsmile_registers_the_plugin_once_with_its_types():
     for name in ("SmileRig", "SmileKeyPoint", "SmileSetAPI"):
         assert Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name), name
     assert Usd.SchemaRegistry().FindConcretePrimDefinition("SmileRig") is not None
-    usdsmile.register_schema_plugin()  # again: still one
+    usdsmile.usd.plugin.register_schema_plugin()  # again: still one
     assert len([p for p in Plug.Registry().GetAllPlugins() if p.name == "usdSmile"]) == 1
 
 
@@ -77,7 +77,7 @@ FRESH = textwrap.dedent("""
 
 
 def test_a_fresh_process_without_usdsmile_sees_the_types_through_pxr_pluginpath(hero):
-    env = dict(os.environ, PXR_PLUGINPATH_NAME=str(usdsmile.schema_path()))
+    env = dict(os.environ, PXR_PLUGINPATH_NAME=str(usdsmile.usd.plugin.schema_path()))
     env.pop("PYTHONPATH", None)
     proc = subprocess.run([sys.executable, "-c", FRESH, str(hero)], capture_output=True, text=True, env=env,
                           cwd="/")
@@ -95,9 +95,9 @@ def test_without_the_plugin_path_a_fresh_process_does_not_know_the_types(hero):
 def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     from pxr import Usd, UsdGeom
 
-    from usdsmile import usdio
+    from usdsmile.usd import usdio
 
-    stage = usdio.open_stage(usdsmile.schema_path().parent / "samples" / "hero.usda")
+    stage = usdio.open_stage(usdsmile.usd.plugin.schema_path().parent / "samples" / "hero.usda")
     rig = usdio.read_rig(stage)
     out = tmp_path / "copy.usdc"
     new = Usd.Stage.CreateNew(str(out))
@@ -106,13 +106,13 @@ def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     new.Save()
     code = textwrap.dedent(f"""
         import json, numpy as np, usdsmile
-        from usdsmile import usdio
+        from usdsmile.usd import usdio
         r = usdio.read_rig(usdio.open_stage({str(out)!r}))
         print(json.dumps(dict(n=len(r.keypoints), smiles=sorted(r.smiles), lh=r.keypoints['LH'].binding.kind,
               eye=r.keypoints['LH'].binding.eye, method=r.smiles['knowing'].provenance.method,
               frame=r.frame.tolist(), params=r.smiles['knowing'].parameters.tolist())))
     """)
-    env = dict(os.environ, PYTHONPATH=str(usdsmile.schema_path().parent))
+    env = dict(os.environ, PYTHONPATH=str(usdsmile.usd.plugin.schema_path().parent))
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
     assert proc.returncode == 0, proc.stderr
     got = json.loads(proc.stdout)
@@ -124,13 +124,18 @@ def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     assert got["params"] == rig.smiles["knowing"].parameters.tolist()
 
 
-def test_importing_usdsmile_after_the_schema_registry_was_built_says_what_to_do():
+def test_after_the_schema_registry_was_built_the_pure_layers_import_and_the_usd_layer_says_what_to_do():
+    """Inside a DCC whose schema registry is already built: the maths still imports; the usd
+    layer refuses with a message that names the fix."""
     code = ("from pxr import Usd\n"
             "Usd.Stage.CreateInMemory().DefinePrim('/x', 'Xform')\n"
-            "import usdsmile\n")
-    env = dict(os.environ, PYTHONPATH=str(usdsmile.schema_path().parent))
+            "import usdsmile, usdsmile.core.params, usdsmile.mesh.deform\n"
+            "print('pure ok', flush=True)\n"
+            "import usdsmile.usd\n")
+    env = dict(os.environ, PYTHONPATH=str(usdsmile.usd.plugin.schema_path().parent))
     env.pop("PXR_PLUGINPATH_NAME", None)
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd="/")
+    assert proc.stdout.strip() == "pure ok"
     assert proc.returncode != 0
-    assert "Import usdsmile before opening any stage" in proc.stderr
+    assert "Import usdsmile.usd before opening any stage" in proc.stderr
     assert "PXR_PLUGINPATH_NAME" in proc.stderr

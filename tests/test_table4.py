@@ -7,11 +7,10 @@ import re
 
 import numpy as np
 import pytest
-
-from usdsmile import keypoints_io, params
-from usdsmile.model import PAPER_LABELS as L
-
 from conftest import SAMPLES, run_cli
+
+from usdsmile.core import keypoints_io, params
+from usdsmile.core.model import PAPER_LABELS as L
 
 #: Table 5 as printed (Li et al.): Rotate row, then X, Y, Z parameters per key point.
 TABLE5_ROTATION = (-20.417, -10.819, 15.209)
@@ -80,7 +79,7 @@ def test_measure_paper_mode_on_table4_reproduces_every_consistent_table5_entry(t
     # the rotation row: Table 5 prints three decimals of what Table 4 rounds to two
     assert np.allclose(t.rotation, TABLE5_ROTATION, atol=HALF)
 
-    from usdsmile import usdio
+    from usdsmile.usd import usdio
 
     rig = usdio.read_rig(usdio.open_stage(out))
     stored = rig.smiles["paper_table4"]

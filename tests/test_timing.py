@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from usdsmile import catalogue, timing
-from usdsmile.errors import UsageError
+from usdsmile.core import catalogue, timing
+from usdsmile.core.errors import UsageError
 
 CURVES = sorted(timing.CURVES)
 

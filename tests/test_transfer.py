@@ -8,13 +8,15 @@ import stat
 
 import numpy as np
 import pytest
-
-from usdsmile import frame as ff
-from usdsmile import meshops, samplefaces, shapes, skelio, usdio
-from usdsmile.cli import main
-from usdsmile.transfer import transfer
-
+import samplefaces
 from conftest import SAMPLES, digest, run_cli
+
+from usdsmile.cli import main
+from usdsmile.core import frame as ff
+from usdsmile.mesh import shapes, topology
+from usdsmile.transfer import transfer
+from usdsmile.usd import skel as skelio
+from usdsmile.usd import usdio
 
 #: documented round-trip tolerance (README/docs): parameters are unit-free ratios, so
 #: hero -> villain -> hero reproduces the hero's smiling key points to rounding.
@@ -34,7 +36,7 @@ def test_transfer_hero_to_villain_stores_set_key_points_and_blend_shape(hero, vi
     src = rig_of(hero).smiles["knowing"]
     assert s.provenance.method == "transferred" and "hero.usda" in s.provenance.source
     assert np.array_equal(s.parameters, src.parameters) and np.array_equal(s.rotation, src.rotation)
-    from usdsmile import params
+    from usdsmile.core import params
 
     assert np.allclose(s.smiling, params.apply(s.labels, rig.neutral(s.labels), s.parameters), rtol=1e-12)
     mesh = usdio.read_mesh(stage, rig.mesh)
@@ -123,14 +125,14 @@ def test_the_mesh_deformation_hits_every_key_point_keeps_the_outline_and_flips_n
             moved = ff.to_face(b.position(mesh.points + offsets)[None], rig.frame)[0]
             assert np.allclose(moved, target[label], atol=1e-9 * shapes.face_size(rig)), (name, label)
         # the outline above the lowest key point stays exactly still (the chin follows an
-        # opening jaw: see usdsmile.deform.default_static_mask)
-        outline = max(meshops.boundary_loops(mesh.triangles), key=len)
+        # opening jaw: see usdsmile.mesh.static.default_static_mask)
+        outline = max(topology.boundary_loops(mesh.triangles), key=len)
         face_pts = ff.to_face(mesh.points, rig.frame)
         lowest = min(rig.keypoints[l].neutral[1] for l in shapes.handle_labels(rig))
         upper = outline[face_pts[outline, 1] >= lowest]
         assert len(upper) > 0.6 * len(outline)
         assert np.abs(offsets[upper]).max() == 0.0
-        assert len(meshops.flipped_triangles(mesh.points, mesh.points + offsets, mesh.triangles)) == 0, name
+        assert len(topology.flipped_triangles(mesh.points, mesh.points + offsets, mesh.triangles)) == 0, name
 
 
 def test_the_paper_smile_parts_the_lips(hero):

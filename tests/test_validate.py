@@ -12,8 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import usdsmile  # noqa: F401  (registers the schema)
-from usdsmile import params, report, validation
+import usdsmile.usd  # noqa: F401  (registers the schema)
+from usdsmile.core import params
+from usdsmile.validate import report
+from usdsmile.validate import runner as validation
+from usdsmile.validate.rules import file, geometry
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -59,11 +62,10 @@ def test_every_rule_but_schema_registered_has_a_seeded_fixture():
 
 
 def test_when_the_schema_types_are_unknown_then_schema_registered_fails(monkeypatch):
-    from usdsmile import rules
-    from usdsmile._plugin import SCHEMA_TYPES
+    from usdsmile.usd.plugin import SCHEMA_TYPES
 
-    monkeypatch.setattr(rules, "_type_known", lambda name: name not in SCHEMA_TYPES)
-    res = validation.validate_file(os.fspath(VALID / "hero.usda"), [rules.SchemaRegistered])
+    monkeypatch.setattr(file, "_type_known", lambda name: name not in SCHEMA_TYPES)
+    res = validation.validate_file(os.fspath(VALID / "hero.usda"), [file.SchemaRegistered])
     assert [f.rule for f in res.findings] == ["schema-registered"]
     assert "PXR_PLUGINPATH_NAME" in res.findings[0].hint
 
@@ -127,9 +129,9 @@ def test_rules_select_by_name_category_and_exclusion():
 def test_a_rule_that_crashes_becomes_an_error_finding_not_a_traceback(monkeypatch):
     def boom(self, asset):
         raise ZeroDivisionError("bug")
-    from usdsmile import rules
 
-    monkeypatch.setattr(rules.MirrorSymmetry, "check", boom)
+
+    monkeypatch.setattr(geometry.MirrorSymmetry, "check", boom)
     res = validation.validate_file(os.fspath(VALID / "hero.usda"))
     assert [(f.rule, f.severity) for f in res.findings] == [("mirror-symmetry", "error")]
     assert "internal error" in res.findings[0].message

@@ -10,8 +10,9 @@ from pathlib import Path
 
 import pytest
 
-import usdsmile  # noqa: F401
-from usdsmile import usdvalidators, validation
+import usdsmile.usd  # noqa: F401  (registers the schema and the validators)
+from usdsmile.usd import validators as usdvalidators
+from usdsmile.validate import runner as validation
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -87,25 +88,25 @@ assert len(meta) == 24, len(meta)
 assert "usdsmile" not in sys.modules
 stage = Usd.Stage.Open({os.fspath(DATA / 'invalid' / 'resculpted_mesh.usda')!r})
 validators = reg.GetOrLoadValidatorsByName([m.name for m in meta])  # what UsdValidationContext(metadata) does
-assert "usdsmile.usdvalidators" in sys.modules  # Plug imported the python plugin on demand
+assert "usdsmile.usd.validators" in sys.modules  # Plug imported the python plugin on demand
 errors = UsdValidation.ValidationContext(validators).Validate(stage)
 print(sorted(e.GetIdentifier() for e in errors))
 """
     plugin_path = os.pathsep.join([os.fspath(ROOT / "schema"), os.fspath(usdvalidators.plugin_path())])
     proc = _python(code, PXR_PLUGINPATH_NAME=plugin_path)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "['usdsmile.usdvalidators:binding-drift.Error']"
+    assert proc.stdout.strip() == "['usdsmile.usd.validators:binding-drift.Error']"
 
 
 def test_when_the_registry_was_built_first_the_validators_register_programmatically():
     code = f"""
 from pxr import Usd, UsdValidation
 UsdValidation.ValidationRegistry().GetAllValidatorMetadata()  # built before usdsmile is imported
-import usdsmile.usdvalidators as u
+import usdsmile.usd.validators as u
 assert set(u.REGISTERED.values()) == {{"programmatic"}}, u.REGISTERED
 stage = Usd.Stage.Open({os.fspath(DATA / 'invalid' / 'no_default_prim.usda')!r})
 print([e.GetIdentifier() for e in UsdValidation.ValidationContext(keywords=["usdsmile"]).Validate(stage)])
 """
     proc = _python(code)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "['usdsmile.usdvalidators:default-prim.Error']"
+    assert proc.stdout.strip() == "['usdsmile.usd.validators:default-prim.Error']"

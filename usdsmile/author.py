@@ -13,12 +13,19 @@ from importlib import resources
 
 import numpy as np
 
-from . import frame as face_frame
-from . import params
-from .errors import KeyPointError, UsageError
-from .keypoints_io import KeyPointTable
-from .model import ORIGIN, PAPER_LABELS, Binding, FaceRig, KeyPoint, SmileSet
-from .usdio import MeshData
+from usdsmile.core import frame as face_frame
+from usdsmile.core import params
+from usdsmile.core.errors import KeyPointError, UsageError
+from usdsmile.core.keypoints_io import KeyPointTable
+from usdsmile.core.model import (
+    ORIGIN,
+    PAPER_LABELS,
+    Binding,
+    FaceRig,
+    KeyPoint,
+    SmileSet,
+)
+from usdsmile.usd.usdio import MeshData
 
 TOPOLOGIES = ("mediapipe468",)
 
@@ -43,7 +50,7 @@ def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
 
 def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
     """Mesh-local position and binding of every key point of ``table``."""
-    from .surface import snap
+    from usdsmile.mesh.surface import snap
 
     n = len(mesh.points)
     out: dict[str, tuple[np.ndarray, Binding]] = {}

@@ -14,11 +14,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, keypoints_io, params
-from .errors import InputError, KeyPointError, UsageError
-from .frame import to_face
-from .model import FaceRig, Provenance, SmileSet
-from .usdio import USD_SUFFIXES
+from usdsmile import __version__
+from usdsmile.core import keypoints_io, params
+from usdsmile.core.errors import InputError, KeyPointError, UsageError
+from usdsmile.core.frame import to_face
+from usdsmile.core.model import FaceRig, Provenance, SmileSet
+from usdsmile.usd.usdio import USD_SUFFIXES
 
 
 @dataclass(frozen=True)
@@ -51,7 +52,7 @@ def pose_from_table(path: str | Path) -> Pose:
 
 def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple[Pose, FaceRig]:
     """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own)."""
-    from .usdio import open_stage, read_mesh, read_rig, check_bindings
+    from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
 
     stage = open_stage(path)
     rig = read_rig(stage)
@@ -114,7 +115,7 @@ def fit_to(rig: FaceRig, smile: SmileSet) -> SmileSet:
     if missing:
         raise KeyPointError(f"the face lacks key points {', '.join(missing)} of set {smile.name}",
                             file=rig.file, prim=rig.path)
-    from .author import refit
+    from usdsmile.author import refit
 
     return refit(rig, smile)
 

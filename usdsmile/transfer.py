@@ -1,5 +1,5 @@
 """Put one face's smile on another: key points by the smile parameters, the whole mesh
-by the shared deformation (:mod:`usdsmile.shapes`).
+by the shared deformation (:mod:`usdsmile.mesh.shapes`).
 
 SRC's parameter set for a smile type is applied to DST's neutral key points; DST
 may differ in proportions, topology, units, up-axis and placement, since the
@@ -15,11 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, catalogue, params, shapes, skelio, usdio
-from .edit import editing, same_file
-from .errors import AssetError, UsageError
-from .measure import now_iso
-from .model import FaceRig, Provenance, SmileSet
+from usdsmile import __version__
+from usdsmile.core import catalogue, params
+from usdsmile.core.errors import AssetError, UsageError
+from usdsmile.core.model import FaceRig, Provenance, SmileSet
+from usdsmile.measure import now_iso
+from usdsmile.mesh import shapes
+from usdsmile.usd import basis, usdio
+from usdsmile.usd import skel as skelio
+from usdsmile.usd.edit import editing, same_file
 
 
 @dataclass
@@ -82,7 +86,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
         face_basis = None
         if mesh:
-            face_basis, _ = shapes.asset_basis(edit.stage, dst, cache_dir=cache_dir)
+            face_basis, _ = basis.asset_basis(edit.stage, dst, cache_dir=cache_dir)
             size = shapes.face_size(dst)
         for name in names:
             moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
@@ -95,5 +99,5 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)
     if face_basis is not None and edit.written and edit.in_place:
-        shapes.remember_basis(dst_path, dst, face_basis.key, cache_dir=cache_dir)  # the mesh is unchanged
+        basis.remember_basis(dst_path, dst, face_basis.key, cache_dir=cache_dir)  # the mesh is unchanged
     return result

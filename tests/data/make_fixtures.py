@@ -7,7 +7,7 @@ Every fixture is a real rigged face: MediaPipe's canonical 468-vertex face
 of the committed ``valid/hero.usda`` when the OBJ is not there), rigged the way
 ``usdsmile author`` rigs it (the built-in ``mediapipe468`` binding profile: key
 points bound to vertices, O the midpoint of vertices 362 and 133, pupils unbound
-at the centre of their lids; face frame fitted with :func:`usdsmile.frame.fit`),
+at the centre of their lids; face frame fitted with :func:`usdsmile.core.frame.fit`),
 with a smile set measured from a synthetic smiling pose.
 
 Each invalid fixture is a valid asset with exactly one defect, seeded by the
@@ -44,7 +44,7 @@ def load_face(obj: Path | None = None):
     """(points (468, 3) float64, counts, indices) of the canonical face, rounded to 1e-4."""
     obj = obj or DEFAULT_OBJ
     if obj.is_file():
-        from usdsmile.meshops import read_obj
+        from usdsmile.mesh.obj import read_obj
 
         m = read_obj(obj)
         # the float32 values a .usda holds, so the OBJ and hero.usda give the same fixtures
@@ -67,7 +67,7 @@ def load_face_from_usd(path: Path):
 def place(points, *, scale: float = 1.0, rotate_x_deg: float = 0.0, yaw_deg: float = 0.0,
           translate=(0.0, 0.0, 0.0)) -> np.ndarray:
     """points (n, 3) scaled, turned (yaw about Y, then about X) and moved."""
-    from usdsmile.rotation import matrix
+    from usdsmile.core.rotation import matrix
 
     r = matrix((rotate_x_deg, yaw_deg, 0.0), "YXZ")
     return np.asarray(points, dtype=np.float64) * scale @ r.T + np.asarray(translate, dtype=np.float64)
@@ -75,7 +75,7 @@ def place(points, *, scale: float = 1.0, rotate_x_deg: float = 0.0, yaw_deg: flo
 
 def smiling_pose(labels, neutral) -> np.ndarray:
     """A knowing-ish smile on ``neutral`` (face frame): lip corners up and out, lower lids up."""
-    from usdsmile import params
+    from usdsmile.core import params
 
     u = params.face_units(labels, neutral)
     s = np.array(neutral, dtype=np.float64)
@@ -95,9 +95,9 @@ def smiling_pose(labels, neutral) -> np.ndarray:
 
 def make_set(rig, name: str, *, mode: str = "fapu", rotation=(4.0, -3.0, 1.5)):
     """A measured :class:`SmileSet` on ``rig`` with smiling positions and full provenance."""
-    from usdsmile import params
     from usdsmile.author import refit
-    from usdsmile.model import Provenance, SmileSet
+    from usdsmile.core import params
+    from usdsmile.core.model import Provenance, SmileSet
 
     labels = rig.labels
     neutral = rig.neutral(labels)
@@ -110,8 +110,9 @@ def make_set(rig, name: str, *, mode: str = "fapu", rotation=(4.0, -3.0, 1.5)):
 
 
 def build_rig(points, counts, indices, mesh_path="/Face/Head"):
-    from usdsmile.author import build_rig as author_build_rig, topology_profile
-    from usdsmile.usdio import MeshData
+    from usdsmile.author import build_rig as author_build_rig
+    from usdsmile.author import topology_profile
+    from usdsmile.usd.usdio import MeshData
 
     mesh = MeshData(mesh_path, np.asarray(points, dtype=np.float64), counts, indices)
     return author_build_rig(mesh, topology_profile("mediapipe468"), topology="mediapipe468")
@@ -124,7 +125,7 @@ class Asset:
                  sets=(("knowing", "fapu"),)):
         from pxr import Sdf, Usd, UsdGeom, Vt
 
-        from usdsmile import usdio
+        from usdsmile.usd import usdio
 
         self.path = Path(path)
         if self.path.exists():
@@ -159,7 +160,7 @@ class Asset:
         self.mesh.GetPointsAttr().Set(pts)
 
     def rewrite_set(self, smile) -> None:
-        from usdsmile import usdio
+        from usdsmile.usd import usdio
 
         usdio.remove_smile_set(self.rig_prim, smile.name)
         usdio.write_smile_set(self.rig_prim, smile)
@@ -176,7 +177,7 @@ def add_blend_shape(asset: Asset, smile, *, name: str | None = None, error_row: 
     offsets are mesh-local (smiling - neutral) of each vertex-bound key point;
     ``error_row`` shifts one key point's offset to seed a bake mismatch.
     """
-    from usdsmile.frame import vectors_to_mesh
+    from usdsmile.core.frame import vectors_to_mesh
 
     labels = list(smile.labels)
     delta = vectors_to_mesh(smile.smiling - asset.rig.neutral(labels), asset.rig.frame)
@@ -189,7 +190,8 @@ def add_blend_shape(asset: Asset, smile, *, name: str | None = None, error_row: 
             if label == error_row:
                 d[1] += 0.3  # mesh units (cm): a quarter of an eye width
             off.append(d)
-    from usdsmile import shapes, skelio
+    from usdsmile.mesh import shapes
+    from usdsmile.usd import skel as skelio
 
     dense = np.zeros_like(asset.points)
     dense[idx] = off
@@ -226,7 +228,7 @@ VALID: dict[str, Callable] = {"hero.usda": valid_hero, "placed_zup_metres.usda":
 
 
 def _es(asset: Asset) -> float:
-    from usdsmile import params
+    from usdsmile.core import params
 
     return params.face_units(asset.rig.labels, asset.rig.neutral())["ES"]
 
@@ -286,7 +288,7 @@ def d_origin_off(a: Asset):
 def d_upside_down(a: Asset):
     from pxr import Gf
 
-    from usdsmile.frame import to_face
+    from usdsmile.core.frame import to_face
 
     flip = np.diag([1.0, -1.0, -1.0, 1.0])  # 180 degrees about X: still a rotation
     frame = flip @ a.rig.frame
@@ -310,7 +312,7 @@ def d_index_out_of_range(a: Asset):
 
 
 def d_resculpted(a: Asset):
-    from usdsmile.frame import vectors_to_mesh
+    from usdsmile.core.frame import vectors_to_mesh
 
     v = a.rig.keypoints["LI"].binding.vertex_indices[0]
     shift = vectors_to_mesh(np.array([[0.0, 0.08 * _es(a), 0.0]]), a.rig.frame)[0]
@@ -325,8 +327,8 @@ def d_mesh_nan(a: Asset):
 
 def e_asymmetric_brow(points, counts, indices):
     """Move the left outer brow's vertex 0.15 ES out and 0.1 ES up, before rigging."""
-    from usdsmile import params
-    from usdsmile.frame import vectors_to_mesh
+    from usdsmile.core import params
+    from usdsmile.core.frame import vectors_to_mesh
 
     rig = build_rig(points, counts, indices)
     es = params.face_units(rig.labels, rig.neutral())["ES"]
@@ -341,7 +343,7 @@ def d_asymmetric_brow(a: Asset):
 
 
 def d_custom_type(a: Asset):
-    from usdsmile import usdio
+    from usdsmile.usd import usdio
 
     smile = a.rig.smiles["knowing"]
     usdio.remove_smile_set(a.rig_prim, "knowing")
@@ -378,7 +380,7 @@ def d_paper_no_fallback(a: Asset):
 
 
 def d_implausible(a: Asset):
-    from usdsmile import params
+    from usdsmile.core import params
 
     smile = a.rig.smiles["knowing"]
     p = smile.parameters.copy()

@@ -12,8 +12,14 @@ import argparse
 import importlib
 import sys
 
-from .. import __version__
-from ..errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, UsdSmileError
+from usdsmile import __version__
+from usdsmile.core.errors import (
+    EXIT_FAILURE,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    UsdSmileError,
+)
 
 #: (module, one-line help) in the order ``usdsmile --help`` lists them.
 COMMANDS: tuple[tuple[str, str], ...] = (

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 
-
 def register(sub, help_text: str) -> None:
     p = sub.add_parser("author", help=help_text, description=help_text + ". Key points are "
                        "vertex indices or mesh-local positions (snapped to the surface and bound "
@@ -22,8 +21,11 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import author, keypoints_io, usdio
-    from ..edit import editing
+    from usdsmile import author
+    from usdsmile.core import keypoints_io
+    from usdsmile.usd import usdio
+    from usdsmile.usd.edit import editing
+
     from . import report
 
     table = (author.topology_profile(args.profile) if args.profile

@@ -33,7 +33,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from ..bake import bake
+    from usdsmile.bake import bake
 
     result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
                   onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output)

@@ -15,7 +15,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import catalogue
+    from usdsmile.core import catalogue
 
     if args.name is None:
         items = catalogue.types()

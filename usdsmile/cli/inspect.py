@@ -1,7 +1,7 @@
 """``usdsmile inspect FACE [--smile TYPE|all] [-o OUT] [--size WxH] [--view V] [--compare OTHER]``.
 
 Nothing heavy at module level: ``usdsmile inspect --help`` answers without VTK;
-the drawing is :func:`usdsmile.render.inspect`.
+the drawing is :func:`usdsmile.preview.command.inspect`.
 """
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-VIEWS = ("front", "side", "three-quarter")  # = usdsmile.render.VIEWS (not imported: keep --help light)
+VIEWS = ("front", "side", "three-quarter")  # = usdsmile.preview.scene.VIEWS (not imported: keep --help light)
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -52,7 +52,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from ..render import inspect
+    from usdsmile.preview.command import inspect
 
     result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
                      compare=args.compare, pose=args.pose, labels=args.labels,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 
-
 def _angles(text: str):
     parts = [p for p in text.replace(" ", "").split(",") if p]
     if len(parts) != 3:
@@ -34,10 +33,12 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import catalogue, usdio
-    from ..edit import editing
-    from ..errors import UsageError
-    from ..measure import fit_to, load_poses, measure_set
+    from usdsmile.core import catalogue
+    from usdsmile.core.errors import UsageError
+    from usdsmile.measure import fit_to, load_poses, measure_set
+    from usdsmile.usd import usdio
+    from usdsmile.usd.edit import editing
+
     from . import report
 
     if args.custom:

@@ -11,7 +11,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import schema_path
+    from usdsmile.usd.plugin import schema_path
 
     print(schema_path())
     return 0

@@ -27,7 +27,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from ..transfer import transfer
+    from usdsmile.transfer import transfer
 
     result = transfer(args.src, args.dst, args.smile, mode=args.mode, out=args.output,
                       dry_run=args.dry_run, common=args.common, mesh=args.mesh, compact=args.compact)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from ..errors import EXIT_FAILURE, EXIT_OK, UsageError
+from usdsmile.core.errors import EXIT_FAILURE, EXIT_OK, UsageError
 
 
 def register(sub, help_text: str) -> None:
@@ -36,7 +36,8 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import report, validation
+    from usdsmile.validate import report
+    from usdsmile.validate import runner as validation
 
     try:
         rules = validation.select_rules(args.rules)
@@ -48,8 +49,8 @@ def run(args) -> int:
     if not args.paths:
         raise UsageError("give at least one PATH (or --list-rules)")
     if args.junit and args.junit != "-":
-        from ..atomic import check_writable
-        from ..errors import OutputError
+        from usdsmile.core.atomic import check_writable
+        from usdsmile.core.errors import OutputError
 
         try:
             check_writable(args.junit, what="--junit file")
@@ -65,7 +66,7 @@ def run(args) -> int:
         if args.junit == "-":
             sys.stdout.write(xml)
         else:
-            from ..atomic import write_text
+            from usdsmile.core.atomic import write_text
 
             write_text(args.junit, xml)
     if args.json:

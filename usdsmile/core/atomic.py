@@ -14,7 +14,7 @@ import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
 
-from .errors import OutputError
+from usdsmile.core.errors import OutputError
 
 
 def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:

@@ -23,7 +23,7 @@ from functools import lru_cache
 from importlib import resources
 from typing import Iterable
 
-from .errors import SmileNameError
+from usdsmile.core.errors import SmileNameError
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ def find(name: str, extra: Iterable[str] = ()) -> SmileType | None:
 def select(name: str, available: Iterable[str], *, file: str | None = None,
            prim: str | None = None) -> str:
     """Resolve ``name`` among the smile sets an asset has; say which it has if not there."""
-    from .errors import AssetError
+    from usdsmile.core.errors import AssetError
 
     available = sorted(available)
     have = ", ".join(available) if available else "none"

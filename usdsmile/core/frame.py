@@ -11,8 +11,8 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import DegenerateFaceError, KeyPointError
-from .model import MIRROR_PAIRS, REGIONS, as_points
+from usdsmile.core.errors import DegenerateFaceError, KeyPointError
+from usdsmile.core.model import MIRROR_PAIRS, REGIONS, as_points
 
 
 def fit(points: Mapping[str, np.ndarray]) -> np.ndarray:

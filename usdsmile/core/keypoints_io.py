@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, KeyPointError
-from .model import ORIGIN, PAPER_LABELS, ROTATION_ORDERS
+from usdsmile.core.errors import InputError, KeyPointError
+from usdsmile.core.model import ORIGIN, PAPER_LABELS, ROTATION_ORDERS
 
 ROTATION_ROW = ("rotate", "rotation")
 MAX_BYTES = 16 * 1024 * 1024

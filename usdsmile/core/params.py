@@ -53,10 +53,10 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import DegenerateFaceError, KeyPointError, UsageError
-from .model import MODES, as_points, region_of
-from .rotation import unpose
-from .tolerances import TOLERANCES, Tolerances
+from usdsmile.core.errors import DegenerateFaceError, KeyPointError, UsageError
+from usdsmile.core.model import MODES, as_points, region_of
+from usdsmile.core.rotation import unpose
+from usdsmile.core.tolerances import TOLERANCES, Tolerances
 
 AXES = "xyz"
 

@@ -22,8 +22,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from .errors import UsageError
-
+from usdsmile.core.errors import UsageError
 
 # ----------------------------------------------------------------- easing curves
 
@@ -202,7 +201,7 @@ _POLITE = ("Polite/social smile: smaller and less abrupt than amused smiles (Amb
 #: The general default for any smile type the table does not list (and custom types).
 DEFAULT_TIMING = TypeTiming(Envelope(0.5, 0.7, "ease-in-out"), _GENERAL)
 
-#: Per-type defaults keyed by catalogue id (:mod:`usdsmile.catalogue`). Types not
+#: Per-type defaults keyed by catalogue id (:mod:`usdsmile.core.catalogue`). Types not
 #: listed get :data:`DEFAULT_TIMING`: the literature gives no type-specific timing.
 TYPE_TIMING: Mapping[str, TypeTiming] = {
     # abrupt, fast rise: amused/laughing smiles

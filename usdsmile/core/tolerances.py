@@ -1,7 +1,7 @@
 """Every tolerance usdsmile uses, in one place (relative to the face's size).
 
 "Face size" along an axis is the facial distance unit of that axis (see
-:mod:`usdsmile.params`), so every tolerance here is unit-free.
+:mod:`usdsmile.core.params`), so every tolerance here is unit-free.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """A smile on a face asset's mesh: key-point handles -> offsets of every vertex.
 
-Pure numpy (through :mod:`usdsmile.deform`): transfer, bake and inspect all get
+Pure numpy (through :mod:`usdsmile.mesh.deform`; reading an asset's basis is :mod:`usdsmile.usd.basis`): transfer, bake and inspect all get
 their mesh offsets here, so the three agree by construction. The head rotation
 is not part of the offsets: it is a rigid turn about O (a joint or an xform).
 """
@@ -11,10 +11,10 @@ from typing import Sequence
 
 import numpy as np
 
-from . import params
-from .errors import AssetError, KeyPointError
-from .frame import to_face, vectors_to_mesh
-from .model import FaceRig, SmileSet
+from usdsmile.core import params
+from usdsmile.core.errors import AssetError, KeyPointError
+from usdsmile.core.frame import to_face, vectors_to_mesh
+from usdsmile.core.model import FaceRig, SmileSet
 
 
 def handle_labels(rig: FaceRig) -> tuple[str, ...]:
@@ -58,97 +58,13 @@ def handle_displacements(rig: FaceRig, smile: SmileSet, labels: Sequence[str] | 
 
 def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
     """The face's cached deformation basis (face-frame geometry, one column per handle)."""
-    from .deform import cached_basis
+    from usdsmile.mesh.cache import cached_basis
 
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
     try:
         return cached_basis(pts, triangles, handles(rig), cache_dir=cache_dir)
     except ValueError as exc:
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
-
-
-def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
-    """``(basis, mesh)`` of an asset's face: :func:`basis` through a fast path.
-
-    A warm hit is found from the identity of the files that hold the mesh (real path,
-    size, modification time, inode) and the rig's bindings and frame, recorded beside the
-    cache the first time, so an unchanged asset skips reading its topology (10M indices on
-    a 1.75M-point face) and hashing it. Any change to those files, or a missing record,
-    takes the full path, which keys the cache by the mesh's content as always.
-    ``mesh`` is a :class:`usdsmile.usdio.MeshData`, without topology on the fast path.
-    """
-    from . import deform, usdio
-
-    points_only = usdio.read_mesh(stage, rig.mesh, topology=False)
-    usdio.check_bindings(rig, points_only)
-    alias = _alias_path(stage, rig, points_only, cache_dir)
-    if alias is not None and alias.is_file():
-        try:
-            hit = deform.load_cached(alias.read_text().strip(), len(points_only.points),
-                                     len(handle_labels(rig)), cache_dir=cache_dir)
-        except OSError:
-            hit = None
-        if hit is not None:
-            return hit, points_only
-    mesh = usdio.read_mesh(stage, rig.mesh)
-    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir)
-    if alias is not None and face_basis.key:
-        try:
-            from .atomic import write_text
-
-            write_text(alias, face_basis.key + "\n")
-        except Exception:  # noqa: BLE001 - the record only saves time; never fail for it
-            pass
-    return face_basis, mesh
-
-
-def remember_basis(asset, rig: FaceRig, key: str, *, cache_dir=None) -> None:
-    """Record ``key`` for the asset's current files (after an edit that kept its mesh), so the
-    next :func:`asset_basis` on it takes the fast path."""
-    from . import usdio
-    from .atomic import write_text
-
-    try:
-        stage = usdio.open_stage(asset)
-        alias = _alias_path(stage, rig, usdio.read_mesh(stage, rig.mesh, topology=False), cache_dir)
-        if alias is not None and key:
-            write_text(alias, key + "\n")
-    except Exception:  # noqa: BLE001 - the record only saves time; never fail for it
-        pass
-
-
-def _alias_path(stage, rig: FaceRig, mesh, cache_dir):
-    """The fast-path record for this asset's mesh, or None if its files cannot be identified."""
-    import hashlib
-    import os
-
-    from pxr import Usd
-
-    from . import usdio
-    from .deform import METHOD_VERSION, cache_directory
-
-    prim = stage.GetPrimAtPath(rig.mesh)
-    parts = [METHOD_VERSION, rig.mesh, str(len(mesh.points))]
-    for name in ("points", "faceVertexCounts", "faceVertexIndices"):
-        stack = prim.GetAttribute(name).GetPropertyStack(Usd.TimeCode.Default())
-        if not stack:
-            return None
-        for spec in stack:
-            path = spec.layer.realPath
-            if not path:
-                return None  # an anonymous layer: nothing on disk to recognise it by
-            path = usdio.original_file(path)  # an in-place edit's working copy: its asset
-            try:
-                st = os.stat(path)
-            except OSError:
-                return None
-            parts.append(f"{name}|{path}|{st.st_size}|{st.st_mtime_ns}|{st.st_ino}|{spec.path}")
-    for label in handle_labels(rig):
-        b = rig.keypoints[label].binding
-        parts.append(f"{label}|{b.vertex_indices}|{b.weights}")
-    parts.append(repr(np.asarray(rig.frame, dtype=np.float64).tolist()))
-    digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()[:40]
-    return cache_directory(cache_dir) / f"alias-{digest}.txt"
 
 
 def mesh_offsets(rig: FaceRig, smile: SmileSet, face_basis) -> np.ndarray:
@@ -167,4 +83,3 @@ def face_size(rig: FaceRig) -> float:
     """The eye separation ES (or the key points' extent): the scale of every tolerance."""
     units = params.face_units(rig.labels, rig.neutral())
     return float(units.get("ES", max(units["EXTX"], units["EXTY"])))
-

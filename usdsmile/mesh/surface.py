@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import as_points
+from usdsmile.core.model import as_points
 
 
 def closest_on_triangles(p, a, b, c):

@@ -7,7 +7,7 @@ OpenImageIO is imported inside the functions only (other commands never load it)
 * Labels: ``ImageBufAlgo.render_text`` with a font the OpenImageIO wheel ships
   (DroidSans, see :func:`font`). Without a usable font, :func:`font` returns None
   and the caller draws the labels with VTK's text into each tile instead.
-* Writing: :func:`write_image`, atomically (:mod:`usdsmile.atomic`). PNG and JPEG
+* Writing: :func:`write_image`, atomically (:mod:`usdsmile.core.atomic`). PNG and JPEG
   get the 8-bit sRGB-encoded render as is. EXR keeps linear float values: the
   8-bit values are decoded with the sRGB transfer function (IEC 61966-2-1, the
   piecewise curve: ``c/12.92`` below 0.04045, ``((c+0.055)/1.055)**2.4`` above)
@@ -24,7 +24,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import OutputError, UsageError
+from usdsmile.core.errors import OutputError, UsageError
 
 #: Output suffix -> OpenImageIO format name.
 FORMATS = {".png": "png", ".jpg": "jpeg", ".jpeg": "jpeg", ".exr": "openexr"}
@@ -35,7 +35,7 @@ LABEL = (0.95, 0.95, 0.95)
 
 def check_output(path: str | os.PathLike) -> Path:
     """The output path, or :class:`UsageError` (unknown suffix) / :class:`OutputError` (unwritable)."""
-    from .atomic import check_writable
+    from usdsmile.core.atomic import check_writable
 
     path = Path(path)
     suffix = path.suffix.lower()
@@ -171,7 +171,7 @@ def write_image(path: str | os.PathLike, image, *, description: str = "") -> Pat
     """Write a (h, w, 3) uint8 render to PNG, JPEG or EXR (linear float), atomically."""
     import OpenImageIO as oiio
 
-    from .atomic import write_with
+    from usdsmile.core.atomic import write_with
 
     path = check_output(path)
     fmt = FORMATS[path.suffix.lower()]

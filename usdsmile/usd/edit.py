@@ -17,9 +17,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from . import atomic, usdio
-from .errors import OutputError, UsageError
-from .usdio import USD_SUFFIXES, open_stage
+from usdsmile.core import atomic
+from usdsmile.core.errors import OutputError, UsageError
+from usdsmile.usd import usdio
+from usdsmile.usd.usdio import USD_SUFFIXES, open_stage
 
 STAGE_METADATA = ("upAxis", "metersPerUnit", "defaultPrim", "timeCodesPerSecond",
                   "framesPerSecond", "startTimeCode", "endTimeCode")

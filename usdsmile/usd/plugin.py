@@ -7,6 +7,7 @@ from pathlib import Path
 
 PLUGIN_NAME = "usdSmile"
 SCHEMA_TYPES = ("SmileRig", "SmileKeyPoint", "SmileSetAPI")
+_registered = False
 
 
 def schema_path() -> Path:
@@ -15,11 +16,11 @@ def schema_path() -> Path:
     Put it on ``PXR_PLUGINPATH_NAME`` so Maya, Houdini, usdview or usdchecker
     know the usdSmile types without importing usdsmile.
     """
-    here = Path(__file__).resolve().parent
-    installed = here / "schema"  # wheel: package-dir maps schema/ into the package
+    package = Path(__file__).resolve().parents[1]
+    installed = package / "schema"  # wheel: package-dir maps schema/ into the package
     if (installed / "plugInfo.json").is_file():
         return installed
-    return here.parent / "schema"  # source checkout
+    return package.parent / "schema"  # source checkout
 
 
 def register_schema_plugin() -> None:
@@ -27,7 +28,11 @@ def register_schema_plugin() -> None:
 
     Safe to call again, and safe when the same folder is already on
     ``PXR_PLUGINPATH_NAME`` (the registry then already knows the plugin).
+    Importing :mod:`usdsmile.usd` calls it.
     """
+    global _registered
+    if _registered:
+        return
     from pxr import Plug
 
     registry = Plug.Registry()
@@ -37,9 +42,9 @@ def register_schema_plugin() -> None:
             raise RuntimeError(f"usdsmile: schema plugin missing: {path / 'plugInfo.json'}")
         registry.RegisterPlugins(os.fspath(path))
     # usdsmile validate's rules as OpenUSD validators (keyword "usdsmile"): declared, not imported,
-    # before anything builds the validation registry (see usdsmile/usdvalidators.py)
+    # before anything builds the validation registry (see usdsmile/usd/validators.py)
     validators = schema_path() / "validators"
-    if (validators / "plugInfo.json").is_file() and registry.GetPluginWithName("usdsmile.usdvalidators") is None:
+    if (validators / "plugInfo.json").is_file() and registry.GetPluginWithName("usdsmile.usd.validators") is None:
         registry.RegisterPlugins(os.fspath(validators))
     plugin = registry.GetPluginWithName(PLUGIN_NAME)
     if plugin is None:
@@ -50,6 +55,7 @@ def register_schema_plugin() -> None:
         if not Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name):
             raise RuntimeError(
                 f"usdsmile: schema type {name} is unknown after registering {PLUGIN_NAME}: OpenUSD's "
-                "schema registry was built before usdsmile was imported. Import usdsmile before opening "
+                "schema registry was built before usdsmile was imported. Import usdsmile.usd before opening "
                 "any stage, or put the folder `usdsmile schema-path` prints on PXR_PLUGINPATH_NAME"
             )
+    _registered = True

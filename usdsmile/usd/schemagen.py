@@ -1,6 +1,6 @@
 """Regenerate (or check) ``schema/generatedSchema.usda`` and ``schema/plugInfo.json``.
 
-``python -m usdsmile.schemagen`` runs OpenUSD's ``usdGenSchema`` on
+``python -m usdsmile.usd.schemagen`` runs OpenUSD's ``usdGenSchema`` on
 ``schema/schema.usda`` and resolves the ``@PLUG_INFO_*@`` placeholders of the
 generated ``plugInfo.json`` (Root and ResourcePath are the schema folder itself,
 there is no library), so that ``schema/`` is a loadable plugin folder.
@@ -27,7 +27,7 @@ PLACEHOLDERS = {
 
 
 def source_dir() -> Path:
-    from ._plugin import schema_path
+    from usdsmile.usd.plugin import schema_path
 
     return schema_path()
 
@@ -69,7 +69,7 @@ def check(schema_dir: Path) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m usdsmile.schemagen", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m usdsmile.usd.schemagen", description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="fail if the committed files are stale")
     parser.add_argument("--schema-dir", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         stale = check(schema_dir)
         for name in stale:
-            print(f"stale: {schema_dir / name} (run python -m usdsmile.schemagen)", file=sys.stderr)
+            print(f"stale: {schema_dir / name} (run python -m usdsmile.usd.schemagen)", file=sys.stderr)
         return 1 if stale else 0
     for path in generate(schema_dir, schema_dir):
         print(path)

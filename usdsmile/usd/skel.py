@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import AssetError
+from usdsmile.core.errors import AssetError
 
 SHAPE_PREFIX = "Smile_"
 
@@ -28,7 +28,7 @@ def write_blend_shape(stage, mesh_path: str, smile: str, offsets, face_size: flo
     """
     from pxr import Sdf, UsdSkel, Vt
 
-    from .shapes import moving_points
+    from usdsmile.mesh.shapes import moving_points
 
     mesh = stage.GetPrimAtPath(mesh_path)
     if not mesh:

@@ -1,4 +1,4 @@
-"""Read and write the usdSmile schema on USD stages: USD <-> :mod:`usdsmile.model`.
+"""Read and write the usdSmile schema on USD stages: USD <-> :mod:`usdsmile.core.model`.
 
 The only module (with the commands' writers) that knows attribute names.
 """
@@ -12,9 +12,17 @@ from functools import cached_property
 
 import numpy as np
 
-from . import __version__
-from .errors import AssetError, InputError, KeyPointError
-from .model import BINDINGS, ORIGIN, Binding, FaceRig, KeyPoint, Provenance, SmileSet
+from usdsmile import __version__
+from usdsmile.core.errors import AssetError, InputError, KeyPointError
+from usdsmile.core.model import (
+    BINDINGS,
+    ORIGIN,
+    Binding,
+    FaceRig,
+    KeyPoint,
+    Provenance,
+    SmileSet,
+)
 
 RIG_TYPE = "SmileRig"
 KEYPOINT_TYPE = "SmileKeyPoint"
@@ -39,13 +47,13 @@ class MeshData:
         counts, idx = self.face_vertex_counts, self.face_vertex_indices
         if counts.size and np.all(counts == 3):  # a view of USD's own array, no copy
             return idx.reshape(-1, 3), np.arange(len(counts))
-        from .meshops import triangulate
+        from usdsmile.mesh.topology import triangulate
 
         return triangulate(counts, idx)
 
     @property
     def triangles(self) -> np.ndarray:
-        """Fan triangulation (t, 3) of the faces (:func:`usdsmile.meshops.triangulate`)."""
+        """Fan triangulation (t, 3) of the faces (:func:`usdsmile.mesh.topology.triangulate`)."""
         return self._fan[0]
 
     def triangle_faces(self) -> np.ndarray:

@@ -1,7 +1,7 @@
 """usdsmile's validation rules as OpenUSD validators (``pxr.UsdValidation``), keyword ``usdsmile``.
 
-The same rule classes as ``usdsmile validate`` (:mod:`usdsmile.validation`),
-one stage validator per rule, named ``usdsmile.usdvalidators:<rule>`` and
+The same rule classes as ``usdsmile validate`` (:mod:`usdsmile.validate.runner`),
+one stage validator per rule, named ``usdsmile.usd.validators:<rule>`` and
 carrying the keyword ``usdsmile``, so that::
 
     from pxr import UsdValidation
@@ -11,9 +11,9 @@ carrying the keyword ``usdsmile``, so that::
 runs them. Two ways they get registered (measured with usd-core 26.11):
 
 * **Plugin-declared** (preferred): ``schema/validators/plugInfo.json`` declares a
-  ``"Type": "python"`` plugin named ``usdsmile.usdvalidators`` whose ``Info`` lists
+  ``"Type": "python"`` plugin named ``usdsmile.usd.validators`` whose ``Info`` lists
   the validators (names, docs, keywords). When that folder is on
-  ``PXR_PLUGINPATH_NAME`` (or registered with Plug, which ``import usdsmile``
+  ``PXR_PLUGINPATH_NAME`` (or registered with Plug, which ``import usdsmile.usd``
   does), the registry knows the validators' metadata without importing Python
   and imports this module the first time one of them is requested; importing
   it registers the task functions (``RegisterPluginStageValidator``).
@@ -36,11 +36,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .findings import Finding
-from .rules import RULES, Readable, Rule
-from .validation import validate_stage
+from usdsmile.validate.findings import Finding
+from usdsmile.validate.rules import RULES
+from usdsmile.validate.rules.base import Rule
+from usdsmile.validate.rules.file import Readable
+from usdsmile.validate.runner import validate_stage
 
-PLUGIN_NAME = "usdsmile.usdvalidators"
+PLUGIN_NAME = "usdsmile.usd.validators"
 KEYWORD = "usdsmile"
 
 #: The rules the framework runs (all but ``readable``).
@@ -48,13 +50,13 @@ FRAMEWORK_RULES: tuple[type[Rule], ...] = tuple(r for r in RULES if r is not Rea
 
 
 def validator_name(rule: type[Rule] | str) -> str:
-    """``usdsmile.usdvalidators:<rule name>``."""
+    """``usdsmile.usd.validators:<rule name>``."""
     return f"{PLUGIN_NAME}:{rule if isinstance(rule, str) else rule.name}"
 
 
 def plugin_path() -> Path:
     """The folder that holds the validators' ``plugInfo.json`` (put it on PXR_PLUGINPATH_NAME)."""
-    from ._plugin import schema_path
+    from usdsmile.usd.plugin import schema_path
 
     return schema_path() / "validators"
 
@@ -78,7 +80,7 @@ def register_plugin() -> bool:
     """Register the validators' plugin folder with Plug; True if the registry now declares them.
 
     Call it before anything builds ``UsdValidation.ValidationRegistry()``
-    (``import usdsmile`` does). Harmless if the folder is already on
+    (``import usdsmile.usd`` does). Harmless if the folder is already on
     ``PXR_PLUGINPATH_NAME``.
     """
     import os

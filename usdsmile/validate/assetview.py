@@ -7,11 +7,19 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from . import params
-from .errors import DegenerateFaceError, UsdSmileError
-from .model import (MODES, ORIGIN, PAPER_LABELS, Binding, KeyPoint, Provenance, SmileSet)
-from .tolerances import TOLERANCES, Tolerances
-from .usdio import KEYPOINT_TYPE, RIG_TYPE, SET_API
+from usdsmile.core import params
+from usdsmile.core.errors import DegenerateFaceError, UsdSmileError
+from usdsmile.core.model import (
+    MODES,
+    ORIGIN,
+    PAPER_LABELS,
+    Binding,
+    KeyPoint,
+    Provenance,
+    SmileSet,
+)
+from usdsmile.core.tolerances import TOLERANCES, Tolerances
+from usdsmile.usd.usdio import KEYPOINT_TYPE, RIG_TYPE, SET_API
 
 # --------------------------------------------------------------------------- the asset model
 
@@ -21,7 +29,7 @@ def _f(x: float) -> str:
 
 
 class _Binding:
-    """:class:`usdsmile.model.Binding`'s attributes and methods, without a frozen dataclass's cost
+    """:class:`usdsmile.core.model.Binding`'s attributes and methods, without a frozen dataclass's cost
     (a rig builds one per key point per asset)."""
 
     __slots__ = ("kind", "vertex_indices", "weights", "face_index", "eye")
@@ -46,7 +54,7 @@ _NO_BINDING = _Binding()
 
 
 class _KeyPoint:
-    """:class:`usdsmile.model.KeyPoint`'s attributes (label, neutral, binding), lighter."""
+    """:class:`usdsmile.core.model.KeyPoint`'s attributes (label, neutral, binding), lighter."""
 
     __slots__ = ("label", "neutral", "binding")
 
@@ -215,7 +223,7 @@ class RigView:
     @property
     def frame_ok(self) -> bool:
         if self._frame_ok is None:
-            from .frame import orthonormality_error
+            from usdsmile.core.frame import orthonormality_error
 
             f = self.frame
             self._frame_ok = bool(np.isfinite(f).all()) and orthonormality_error(f) <= self.tol.orthonormal
@@ -256,7 +264,7 @@ class RigView:
                 labels = single + labels
                 rows = list(mesh.points[single_idx]) + rows
             if rows:
-                from .frame import to_face
+                from usdsmile.core.frame import to_face
 
                 local = np.array(rows)
                 ok = np.isfinite(local).all(axis=1)
@@ -406,7 +414,7 @@ class SetView:
 
 def apply_rows(neutral: np.ndarray, parameters: np.ndarray, units: np.ndarray, mode: str,
                labels: Sequence[str], fallbacks: Sequence[str]) -> np.ndarray | None:
-    """:func:`usdsmile.params.apply_units` (the rig's units are measured once per asset,
+    """:func:`usdsmile.core.params.apply_units` (the rig's units are measured once per asset,
     not once per set); None where the set cannot be applied (a finding elsewhere)."""
     try:
         return params.apply_units(labels, neutral, parameters, units, mode=mode, paper_fallbacks=fallbacks)

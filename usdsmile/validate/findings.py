@@ -4,8 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-
-from .errors import where
+from usdsmile.core.errors import where
 
 SEVERITIES = ("error", "warning")
 CATEGORIES = ("file", "schema", "geometry", "smile", "stage")

@@ -1,4 +1,4 @@
-"""Render a validation :class:`~usdsmile.validation.Result` as text, JSON or JUnit XML.
+"""Render a validation :class:`~usdsmile.validate.runner.Result` as text, JSON or JUnit XML.
 
 The three formats carry the same findings (a test checks it) and are an
 interface that CI gates parse: they are documented in docs/validate.md and
@@ -18,8 +18,8 @@ from __future__ import annotations
 import json
 from xml.sax.saxutils import escape, quoteattr
 
-from . import __version__
-from .findings import AssetResult, Finding, Result
+from usdsmile import __version__
+from usdsmile.validate.findings import AssetResult, Finding, Result
 
 JSON_FORMAT = "usdsmile.validate"
 JSON_VERSION = 1

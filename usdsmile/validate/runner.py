@@ -1,8 +1,8 @@
 """Validation of face assets: rule classes and the runner behind ``usdsmile validate``.
 
 One implementation, two front ends: the command line (:mod:`usdsmile.cli.validate`,
-rendered by :mod:`usdsmile.report`) and OpenUSD's validation framework
-(:mod:`usdsmile.usdvalidators`, keyword ``usdsmile``). Both run the rule classes
+rendered by :mod:`usdsmile.validate.report`) and OpenUSD's validation framework
+(:mod:`usdsmile.usd.validators`, keyword ``usdsmile``). Both run the rule classes
 of :data:`RULES` on one :class:`Asset` per stage.
 
 A rule has a stable ``name`` (an interface: CI configurations select rules by
@@ -14,8 +14,8 @@ Speed: each stage is opened once and traversed once; the rig, its smile sets
 and (only when some key point is bound to it) the mesh are read once, lazily,
 into arrays the rules share; the geometry checks are numpy.
 
-Tolerances come from :mod:`usdsmile.tolerances` and are relative to the face:
-"ES" below is the eye separation unit of :func:`usdsmile.params.face_units`.
+Tolerances come from :mod:`usdsmile.core.tolerances` and are relative to the face:
+"ES" below is the eye separation unit of :func:`usdsmile.core.params.face_units`.
 """
 
 from __future__ import annotations
@@ -24,13 +24,19 @@ import glob as _glob
 import os
 from typing import Callable, Iterable, Sequence
 
-
-from .tolerances import TOLERANCES, Tolerances
-from .usdio import USD_SUFFIXES
-from .assetview import Asset
-from .findings import AssetResult, Finding, Result
-from .rules import RULES, RULES_BY_NAME, Readable, Rule, select_rules  # noqa: F401  (re-exported)
-from .findings import CATEGORIES, SEVERITIES  # noqa: F401  (re-exported)
+from usdsmile.core.tolerances import TOLERANCES, Tolerances
+from usdsmile.usd.usdio import USD_SUFFIXES
+from usdsmile.validate.assetview import Asset
+from usdsmile.validate.findings import (  # noqa: F401  (re-exported)
+    CATEGORIES,
+    SEVERITIES,
+    AssetResult,
+    Finding,
+    Result,
+)
+from usdsmile.validate.rules import RULES, RULES_BY_NAME, select_rules  # noqa: F401  (re-exported)
+from usdsmile.validate.rules.base import Rule
+from usdsmile.validate.rules.file import Readable
 
 # --------------------------------------------------------------------------- running
 
@@ -65,8 +71,8 @@ def _unreadable(file: str, message: str, hint: str | None = None) -> AssetResult
 
 def open_asset(path: str, tol: Tolerances = TOLERANCES):
     """``(Asset, None)`` or ``(None, AssetResult with a 'readable' finding)``."""
-    from .errors import InputError
-    from .usdio import open_stage
+    from usdsmile.core.errors import InputError
+    from usdsmile.usd.usdio import open_stage
 
     file = os.fspath(path)
     try:
@@ -225,7 +231,7 @@ def _validate_parallel(files: list[str], rules, tol: Tolerances, jobs: int):
     from concurrent.futures import ProcessPoolExecutor
 
     ctx = mp.get_context("forkserver")
-    ctx.set_forkserver_preload(["usdsmile.validation"])
+    ctx.set_forkserver_preload(["usdsmile.validate.runner"])
     size = max(8, len(files) // (jobs * 4))
     chunks = [files[i:i + size] for i in range(0, len(files), size)]
     names = tuple(r.name for r in rules)

@@ -1,0 +1,210 @@
+"""The on-disk cache of deformation bases, keyed by a hash of everything that defines them.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import struct
+import tempfile
+import warnings
+import zipfile
+import zlib
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from usdsmile.mesh import settings
+from usdsmile.mesh.deform import DeformationBasis, build_basis
+from usdsmile.mesh.operators import (
+    _as_points,
+    _as_static,
+    _checked_triangles,
+    _handle_arrays,
+)
+from usdsmile.mesh.settings import Handle
+
+
+def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
+    """The basis cache folder: ``cache_dir``, else $USDSMILE_CACHE_DIR, else
+    $XDG_CACHE_HOME/usdsmile, else ~/.cache/usdsmile."""
+    if cache_dir is not None:
+        return Path(cache_dir)
+    env = os.environ.get("USDSMILE_CACHE_DIR")
+    if env:
+        return Path(env)
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg) if xdg else Path.home() / ".cache"
+    return base / "usdsmile"
+
+
+def _digests(buffers: list) -> list[bytes]:
+    """SHA-256 digests of large buffers in two threads (hashlib releases the GIL; SHA-256 has
+    CPU instructions on x86 and ARM: 2x blake2b's speed on the bench machine)."""
+    def one(buf) -> bytes:
+        return hashlib.sha256(buf).digest()
+    if sum(memoryview(b).nbytes for b in buffers) < (8 << 20):
+        return [one(b) for b in buffers]
+    with ThreadPoolExecutor(2) as pool:
+        return list(pool.map(one, buffers))
+
+
+def _halves(array: np.ndarray) -> list[memoryview]:
+    """The bytes of a C-contiguous array in two halves (for two threads)."""
+    raw = memoryview(np.ascontiguousarray(array)).cast("B")
+    half = raw.nbytes // 2
+    return [raw[:half], raw[half:]]
+
+
+def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray | None,
+               method: str, reduced: bool | str | None) -> str:
+    # points as float32 (what USD stores; a basis is smooth in them, and float32 halves the
+    # bytes to hash) and triangles as int32: ~60 MB instead of ~130 MB at 1.75M vertices
+    h = hashlib.blake2b(digest_size=20)
+    h.update(f"{settings.METHOD_VERSION}|{method}|{reduced}|{settings.DIRECT_MAX_FREE}|{settings.REDUCED_TARGET}|"
+             f"{settings.STATIC_BAND}|{settings.STATIC_FAR}|{pts.shape}|{tris.shape}|{coo[3]}".encode())
+    p32 = np.ascontiguousarray(pts, dtype="<f4")
+    t32 = np.ascontiguousarray(tris, dtype="<i4" if len(pts) < 2 ** 31 else "<i8")
+    for d in _digests([*_halves(p32), *_halves(t32)]):
+        h.update(d)
+    rows, cols, vals, _ = coo
+    h.update(np.ascontiguousarray(rows, dtype="<i8").tobytes())
+    h.update(np.ascontiguousarray(cols, dtype="<i8").tobytes())
+    h.update(np.ascontiguousarray(vals, dtype="<f8").tobytes())
+    h.update(b"default-static" if static is None else np.packbits(static).tobytes())
+    return h.hexdigest()
+
+
+def _checksum(weights: np.ndarray, static: np.ndarray) -> np.ndarray:
+    """Two CRC32s of the weights' halves (two threads) and one of the static mask, (3,) uint32."""
+    parts = [*_halves(weights), memoryview(np.ascontiguousarray(static, dtype=np.uint8)).cast("B")]
+    if weights.nbytes < (8 << 20):
+        crcs = [zlib.crc32(p) for p in parts]
+    else:
+        with ThreadPoolExecutor(2) as pool:
+            crcs = list(pool.map(zlib.crc32, parts))
+    return np.array(crcs, dtype=np.uint32)
+
+
+def _read_stored_npy(stream, info: zipfile.ZipInfo) -> np.ndarray | None:
+    """A stored (uncompressed) ``.npy`` member of an ``.npz``, read straight into an array
+    (zipfile would CRC it serially as it reads; ``_checksum`` covers it instead)."""
+    if info.compress_type != zipfile.ZIP_STORED:
+        return None
+    stream.seek(info.header_offset)
+    local = stream.read(30)
+    if len(local) != 30 or local[:4] != b"PK\x03\x04":
+        return None
+    name_len, extra_len = struct.unpack("<HH", local[26:30])
+    stream.seek(info.header_offset + 30 + name_len + extra_len)
+    version = np.lib.format.read_magic(stream)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(stream)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(stream)
+    else:
+        return None
+    if fortran or dtype.hasobject:
+        return None
+    array = np.empty(shape, dtype=dtype)
+    view = memoryview(array).cast("B")
+    if stream.readinto(view) != view.nbytes:
+        return None
+    return array
+
+
+def _load(path: Path, key: str, n: int, k: int) -> DeformationBasis | None:
+    try:
+        with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
+            stored_key = str(data["key"])
+            if stored_key != key:
+                return None
+            static = data["static"]
+            method = str(data["method"])
+            crc = np.asarray(data["crc"])
+            weights = _read_stored_npy(stream, data.zip.getinfo("weights.npy"))
+    except Exception:  # noqa: BLE001 - any unreadable file is a cache miss
+        return None
+    if (weights is None or weights.shape != (n, k) or weights.dtype != np.float32
+            or static.shape != (n,) or static.dtype != bool or crc.shape != (3,)
+            or not np.array_equal(crc, _checksum(weights, static))):
+        return None
+    # the weights were checked finite before they were stored, and the checksum matched
+    return DeformationBasis._trusted(weights, static, method, key)
+
+
+def _store(path: Path, basis: DeformationBasis) -> None:
+    # no fsync: this is a cache; a file torn by a crash fails its checksum and is rebuilt
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            np.savez(stream, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
+                     method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def _as_stored(basis: DeformationBasis, key: str, c_rows: tuple) -> DeformationBasis:
+    """The basis as the cache keeps it: float32 weights (4 bytes a weight: 140 MB instead of
+    280 MB at 1.75M vertices and 20 handles), with each single-vertex handle's row set to its
+    exact value e_j / w (the solve meets it to ~1e-15), so that handle still moves exactly."""
+    w = np.array(basis.weights, dtype=np.float32)
+    rows, cols, vals, k = c_rows
+    single = np.bincount(rows, minlength=k) == 1
+    for j in np.nonzero(single)[0]:
+        at = int(np.searchsorted(rows, j))
+        row = np.zeros(k, dtype=np.float32)
+        row[j] = np.float32(1.0 / vals[at])
+        if np.float32(vals[at]) * row[j] == 1.0 and np.abs(w[cols[at]] - row).max() < 1e-6:
+            w[cols[at]] = row
+    return DeformationBasis(w, basis.static, basis.method, key)
+
+
+def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],
+                 static: np.ndarray | None = None, *, cache_dir: str | os.PathLike[str] | None = None,
+                 method: str = "biharmonic", reduced: bool | None = None) -> DeformationBasis:
+    """``build_basis`` through an on-disk cache (see ``cache_directory``).
+
+    The key hashes points (as float32), triangles, handles, the static mask and the method
+    version; a missing, unreadable or corrupt file (CRC32 of the weights) is rebuilt and
+    rewritten atomically.  An unwritable cache folder only warns.  The weights are float32
+    (a built basis is rounded the same way, so a cold and a warm run agree exactly).
+    """
+    if method not in settings.METHODS:
+        raise ValueError(f"unknown method {method!r}; choose from {settings.METHODS}")
+    pts = _as_points(points)
+    n = len(pts)
+    tris = _checked_triangles(triangles, n)
+    coo = _handle_arrays(handles, n)
+    mask = _as_static(static, n)
+    key = _basis_key(pts, tris, coo, mask, method, reduced)
+    path = cache_directory(cache_dir) / f"basis-{key}.npz"
+    hit = _load(path, key, n, coo[3]) if path.exists() else None
+    if hit is not None:
+        return hit
+    built = build_basis(pts, tris, handles, mask, method=method, reduced=reduced)
+    basis = _as_stored(built, key, coo)
+    try:
+        _store(path, basis)
+    except OSError as exc:
+        warnings.warn(f"could not write the deformation cache {path}: {exc}", RuntimeWarning,
+                      stacklevel=2)
+    return basis
+
+
+def load_cached(key: str, n: int, k: int, *, cache_dir: str | os.PathLike[str] | None = None
+                ) -> DeformationBasis | None:
+    """The cached basis stored under ``key`` (``DeformationBasis.key``) for n points and k
+    handles, or None when it is missing, corrupt or of another shape."""
+    if not key or not all(c in "0123456789abcdef" for c in key):
+        return None
+    path = cache_directory(cache_dir) / f"basis-{key}.npz"
+    return _load(path, key, n, k) if path.exists() else None

@@ -1,0 +1,1 @@
+"""``usdsmile validate``: the rules (one module per category), findings, reports, the runner."""

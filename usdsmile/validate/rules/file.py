@@ -1,0 +1,156 @@
+"""Rules of categories ``file`` and ``schema``: the asset reads and composes, the usdSmile types are known, the rig is there.
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+from usdsmile.core.model import ORIGIN, PAPER_LABELS
+from usdsmile.usd.plugin import SCHEMA_TYPES
+from usdsmile.validate.assetview import Asset, RigView
+from usdsmile.validate.findings import Finding
+from usdsmile.validate.rules.base import RigRule, Rule
+
+# ---- file
+
+
+class Readable(Rule):
+    name = "readable"
+    category = "file"
+    description = "the path is a USD file (.usd/.usda/.usdc/.usdz) that opens as a stage"
+
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        return iter(())  # the runner reports unreadable files itself (there is no stage to check)
+
+
+class Composition(Rule):
+    name = "composition"
+    category = "file"
+    description = "every sublayer, reference and payload resolves (no composition errors)"
+
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        for err in asset.stage.GetCompositionErrors():
+            site = getattr(err, "rootSite", None)
+            path = str(site.path) if site is not None and hasattr(site, "path") else None
+            text = " ".join(str(err).split())
+            yield self.finding(asset, text, prim=path if path and path != "/" else None,
+                               hint="fix or remove the arc; CI machines must resolve every asset path")
+
+
+# ---- schema
+
+
+_known_types: dict[str, bool] = {}
+
+
+def _type_known(name: str) -> bool:
+    known = _known_types.get(name)
+    if known is None:
+        from pxr import Usd
+
+        known = not Usd.SchemaRegistry.GetTypeFromSchemaTypeName(name).isUnknown
+        if known:
+            _known_types[name] = True  # a type never becomes unknown again
+    return known
+
+
+class SchemaRegistered(Rule):
+    name = "schema-registered"
+    category = "schema"
+    description = "the usdSmile schema plugin is registered: SmileRig, SmileKeyPoint and SmileSetAPI are known types"
+
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        missing = [t for t in SCHEMA_TYPES if not _type_known(t)]
+        if missing:
+            yield self.finding(
+                asset, f"the usdSmile schema types {', '.join(missing)} are unknown to USD's schema registry",
+                hint="put the folder `usdsmile schema-path` prints on PXR_PLUGINPATH_NAME, or import usdsmile.usd "
+                     "before anything opens a stage")
+
+
+class KnownTypes(Rule):
+    name = "known-types"
+    category = "schema"
+    description = "every typed prim has a type some registered schema defines (no missing plugin)"
+
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        for type_name, prims in asset.by_type.items():
+            if type_name in SCHEMA_TYPES or _type_known(type_name):
+                continue
+            paths = [str(p.GetPath()) for p in prims]
+            more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
+            yield self.finding(asset, f"prim type {type_name} is not defined by any registered schema{more}",
+                               prim=paths[0], hint="add the plugin that defines it to PXR_PLUGINPATH_NAME, "
+                                                   "or fix the type name")
+
+
+class RigPresent(Rule):
+    name = "rig-present"
+    category = "schema"
+    description = "the asset has a SmileRig prim, and every SmileKeyPoint is a child of one"
+
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        rigs = asset.rigs
+        strays = asset.strays
+        for parent, labels in strays.items():
+            prim = asset.stage.GetPrimAtPath(parent)
+            what = f"a {prim.GetTypeName()}" if prim and prim.GetTypeName() else "an untyped prim"
+            yield self.finding(asset, f"{len(labels)} SmileKeyPoint prims ({', '.join(labels[:4])}"
+                                      f"{', ...' if len(labels) > 4 else ''}) sit under {what}, not a SmileRig",
+                               prim=parent, hint=f'make it a rig: def SmileRig "{parent.rsplit("/", 1)[-1]}"')
+        if not rigs and not strays:
+            yield self.finding(asset, "no SmileRig prim: the asset has no smile rig",
+                               hint="usdsmile author adds one")
+
+
+class KeypointsComplete(RigRule):
+    name = "keypoints-complete"
+    category = "schema"
+    description = "the profile's key points are present once each as SmileKeyPoint children, with authored neutral positions"
+
+    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+        if rig.profile not in ("paper", "custom"):
+            yield self.finding(asset, f"profile {rig.profile!r} is neither 'paper' nor 'custom'",
+                               prim=rig.path, attribute="profile")
+        if rig.profile == "paper":
+            missing, mistyped = [], []
+            for label in PAPER_LABELS:
+                if label in rig.keypoints:
+                    continue
+                child = rig.children.get(label)
+                if child is not None:
+                    mistyped.append((label, child.GetTypeName() or "typeless prim"))
+                else:
+                    missing.append(label)
+            if missing:
+                yield self.finding(asset, f"key points missing: {', '.join(missing)}", prim=rig.path,
+                                   hint="re-author the rig (usdsmile author) so every key point of the profile "
+                                        "is bound")
+            for label, what in mistyped:
+                yield self.finding(asset, f"{label} is a {what}, not a SmileKeyPoint", prim=rig.kp_path(label))
+            extra = [l for l in rig.keypoints if l not in PAPER_LABELS and l != ORIGIN]
+            if extra:
+                yield self.finding(asset, f"key points {', '.join(sorted(extra))} are not in the paper profile",
+                                   prim=rig.path, attribute="profile", severity="warning",
+                                   hint="set profile = \"custom\" for a studio key-point set")
+        for label in rig.unauthored:
+            if label == ORIGIN:
+                continue  # origin-present reports O
+            yield self.finding(asset, f"{label} has no authored neutralPosition (the fallback (0, 0, 0) would "
+                                      "be read)", prim=rig.kp_path(label), attribute="neutralPosition")
+
+
+class OriginPresent(RigRule):
+    name = "origin-present"
+    category = "schema"
+    description = "the origin key point O (midpoint of the inner eye corners) is present with a neutral position"
+
+    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+        if ORIGIN not in rig.keypoints:
+            child = rig.children.get(ORIGIN)
+            what = f" (there is a {child.GetTypeName() or 'typeless prim'} named O)" if child is not None else ""
+            yield self.finding(asset, f"the origin key point O is missing{what}", prim=rig.path,
+                               hint="O is the midpoint of the inner eye corners LD and RD (binding 'weights')")
+        elif ORIGIN in rig.unauthored:
+            yield self.finding(asset, "O has no authored neutralPosition", prim=rig.kp_path(ORIGIN),
+                               attribute="neutralPosition")
