@@ -7,7 +7,7 @@
 #   1. Debian/Ubuntu only, as root (or with sudo): installs the off-screen GL libraries
 #      VTK needs for `usdsmile inspect` (libegl1, libgl1-mesa-dri) if they are missing.
 #   2. Makes a virtual environment in .venv (USDSMILE_VENV overrides) with Python >= 3.11
-#      (PYTHON overrides the interpreter) and installs usdsmile with its test extras.
+#      (PYTHON overrides the interpreter) and installs usdsmile with its inspect and test extras.
 #   3. Runs the main job on samples/: validate both faces, transfer the hero's knowing
 #      smile onto the villain (out/villain_knowing.usda, the samples stay untouched) and
 #      draw it (out/villain_knowing.png).
@@ -35,7 +35,7 @@ if sys.version_info < (3, 11):
 PY
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-"$VENV/bin/python" -m pip install --quiet -e '.[test]'
+"$VENV/bin/python" -m pip install --quiet -e '.[inspect,test]'
 
 usdsmile="$VENV/bin/usdsmile"
 mkdir -p out

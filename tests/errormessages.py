@@ -9,7 +9,8 @@ import ast
 from pathlib import Path
 
 ERRORS = {"UsdSmileError": 1, "UsageError": 2, "InputError": 1, "AssetError": 1, "KeyPointError": 1,
-          "DegenerateFaceError": 1, "SmileNameError": 1, "OutputError": 1}
+          "DegenerateFaceError": 1, "SmileNameError": 1, "OutputError": 1,
+          "MissingDependencyError": 1}
 ROOT = Path(__file__).resolve().parent.parent
 
 

@@ -88,5 +88,9 @@ class SmileNameError(UsdSmileError, LookupError):
         super().__init__(message, **kw)
 
 
+class MissingDependencyError(UsdSmileError, ImportError):
+    """An optional dependency is not installed (``pip install 'usdsmile[inspect]'``)."""
+
+
 class OutputError(UsdSmileError, OSError):
     """An output could not be written; every input is left as it was."""

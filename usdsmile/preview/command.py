@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Mapping
 
 from usdsmile.preview.drawing import build_scene, screenshot, show, turntable
+from usdsmile.preview.extras import require_inspect
 from usdsmile.preview.scene import (
     VIEWS,
     Face,
@@ -164,6 +165,7 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         raise UsageError("no display: give -o OUT.png (or .jpg, .exr)")
     if turntable_frames < 0:
         raise UsageError(f"--turntable needs a positive number of frames, got {turntable_frames}")
+    require_inspect()  # before check_output, which asks OpenImageIO about the image type
     targets = frame_paths(out, turntable_frames) if out is not None and turntable_frames else (
         [Path(out)] if out is not None else [])
     for target in targets:
