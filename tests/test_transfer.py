@@ -220,8 +220,13 @@ def test_dst_read_only(hero, villain):
 def test_profiles_that_differ_are_an_error_unless_common_is_asked(hero, villain, tmp_path):
     from pxr import Usd
 
+    from usdsmile.usd import usdio
+
     stage = Usd.Stage.Open(str(villain))
     stage.RemovePrim("/Villain/SmileRig/LH")
+    rig = stage.GetPrimAtPath("/Villain/SmileRig")
+    for name in usdio.smile_set_names(rig):  # sets naming LH would make the villain invalid
+        usdio.remove_smile_set(rig, name)
     stage.GetRootLayer().Save()
     before = digest(villain)
     proc = run_cli("transfer", hero, villain, "--smile", "knowing")

@@ -190,6 +190,7 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
         mo = motion(rig, tl)
         mesh = usdio.read_mesh(stage, rig.mesh)
         usdio.check_bindings(rig, mesh)
+        usdio.check_rest_pose(rig, mesh)
         if not shapes.handle_labels(rig):
             raise AssetError("no key point is bound to the mesh: nothing steers it", file=str(asset),
                              prim=rig.path, hint="usdsmile author binds them")

@@ -97,6 +97,8 @@ def measure_set(name: str, neutral: Pose, smiling: Pose, *, mode: str = "fapu", 
     labels = neutral.labels
     s_idx = [smiling.labels.index(l) for l in labels]
     if rotation is None:
+        if posed and smiling.rotation is None:
+            raise UsageError("a posed smiling face needs its head rotation")
         rotation = smiling.rotation if smiling.rotation is not None else np.zeros(3)
     order = rotation_order or smiling.rotation_order or "XYZ"
     m = params.measure(labels, neutral.positions, smiling.positions[s_idx], mode=mode,

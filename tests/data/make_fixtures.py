@@ -163,7 +163,7 @@ class Asset:
         from usdsmile.usd import usdio
 
         usdio.remove_smile_set(self.rig_prim, smile.name)
-        usdio.write_smile_set(self.rig_prim, smile)
+        usdio.write_smile_set(self.rig_prim, smile, check=False)  # invalid sets on purpose
 
     def save(self, doc: str) -> None:
         layer = self.stage.GetRootLayer()

@@ -28,6 +28,14 @@ def run(args) -> int:
 
     from . import report
 
+    from pxr import Sdf
+
+    from usdsmile.core.errors import UsageError
+
+    for flag, value in (("--mesh", args.mesh), ("--rig", args.rig)):
+        if value is not None and not (Sdf.Path.IsValidPathString(value) and Sdf.Path(value).IsAbsoluteRootOrPrimPath()
+                                      and value != "/"):
+            raise UsageError(f"{flag} {value!r} is not an absolute prim path (e.g. /Head/Face)")
     table = (author.topology_profile(args.profile) if args.profile
              else keypoints_io.read(args.keypoints, allow_custom=True))
     with editing(args.face, args.output, dry_run=args.dry_run) as edit:

@@ -14,13 +14,13 @@ VIEWS = ("front", "side", "three-quarter")  # = usdsmile.preview.scene.VIEWS (no
 
 def parse_size(text: str) -> tuple[int, int]:
     """``"1600x900"`` -> (1600, 900)."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 1600x900, got {text!r}") from None
-    if not (16 <= w <= 16384 and 16 <= h <= 16384):
-        raise argparse.ArgumentTypeError(f"each side must be 16..16384 pixels, got {text!r}")
-    return w, h
+    import re
+
+    m = re.fullmatch(r"\s*(\d{1,6})\s*[xX]\s*(\d{1,6})\s*", text, flags=re.ASCII)
+    if not m:
+        raise argparse.ArgumentTypeError(f"size must be WIDTHxHEIGHT, e.g. 1600x900, got {text!r}")
+    w, h = int(m.group(1)), int(m.group(2))
+    return w, h  # the range (16..8192 a side) is checked by usdsmile.preview.command.inspect
 
 
 def register(sub, help_text: str) -> None:

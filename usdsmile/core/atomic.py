@@ -21,6 +21,8 @@ def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
     """Raise :class:`OutputError` early if ``path`` cannot be (re)written."""
     path = Path(path)
     parent = path.parent if str(path.parent) else Path(".")
+    if any(len(os.fsencode(part)) > 255 for part in path.parts):
+        raise OutputError(f"{what}'s name is longer than 255 bytes, which file systems refuse", file=_short(path))
     if path.exists() and (not os.access(path, os.W_OK) or not path.stat().st_mode & 0o222):
         # no write bit for anyone: read-only by intent, even for root
         raise OutputError(f"{what} is read-only", file=str(path))
@@ -38,7 +40,10 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); rename it over ``path`` on success."""
     path = Path(path)
     check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    except OSError as exc:  # ENAMETOOLONG for the temporary name of a long output name, EROFS, ...
+        raise OutputError(f"could not write: {exc.strerror or exc}", file=_short(path)) from None
     os.close(fd)
     tmp_path = Path(tmp)
     try:
@@ -82,6 +87,12 @@ def export_layer(layer, path: str | os.PathLike) -> Path:
             raise OutputError("USD could not export the layer", file=str(path))
 
     return write_with(path, _export)
+
+
+def _short(path: Path) -> str:
+    """The path for a message: a 300-byte name is cut in the middle."""
+    text = str(path)
+    return text if len(text) <= 120 else f"{text[:60]}...{text[-40:]}"
 
 
 def _umask() -> int:

@@ -22,6 +22,7 @@ import csv
 import io
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,6 +33,11 @@ from usdsmile.core.model import ORIGIN, PAPER_LABELS, ROTATION_ORDERS
 
 ROTATION_ROW = ("rotate", "rotation")
 MAX_BYTES = 16 * 1024 * 1024
+
+
+class _Twice(Exception):
+    def __init__(self, key):
+        self.key = key
 
 
 @dataclass(frozen=True)
@@ -51,32 +57,52 @@ class KeyPointTable:
         return tuple([l for l in PAPER_LABELS if l in seen] + [l for l in seen if l not in PAPER_LABELS])
 
 
+MAX_VERTEX = 2 ** 31 - 1  # USD's int[] vertexIndices
+_INTEGER = re.compile(r"\s*(-?)(\d{1,12})\s*", re.ASCII)  # ASCII digits only: int("\u00b2") raises
+
+
+def _shown(value, limit: int = 40) -> str:
+    """``repr(value)`` cut to ``limit`` characters (and safe for a 5,000-digit integer)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10 ** 30:
+        return "an integer of more than 30 digits"
+    text = repr(value) if isinstance(value, (str, int, float, type(None), bool)) else type(value).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
 def _number(value, file, where) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise KeyPointError(f"{where}: {_shown(value)} is not a number", file=file)
     try:
         x = float(value)
-    except (TypeError, ValueError):
-        raise KeyPointError(f"{where}: {value!r} is not a number", file=file) from None
+    except (TypeError, ValueError, OverflowError):
+        raise KeyPointError(f"{where}: {_shown(value)} is not a number", file=file) from None
     if not math.isfinite(x):
-        raise KeyPointError(f"{where}: {value!r} is not finite", file=file)
+        raise KeyPointError(f"{where}: {_shown(value)} is not finite", file=file)
     if abs(x) > 1e12:
-        raise KeyPointError(f"{where}: {value!r} is too large to be a coordinate", file=file)
+        raise KeyPointError(f"{where}: {_shown(value)} is too large to be a coordinate", file=file)
     return x
 
 
 def _vertex(value, file, where) -> int | None:
     if value is None:
         return None
-    if isinstance(value, bool) or not (isinstance(value, int) or (isinstance(value, str) and value.strip().lstrip("-").isdigit())):
-        raise KeyPointError(f"{where}: vertex {value!r} is not a whole number", file=file)
-    v = int(value)
-    if v < 0:
-        raise KeyPointError(f"{where}: vertex {v} is negative", file=file)
-    return v
+    if isinstance(value, str):
+        m = _INTEGER.fullmatch(value)
+        if not m:
+            raise KeyPointError(f"{where}: vertex {_shown(value)} is not a whole number", file=file)
+        value = int(m.group(1) + m.group(2))
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise KeyPointError(f"{where}: vertex {_shown(value)} is not a whole number", file=file)
+    if value < 0:
+        raise KeyPointError(f"{where}: vertex {_shown(value)} is negative", file=file)
+    if value > MAX_VERTEX:
+        raise KeyPointError(f"{where}: vertex {_shown(value)} is larger than any mesh's vertex index", file=file)
+    return value
 
 
 def _point(values, file, where) -> np.ndarray:
     if not isinstance(values, (list, tuple)) or len(values) != 3:
-        raise KeyPointError(f"{where}: a position needs three numbers [x, y, z], got {values!r}", file=file)
+        raise KeyPointError(f"{where}: a position needs three numbers [x, y, z], got {_shown(values)}", file=file)
     return np.array([_number(v, file, where) for v in values], dtype=np.float64)
 
 
@@ -87,9 +113,9 @@ def _check_label(label, file, where, allow_custom: bool) -> str:
     if label == ORIGIN:
         raise KeyPointError(f"{where}: O is not given, it is placed at the midpoint of LD and RD", file=file)
     if not allow_custom and label not in PAPER_LABELS:
-        raise KeyPointError(f"{where}: unknown key point {label!r} (the paper's are {' '.join(PAPER_LABELS)})", file=file)
-    if not label.isidentifier():
-        raise KeyPointError(f"{where}: key-point label {label!r} is not an identifier", file=file)
+        raise KeyPointError(f"{where}: unknown key point {_shown(label)} (the paper's are {' '.join(PAPER_LABELS)})", file=file)
+    if not (label.isascii() and label.isidentifier()):  # a USD prim name
+        raise KeyPointError(f"{where}: key-point label {_shown(label)} is not an identifier", file=file)
     return label
 
 
@@ -121,12 +147,24 @@ def read(path: str | Path, *, allow_custom: bool = False) -> KeyPointTable:
 
 
 def parse_json(text: str, *, file: str = "<json>", allow_custom: bool = False) -> KeyPointTable:
+    def no_twice(pairs):
+        seen = {}
+        for key, value in pairs:
+            if key in seen:
+                raise _Twice(key)
+            seen[key] = value
+        return seen
+
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, object_pairs_hook=no_twice)
+    except _Twice as twice:
+        raise KeyPointError(f"key {_shown(twice.key)} is given twice", file=file) from None
     except (json.JSONDecodeError, RecursionError) as exc:
         msg = getattr(exc, "msg", "too deeply nested")
         line = getattr(exc, "lineno", "?")
         raise KeyPointError(f"line {line}: not valid JSON ({msg})", file=file) from None
+    except ValueError:  # an integer of over 4,300 digits
+        raise KeyPointError("not valid JSON (a number with thousands of digits)", file=file) from None
     if not isinstance(doc, dict):
         raise KeyPointError("the JSON document must be an object", file=file)
     entries = doc.get("keypoints", doc if "keypoints" not in doc else None)
@@ -137,7 +175,8 @@ def parse_json(text: str, *, file: str = "<json>", allow_custom: bool = False) -
     for raw_label, value in entries.items():
         if raw_label in ("rotation", "rotation_order", "topology", "axes", "origin_O", "other_vertices") and entries is doc:
             continue
-        where = f"keypoints.{raw_label}"
+        where = f"keypoints.{raw_label}" if str(raw_label).isprintable() and len(str(raw_label)) < 40 \
+            else f"keypoints[{_shown(raw_label)}]"
         label = _check_label(raw_label, file, where, allow_custom)
         if isinstance(value, dict):
             if "position" in value:
@@ -154,8 +193,8 @@ def parse_json(text: str, *, file: str = "<json>", allow_custom: bool = False) -
     if "rotation" in doc:
         rotation = _point(doc["rotation"], file, "rotation")
     order = doc.get("rotation_order", "XYZ")
-    if order not in ROTATION_ORDERS:
-        raise KeyPointError(f"rotation_order {order!r} is not one of {', '.join(ROTATION_ORDERS)}", file=file)
+    if not isinstance(order, str) or order not in ROTATION_ORDERS:
+        raise KeyPointError(f"rotation_order {_shown(order)} is not one of {', '.join(ROTATION_ORDERS)}", file=file)
     if not vertices and not positions:
         raise KeyPointError("no key points in the file", file=file)
     return KeyPointTable(file, vertices, positions, {}, rotation, order)

@@ -64,11 +64,19 @@ def region_of(label: str) -> str | None:
 
 
 def as_points(values, n: int | None = None, *, name: str = "points") -> np.ndarray:
-    """Coerce to a finite-agnostic ``(n, 3) float64`` array, or raise ValueError naming the shape."""
-    arr = np.asarray(values, dtype=np.float64)
+    """Coerce to a finite-agnostic ``(n, 3) float64`` array, or raise :class:`InputError`
+    (a ValueError) naming the shape."""
+    from usdsmile.core.errors import InputError
+
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"{name} are not numbers") from None
     if arr.ndim != 2 or arr.shape[1] != 3 or (n is not None and arr.shape[0] != n):
         want = f"({n}, 3)" if n is not None else "(n, 3)"
-        raise ValueError(f"{name} must have shape {want}, got {arr.shape}")
+        if arr.size == 0 and n in (None, 0):
+            return arr.reshape(0, 3)
+        raise InputError(f"{name} must have shape {want}, got {arr.shape}")
     return arr
 
 

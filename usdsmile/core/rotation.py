@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from usdsmile.core.errors import InputError
 from usdsmile.core.model import ROTATION_ORDERS, as_points
 
 
@@ -23,11 +24,14 @@ def _axis(axis: str, degrees: float) -> np.ndarray:
 
 def matrix(angles_deg, order: str = "XYZ") -> np.ndarray:
     """The (3, 3) column-vector rotation matrix for (Rx, Ry, Rz) in degrees."""
-    if order not in ROTATION_ORDERS:
-        raise ValueError(f"rotation order must be one of {', '.join(ROTATION_ORDERS)}, got {order!r}")
-    angles = np.asarray(angles_deg, dtype=np.float64).reshape(3)
+    if not isinstance(order, str) or order not in ROTATION_ORDERS:
+        raise InputError(f"rotation order must be one of {', '.join(ROTATION_ORDERS)}, got {str(order)[:20]!r}")
+    try:
+        angles = np.asarray(angles_deg, dtype=np.float64).reshape(3)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError("a rotation needs three angles in degrees (RX, RY, RZ)") from None
     if not np.all(np.isfinite(angles)):
-        raise ValueError(f"rotation angles must be finite, got {angles.tolist()}")
+        raise InputError(f"rotation angles must be finite, got {angles.tolist()}")
     by_axis = dict(zip("XYZ", angles))
     r = np.eye(3)
     for axis in order:  # first axis applied first: R = R_last @ ... @ R_first

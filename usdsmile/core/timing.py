@@ -27,6 +27,12 @@ from usdsmile.core.errors import UsageError
 # ----------------------------------------------------------------- easing curves
 
 
+#: documented maxima (docs/bake.md): frames on a timeline, seconds of an onset or offset, fps
+MAX_FRAMES = 100_000
+MAX_SECONDS = 3600.0
+MIN_FPS, MAX_FPS = 0.01, 1000.0
+
+
 def _linear(u):
     return u
 
@@ -108,6 +114,8 @@ class Envelope:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise UsageError(f"{name} must be a finite number of seconds >= 0, got {value!r}")
+            if value > MAX_SECONDS:
+                raise UsageError(f"{name} must be at most 3600 seconds, got {value!r}")
         object.__setattr__(self, "curve", curve_name(self.curve))
         if self.offset_curve is not None:
             object.__setattr__(self, "offset_curve", curve_name(self.offset_curve))
@@ -230,8 +238,9 @@ def type_timing(smile: str) -> TypeTiming:
 # ----------------------------------------------------------------- parsing
 
 
-_FRAMES = re.compile(r"^\s*(-?\d+)\s*:\s*(-?\d+)\s*$")
-_SEGMENT = re.compile(r"^(?P<name>[^:]+?)\s*(?::\s*(?P<a>\d+)\s*-\s*(?P<b>\d+))?\s*$")
+# frame numbers are ASCII digits, at most 9 of them (int() of 4,300 digits raises ValueError)
+_FRAMES = re.compile(r"^\s*(-?\d{1,9})\s*:\s*(-?\d{1,9})\s*$", re.ASCII)
+_SEGMENT = re.compile(r"^(?P<name>[^:]+?)\s*(?::\s*(?P<a>\d{1,9})\s*-\s*(?P<b>\d{1,9}))?\s*$", re.ASCII)
 
 
 def parse_frames(text: str) -> tuple[int, int]:
@@ -247,6 +256,9 @@ def check_range(start: int, end: int, *, what: str = "frame range") -> tuple[int
         raise UsageError(f"{what} {start}:{end} is reversed (END before START)")
     if end == start:
         raise UsageError(f"{what} {start}:{end} is empty: a smile needs at least two frames")
+    if end - start + 1 > MAX_FRAMES:
+        raise UsageError(f"{what} {start}:{end} has {end - start + 1} frames; at most 100000 (about 70 "
+                         "minutes at 24 fps) are baked")
     return start, end
 
 
@@ -257,6 +269,8 @@ def check_fps(fps) -> float:
         raise UsageError(f"--fps must be a number, got {fps!r}") from None
     if not math.isfinite(value) or value <= 0:
         raise UsageError(f"--fps must be > 0, got {fps!r}")
+    if not MIN_FPS <= value <= MAX_FPS:
+        raise UsageError(f"--fps must be between 0.01 and 1000, got {fps!r}")
     return value
 
 

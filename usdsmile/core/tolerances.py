@@ -30,6 +30,9 @@ class Tolerances:
     #: parameters larger than this in magnitude are implausible (a warning);
     #: the paper's printed LD.y = 5.64 is one.
     implausible_parameter: float = 2.0
+    #: parameters larger than this are an error: no face moves that far (a key point
+    #: 100 face widths away); commands refuse such sets (usdsmile.core.checks).
+    max_parameter: float = 100.0
     #: head rotation components beyond this many degrees are implausible.
     max_rotation_deg: float = 60.0
     #: the face frame's rotation must be orthonormal to this precision.

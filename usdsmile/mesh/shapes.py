@@ -63,7 +63,7 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
     try:
         return cached_basis(pts, triangles, handles(rig), cache_dir=cache_dir)
-    except ValueError as exc:
+    except (ValueError, ArithmeticError, RuntimeError) as exc:  # RuntimeError: scipy's "Factor is exactly singular"
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
 
 

@@ -27,6 +27,7 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
 
     points_only = usdio.read_mesh(stage, rig.mesh, topology=False)
     usdio.check_bindings(rig, points_only)
+    usdio.check_rest_pose(rig, points_only)
     alias = _alias_path(stage, rig, points_only, cache_dir)
     if alias is not None and alias.is_file():
         try:

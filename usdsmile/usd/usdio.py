@@ -13,6 +13,7 @@ from functools import cached_property
 import numpy as np
 
 from usdsmile import __version__
+from usdsmile.core import checks
 from usdsmile.core.errors import AssetError, InputError, KeyPointError
 from usdsmile.core.model import (
     BINDINGS,
@@ -104,7 +105,10 @@ def _first_error(exc: Exception) -> str:
     """The useful part of a Tf.ErrorException: the quoted commentary of its first error."""
     import re
 
-    text = " ".join(str(exc).split())
+    try:
+        text = " ".join(str(exc).split())
+    except UnicodeDecodeError:  # USD quotes the bad bytes of a latin-1 or corrupt .usda
+        return "the text is not UTF-8 (a latin-1 file, or corrupt bytes)"
     start = text.find(" : '")
     if start >= 0:
         end = text.find("'", start + 4)
@@ -173,6 +177,22 @@ def _get(prim, name: str, default=None):
     return default if value is None else value
 
 
+def _numeric(value, file: str, prim: str, attribute: str, dtype, cols: int | None = None) -> np.ndarray:
+    """``value`` (a USD array, maybe of the wrong type) as a numpy array, or :class:`AssetError`."""
+    if value is None:
+        return np.zeros((0, cols) if cols else 0, dtype)
+    if isinstance(value, (str, bytes, bool)):
+        raise AssetError("not numeric", file=file, prim=prim, attribute=attribute)
+    try:
+        arr = np.asarray(value)
+        if arr.dtype.kind not in "iuf" or (dtype != np.float64 and arr.dtype.kind == "f"):
+            raise ValueError(arr.dtype)
+        arr = arr.astype(dtype, copy=False)
+        return arr.reshape(-1, cols) if cols else arr.reshape(-1)
+    except (TypeError, ValueError):
+        raise AssetError("not numeric", file=file, prim=prim, attribute=attribute) from None
+
+
 def _array(prim, name: str, file: str, shape_cols: int | None = None) -> np.ndarray:
     value = _get(prim, name, [])
     try:
@@ -190,14 +210,27 @@ def read_keypoint(prim, file: str) -> KeyPoint:
     neutral = attr.Get() if attr and attr.HasAuthoredValue() else None  # the fallback is no position
     if neutral is None:
         raise KeyPointError("neutral position is missing", file=file, prim=path, attribute="neutralPosition")
-    neutral = np.asarray(neutral, dtype=np.float64).reshape(3)
+    neutral = _numeric(neutral, file, path, "neutralPosition", np.float64)
+    if neutral.shape != (3,):
+        raise AssetError("not numeric", file=file, prim=path, attribute="neutralPosition")
+    if not np.isfinite(neutral).all():
+        raise KeyPointError("neutral position is not finite", file=file, prim=path, attribute="neutralPosition")
     kind = str(_get(prim, "binding", "none"))
     if kind not in BINDINGS:
         raise KeyPointError(f"unknown binding {kind!r}", file=file, prim=path, attribute="binding")
-    idx = tuple(int(i) for i in _get(prim, "vertexIndices", []))
-    w = tuple(float(x) for x in _get(prim, "weights", []))
+    idx = tuple(int(i) for i in _numeric(_get(prim, "vertexIndices"), file, path, "vertexIndices", np.int64))
+    w = tuple(float(x) for x in _numeric(_get(prim, "weights"), file, path, "weights", np.float64))
+    if not all(np.isfinite(w)):
+        raise KeyPointError("weights are not finite", file=file, prim=path, attribute="weights")
     eye_rel = prim.GetRelationship("eye")
     targets = eye_rel.GetTargets() if eye_rel else []
+    if kind == "eye":
+        from pxr import UsdGeom
+
+        eye = prim.GetStage().GetPrimAtPath(targets[0]) if targets else None
+        if not eye or not eye.IsA(UsdGeom.Xformable):
+            raise KeyPointError(f"the eye binding targets no transformable prim ({targets[0] if targets else 'none'})",
+                                file=file, prim=path, attribute="eye")
     binding = Binding(kind, idx, w, int(_get(prim, "faceIndex", -1)), str(targets[0]) if targets else None)
     return KeyPoint(prim.GetName(), neutral, binding)
 
@@ -214,10 +247,13 @@ def read_smile_set(rig, name: str, file: str) -> SmileSet:
     if len(smiling) not in (0, len(labels)):
         raise AssetError(f"{len(smiling)} smiling positions for {len(labels)} key points",
                          file=file, prim=path, attribute=a("smilingPositions"))
+    rotation = _array(rig, a("rotation"), file).reshape(-1) if rig.GetAttribute(a("rotation")) else np.zeros(3)
+    if rotation.shape != (3,):
+        raise AssetError("not numeric", file=file, prim=path, attribute=a("rotation"))
     return SmileSet(
         name=name, labels=labels, parameters=params,
         mode=str(_get(rig, a("mode"), "fapu")),
-        rotation=np.asarray(_get(rig, a("rotation"), (0, 0, 0)), dtype=np.float64).reshape(3),
+        rotation=rotation,
         rotation_order=str(_get(rig, a("rotationOrder"), "XYZ")),
         paper_fallbacks=tuple(str(t) for t in _get(rig, a("paperFallbacks"), [])),
         smiling=smiling if len(smiling) else None,
@@ -247,7 +283,11 @@ def read_rig(stage, rig_path: str | None = None) -> FaceRig:
     prim = rig_prim(stage, rig_path)
     file = stage_file(stage)
     path = str(prim.GetPath())
-    frame = np.asarray(_get(prim, "faceFrame", np.eye(4)), dtype=np.float64).reshape(4, 4)
+    frame_attr = prim.GetAttribute("faceFrame")
+    if not frame_attr or not frame_attr.HasAuthoredValue():
+        raise AssetError("the rig has no face frame", file=file, prim=path, attribute="faceFrame",
+                         hint="re-author the rig (usdsmile author)")
+    frame = checks.check_frame(_array(prim, "faceFrame", file), file=file, prim=path)
     rel = prim.GetRelationship("mesh")
     targets = rel.GetTargets() if rel else []
     keypoints: dict[str, KeyPoint] = {}
@@ -255,6 +295,9 @@ def read_rig(stage, rig_path: str | None = None) -> FaceRig:
         if child.GetTypeName() == KEYPOINT_TYPE:
             keypoints[child.GetName()] = read_keypoint(child, file)
     smiles = {n: read_smile_set(prim, n, file) for n in smile_set_names(prim)}
+    labels = [l for l in keypoints if l != ORIGIN]
+    for smile in smiles.values():
+        checks.check_smile_set(smile, file=file, prim=path, keypoints=labels)
     return FaceRig(keypoints=keypoints, frame=frame, mesh=str(targets[0]) if targets else None,
                    path=path, profile=str(_get(prim, "profile", "paper")),
                    topology=str(_get(prim, "topology", "")), smiles=smiles, file=file)
@@ -280,7 +323,7 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True)
     points = mesh.GetPointsAttr().Get(t)
     if points is None or len(points) == 0:
         raise AssetError("mesh has no points", file=file, prim=mesh_path, attribute="points")
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = _numeric(points, file, mesh_path, "points", np.float64, 3)
     if not np.all(np.isfinite(pts)):
         bad = int(np.nonzero(~np.isfinite(pts).all(axis=1))[0][0])
         raise AssetError(f"point {bad} is not finite", file=file, prim=mesh_path, attribute="points")
@@ -288,8 +331,8 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True)
         empty = np.zeros(0, np.int32)
         return MeshData(mesh_path, pts, empty, empty)
     # int32 views of USD's own arrays (no copy: a 1.75M-point face has 10M indices)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
+    counts = _numeric(mesh.GetFaceVertexCountsAttr().Get(), file, mesh_path, "faceVertexCounts", np.int32)
+    indices = _numeric(mesh.GetFaceVertexIndicesAttr().Get(), file, mesh_path, "faceVertexIndices", np.int32)
     if counts.size and counts.min() < 3:
         raise AssetError(f"face {int(np.argmin(counts))} has fewer than 3 vertices", file=file, prim=mesh_path,
                          attribute="faceVertexCounts")
@@ -313,6 +356,46 @@ def check_bindings(rig: FaceRig, mesh: MeshData) -> None:
                 why = (f"vertex {bad[0]} is past the mesh's {n} points" if bad
                        else "vertexIndices and weights do not match")
                 raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute="vertexIndices")
+            total = float(np.sum(b.weights))
+            if abs(total - 1.0) > 1e-6:
+                raise KeyPointError(f"weights add up to {total:.6g}, not 1", file=rig.file,
+                                    prim=f"{rig.path}/{label}", attribute="weights")
+    seen: dict[tuple, str] = {}
+    for label, kp in rig.keypoints.items():
+        b = kp.binding
+        if b.kind in ("vertex", "barycentric", "weights") and label != ORIGIN:
+            key = tuple(sorted(zip(b.vertex_indices, np.round(b.weights, 9))))
+            if key in seen:
+                raise KeyPointError(f"key points {seen[key]} and {label} are at the same place", file=rig.file,
+                                    prim=f"{rig.path}/{label}", attribute="vertexIndices",
+                                    hint="bind each key point to its own vertex or position")
+            seen[key] = label
+
+
+def check_rest_pose(rig: FaceRig, mesh: MeshData) -> None:
+    """Raise :class:`KeyPointError` if a bound key point is off its mesh position (validate's
+    binding-drift): deforming from there would move the mesh from the wrong places."""
+    from usdsmile.core import params
+    from usdsmile.core.frame import to_face
+    from usdsmile.core.tolerances import TOLERANCES
+
+    labels = [l for l, kp in rig.keypoints.items() if kp.binding.on_mesh]
+    if not labels or not len(mesh.points):
+        return
+    got = to_face(np.array([rig.keypoints[l].binding.position(mesh.points) for l in labels]), rig.frame)
+    want = np.array([rig.keypoints[l].neutral for l in labels], dtype=np.float64)
+    try:
+        units = params.face_units(rig.labels, rig.neutral())
+        size = units.get("ES", max(units["EXTX"], units["EXTY"]))
+    except (InputError, ValueError):
+        return  # a degenerate face: the deformation itself says so
+    dist = np.linalg.norm(got - want, axis=1)
+    worst = int(np.argmax(dist))
+    if dist[worst] > TOLERANCES.binding * size:
+        raise KeyPointError(f"{labels[worst]} is {dist[worst] / size:.3g} ES off its bound mesh position "
+                            f"(tolerance {TOLERANCES.binding:g} ES): the mesh was re-sculpted under the rig",
+                            file=rig.file, prim=f"{rig.path}/{labels[worst]}", attribute="neutralPosition",
+                            hint="re-author the rig on this mesh (usdsmile author)")
 
 
 # ---------------------------------------------------------------- writing
@@ -349,12 +432,19 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
     return prim
 
 
-def write_smile_set(rig, smile: SmileSet):
-    """Apply SmileSetAPI:<name> to the rig prim and author every attribute of the set."""
+def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
+    """Apply SmileSetAPI:<name> to the rig prim and author every attribute of the set.
+
+    ``check=False`` writes a set that :func:`usdsmile.core.checks.check_smile_set` refuses
+    (only the test fixtures of invalid assets do)."""
     from pxr import Gf, Sdf, Vt
 
     if not Sdf.Path.IsValidIdentifier(smile.name):
         raise AssetError(f"smile set name {smile.name!r} is not a USD identifier", prim=str(rig.GetPath()))
+    keypoints = [c.GetName() for c in rig.GetChildren() if c.GetTypeName() == KEYPOINT_TYPE and c.GetName() != ORIGIN]
+    if check:  # nothing invalid is ever written
+        checks.check_smile_set(smile, file=stage_file(rig.GetStage()), prim=str(rig.GetPath()),
+                               keypoints=keypoints or None)
     rig.ApplyAPI(SET_API, smile.name)
     u = Sdf.VariabilityUniform
     T = Sdf.ValueTypeNames

@@ -258,7 +258,10 @@ class MeshFinite(RigRule):
             yield self.finding(asset, f"{len(bad)} mesh points are not finite (first: point {int(bad[0])})",
                                prim=mesh.path, attribute="points")
         counts, idx = mesh.counts, mesh.indices
-        if counts is not None and idx is not None:
+        if counts is not None and len(counts) and counts.min() < 3:
+            yield self.finding(asset, f"face {int(np.argmin(counts))} has {int(counts.min())} vertices: a face "
+                                      "needs at least 3", prim=mesh.path, attribute="faceVertexCounts")
+        elif counts is not None and idx is not None:
             if int(counts.sum()) != len(idx):
                 yield self.finding(asset, f"faceVertexCounts add up to {int(counts.sum())}, but there are "
                                           f"{len(idx)} faceVertexIndices", prim=mesh.path,

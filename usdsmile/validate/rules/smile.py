@@ -155,10 +155,13 @@ class SmileMagnitude(SetRule):
             big = np.argwhere(np.abs(p) > limit)
         if len(big):
             items = [f"{s.labels[i] if i < len(s.labels) else i}.{'xyz'[a]} = {_f(p[i, a])}" for i, a in big]
-            yield self.finding(asset, f"set {s.name}: implausibly large parameters (|p| > {limit:g}): "
+            with np.errstate(invalid="ignore"):
+                absurd = bool((np.abs(p) > rig.tol.max_parameter).any())
+            yield self.finding(asset, f"set {s.name}: implausibly large parameters (|p| > "
+                                      f"{rig.tol.max_parameter if absurd else limit:g}): "
                                       f"{', '.join(items[:6])}", prim=rig.path, attribute=s.attr("parameters"),
                                hint="a misprint or a unit slip? a smile moves key points by a fraction of "
-                                    "the face")
+                                    "the face", severity="error" if absurd else None)
 
 
 class SmileRotation(SetRule):
