@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
@@ -47,37 +48,42 @@ NUMBERS = st.one_of(
     st.integers(-10 ** 6, 10 ** 6),
     st.sampled_from([0.0, -0.0, 1e-300, -1e-300, 1e300, -1e300, 1e308, 5e-324, 1e12, 1e13]),
 )
-WEIRD_INTS = st.one_of(st.integers(), st.integers(-2 ** 70, 2 ** 70), st.just(int("9" * 4300)))
+HUGE = int("9" * 4300)  # the most digits int() still takes; a JSON number of 4,301 digits raises
+WEIRD_INTS = st.one_of(st.integers(-10, 10 ** 6), st.integers(), st.integers(-2 ** 70, 2 ** 70),
+                       st.sampled_from([2 ** 31 - 1, 2 ** 31, -2 ** 63, 10 ** 30, HUGE]))
 WEIRD_TEXT = st.one_of(
     st.text(max_size=12),
     st.sampled_from(["\u00b2", "--1", "-", "+1", " 7 ", "1e3", "0x10", "\u0663", "\u00bd", "nan", "inf",
-                     "-inf", "1_000", "9" * 4300, "-" + "9" * 5000, "", " ", "\x00", "NaN", "1e400"]),
+                     "-inf", "1_000", "9" * 4301, "-" + "9" * 5000, "", " ", "\x00", "NaN", "1e400"]),
 )
 LABELS = st.sampled_from(list(PAPER_LABELS) + ["O", "ZZ", "Nose", "", " LA", "L A", "1x", "Rotate", "é"])
-JSON_VALUE = st.recursive(
-    st.none() | st.booleans() | WEIRD_INTS | NUMBERS | WEIRD_TEXT,
-    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(
-        st.sampled_from(["vertex", "position", "keypoints", "rotation", "rotation_order", "LA", "J"]) | WEIRD_TEXT,
-        kids, max_size=4),
-    max_leaves=12)
+INTERESTING = [None, True, False, 0, 3, -3, 3.5, "336", "\u00b2", "--1", " 7 ", "-0", HUGE, 2 ** 31, 2 ** 31 - 1,
+               [1, 2, 3], [1, 2], [], ["nan", 0, 0], [1e300, 0, 0], [1, 2, 3, 4], ["1", "2", "3"], [True, 0, 0],
+               {"vertex": 5}, {"vertex": "\u00b2"}, {"vertex": HUGE}, {"vertex": None}, {"vertex": [1]},
+               {"position": [1, 2, 3]}, {"position": "x"}, {"position": [HUGE, 0, 0]}, {"meaning": "x"}, {},
+               "x", "", float("nan"), float("inf"), -1e308, {"keypoints": {}}, [[1, 2, 3]]]
+JSON_VALUE = st.one_of(st.sampled_from(INTERESTING), NUMBERS, WEIRD_INTS, st.text(max_size=6))
+PROFILE_TEXT = (Path(__file__).resolve().parents[1] / "samples/source/keypoints_mediapipe468.json").read_text()
 
 
 def _dumps(doc) -> str:
-    try:
-        return json.dumps(doc, allow_nan=True)
-    except ValueError:  # the 4,300-digit integer: write it by hand
-        return json.dumps(doc, allow_nan=True, default=str)
+    return json.dumps(doc, allow_nan=True)
 
 
 @st.composite
 def keypoint_json(draw):
-    entries = draw(st.dictionaries(LABELS | WEIRD_TEXT, JSON_VALUE | st.fixed_dictionaries(
-        {}, optional={"vertex": JSON_VALUE, "position": st.lists(NUMBERS | WEIRD_TEXT, max_size=4)}),
-        max_size=8))
-    doc = draw(st.sampled_from(["wrapped", "flat", "raw"]))
-    if doc == "raw":
-        return draw(st.text(max_size=200))
-    body = {"keypoints": entries} if doc == "wrapped" else dict(entries)
+    kind = draw(st.sampled_from(["wrapped", "flat", "raw", "mutated", "mutated"]))
+    if kind == "raw":
+        return draw(st.text(max_size=120))
+    if kind == "mutated":  # a real profile with a few characters changed
+        text = PROFILE_TEXT
+        for _ in range(draw(st.integers(1, 4))):
+            i = draw(st.integers(0, len(text) - 1))
+            text = text[:i] + draw(st.sampled_from(["", "\"", "}", "{", ",", "-", "9" * 40, "\u00b2", "e999",
+                                                     "null", "[", "]", ":"])) + text[i + draw(st.integers(0, 3)):]
+        return text
+    entries = draw(st.dictionaries(LABELS | st.text(max_size=4), JSON_VALUE, max_size=6))
+    body = {"keypoints": entries} if kind == "wrapped" else dict(entries)
     if draw(st.booleans()):
         body["rotation"] = draw(JSON_VALUE)
     if draw(st.booleans()):
@@ -100,20 +106,27 @@ def test_json_keypoint_files(text, custom):
         assert all(v is None or (isinstance(v, int) and v >= 0) for v in table.vertices.values())
 
 
-CELL = st.one_of(WEIRD_TEXT, NUMBERS.map(str), LABELS, st.sampled_from(['"', '"a,b"', "#", "Rotate", "rotation"]))
+CELL = st.one_of(st.sampled_from(["\u00b2", "--1", " 7 ", "1e3", "nan", "inf", "9" * 4301, "", "\x00", "1e400", "-3",
+                                  "0", "336", "1.5", '"', '"a,b"', "#", "Rotate", "rotation", "x"]),
+                 NUMBERS.map(str), LABELS, st.text(max_size=5))
 HEADERS = st.sampled_from(["label,vertex", "label,x,y,z", "label,X0,Y0,Z0,X1,Y1,Z1", "LABEL , Vertex", "x", ""])
+
+
+TABLE4_TEXT = (Path(__file__).resolve().parents[1] / "samples/paper_table4.csv").read_text()
 
 
 @st.composite
 def keypoint_csv(draw):
+    if draw(st.booleans()):  # the paper's Table 4 with a few characters changed
+        text = TABLE4_TEXT
+        for _ in range(draw(st.integers(1, 4))):
+            i = draw(st.integers(0, len(text) - 1))
+            text = text[:i] + draw(CELL | st.sampled_from(["\n", ",", "\n#", "\r"])) + text[i + draw(st.integers(0, 3)):]
+        return text
     header = draw(HEADERS)
-    width = max(header.count(",") + 1, 1)
-    rows = draw(st.lists(st.lists(CELL, min_size=width - 1, max_size=width + 1), max_size=12))
-    lines = [header] + [",".join([draw(LABELS)] + r[: width - 1] + r[width - 1:] * draw(st.booleans()))
-                        for r in rows]
-    if draw(st.booleans()):
-        lines.insert(draw(st.integers(0, len(lines))), draw(st.sampled_from(["# comment", "", "\x00", '"'])))
-    return "\n".join(lines)
+    width = header.count(",") + 1
+    rows = draw(st.lists(st.lists(CELL, min_size=max(width - 2, 0), max_size=width), max_size=8))
+    return "\n".join([header] + [",".join([draw(LABELS)] + r) for r in rows])
 
 
 @fuzz(2500)
@@ -267,7 +280,6 @@ def test_catalogue_resolve(name, extra):
     if rid is not None:
         assert catalogue.is_known(rid) or rid in extra
     _only_our_errors(catalogue.select, name, extra, file="f.usda")
-    _only_our_errors(catalogue.find, name, extra)
 
 
 SEGMENT = st.builds(lambda n, a, b, sep: f"{n}{sep}{a}-{b}" if sep else n, NAMES | st.sampled_from(

@@ -52,12 +52,14 @@ def pose_from_table(path: str | Path) -> Pose:
 
 def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple[Pose, FaceRig]:
     """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own)."""
-    from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
+    from usdsmile.usd.usdio import check_bindings, check_rest_pose, open_stage, read_mesh, read_rig
 
     stage = open_stage(path)
     rig = read_rig(stage)
     mesh = read_mesh(stage, rig.mesh)
     check_bindings(rig, mesh)
+    if reference is None:  # the neutral pose: its mesh is the rig's rest pose
+        check_rest_pose(rig, mesh)
     ref = reference or rig
     labels = rig.labels
     local = []

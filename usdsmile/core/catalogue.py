@@ -140,7 +140,7 @@ def select(name: str, available: Iterable[str], *, file: str | None = None,
     from usdsmile.core.errors import AssetError
 
     available = sorted(available)
-    have = ", ".join(available) if available else "none"
+    have = ", ".join(a if a.isprintable() else repr(a) for a in available) if available else "none"
     try:
         chosen = resolve(name, extra=available)
     except SmileNameError as exc:

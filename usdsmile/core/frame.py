@@ -11,7 +11,7 @@ from typing import Mapping
 
 import numpy as np
 
-from usdsmile.core.errors import DegenerateFaceError, KeyPointError
+from usdsmile.core.errors import DegenerateFaceError, InputError, KeyPointError
 from usdsmile.core.model import MIRROR_PAIRS, REGIONS, as_points
 
 
@@ -24,7 +24,14 @@ def fit(points: Mapping[str, np.ndarray]) -> np.ndarray:
     for label in ("LD", "RD"):
         if label not in points:
             raise KeyPointError(f"key point {label} is needed to place O (inner eye corners)")
-    p = {k: np.asarray(v, dtype=np.float64).reshape(3) for k, v in points.items()}
+    p = {}
+    for k, v in points.items():
+        try:
+            p[k] = np.asarray(v, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError, OverflowError):
+            raise KeyPointError(f"key point {str(k)[:20]} is not three coordinates") from None
+        if not np.isfinite(p[k]).all():
+            raise KeyPointError(f"key point {str(k)[:20]} is not finite")
     origin = (p["LD"] + p["RD"]) / 2
     pairs = [(l, r) for l, r in MIRROR_PAIRS if l in p and r in p]
     x = np.sum([p[l] - p[r] for l, r in pairs], axis=0)
@@ -48,6 +55,13 @@ def fit(points: Mapping[str, np.ndarray]) -> np.ndarray:
     return frame
 
 
+def _matrix(frame) -> np.ndarray:
+    try:
+        return np.asarray(frame, dtype=np.float64).reshape(4, 4)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError("a face frame is a 4x4 matrix of numbers") from None
+
+
 def _rows_times(rows: np.ndarray, m: np.ndarray) -> np.ndarray:
     """``rows @ m`` for (n, 3) rows and a (3, 3) m, as ``(m.T @ rows.T).T``: the same
     numbers, 4-20x faster on millions of rows (BLAS takes the wide product better)."""
@@ -56,22 +70,22 @@ def _rows_times(rows: np.ndarray, m: np.ndarray) -> np.ndarray:
 
 def to_face(points, frame) -> np.ndarray:
     """Mesh-local points (n, 3) into the face frame."""
-    frame = np.asarray(frame, dtype=np.float64).reshape(4, 4)
+    frame = _matrix(frame)
     return _rows_times(as_points(points) - frame[3, :3], frame[:3, :3].T)
 
 
 def to_mesh(points, frame) -> np.ndarray:
     """Face-frame points (n, 3) into mesh-local space."""
-    frame = np.asarray(frame, dtype=np.float64).reshape(4, 4)
+    frame = _matrix(frame)
     return _rows_times(as_points(points), frame[:3, :3]) + frame[3, :3]
 
 
 def vectors_to_mesh(vectors, frame) -> np.ndarray:
     """Face-frame displacements (n, 3) into mesh-local space (no translation)."""
-    frame = np.asarray(frame, dtype=np.float64).reshape(4, 4)
+    frame = _matrix(frame)
     return _rows_times(as_points(vectors, name="displacements"), frame[:3, :3])
 
 
 def orthonormality_error(frame) -> float:
-    r = np.asarray(frame, dtype=np.float64).reshape(4, 4)[:3, :3]
+    r = _matrix(frame)[:3, :3]
     return float(np.abs(r @ r.T - np.eye(3)).max())
