@@ -102,7 +102,7 @@ __all__ = [
 Handle = tuple[Sequence[int], Sequence[float]]
 
 #: bump when anything changes the numbers a basis holds (part of the cache key)
-METHOD_VERSION = "usdsmile.deform/biharmonic/2"
+METHOD_VERSION = "usdsmile.deform/biharmonic/3"
 #: free vertices up to which the bi-Laplacian is factorised directly
 DIRECT_MAX_FREE = 60_000
 #: the subdivision-Galerkin solve works on the finest ancestor with at most this many vertices
@@ -263,10 +263,14 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
     _as_handles(handles, n)  # validate
     if n > DIRECT_MAX_FREE:
         hierarchy = _loop_hierarchy(tris, n, REDUCED_TARGET)
+        used = np.zeros(n, dtype=bool)
+        used[tris.reshape(-1)] = True
         if hierarchy is not None:
-            used = np.zeros(n, dtype=bool)
-            used[tris.reshape(-1)] = True
             return _static_via_ancestor(pts, handles, hierarchy, used, _as_handles(handles, n))[0]
+        if int(used.sum()) > DIRECT_MAX_FREE:  # any other large mesh: through its proxy
+            from .mesh.proxysolve import proxy_static
+
+            return proxy_static(pts, tris, _as_handles(handles, n), used, REDUCED_TARGET)
     return _default_static(pts, tris, handles)
 
 
@@ -505,12 +509,28 @@ def _biharmonic_system(pts: np.ndarray, tris: np.ndarray, free: np.ndarray
     mass_floor = 1e-12 * float(mass[used].mean())
     inv_mass = 1.0 / np.maximum(mass, mass_floor)
     half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
-    idx = np.nonzero(free)[0]
+    idx = _spatial_order(pts, np.nonzero(free)[0])
     g = half.tocsc()[:, idx]
     q = (g.T @ g).tocsc()
     reg = mass[idx]
     alpha = REGULARISER * float(q.diagonal().mean()) / max(float(reg.mean()), 1e-300)
     return (q + sparse.diags(alpha * reg)).tocsc(), idx
+
+
+def _spatial_order(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``idx`` sorted along a Morton (Z-order) curve of the points' positions, ties by index.
+
+    The factorisation's fill-reducing ordering (MMD) breaks ties by the order it is given:
+    ordering the unknowns by position first makes its cost a property of the shape, not of
+    how the mesh was numbered."""
+    p = pts[idx]
+    lo, span = p.min(axis=0), np.ptp(p, axis=0)
+    cells = np.floor((p - lo) / np.where(span > 0, span, 1.0) * 1023.0).astype(np.int64)
+    code = np.zeros(len(idx), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return idx[np.lexsort((idx, code))]
 
 
 def _coarse_static(pts_c: np.ndarray, tris_c: np.ndarray, c_coarse: sparse.csr_matrix,
@@ -550,8 +570,8 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     """
     if method not in _METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {_METHODS}")
-    if reduced not in (None, True, False, "coarse", "galerkin"):
-        raise ValueError(f"reduced must be None, True, False or 'coarse', got {reduced!r}")
+    if reduced not in (None, True, False, "coarse", "galerkin", "proxy"):
+        raise ValueError(f"reduced must be None, True, False, 'coarse' or 'proxy', got {reduced!r}")
     if reduced == "galerkin":
         reduced = True
     pts = _as_points(points)
@@ -568,6 +588,14 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
         if reduced == "coarse" and hierarchy is None:
             raise ValueError("reduced='coarse' needs a mesh made by meshops.loop_subdivide "
                              f"from a mesh of at most {REDUCED_TARGET} vertices")
+    big = int((used if mask is None else used & ~mask).sum()) > DIRECT_MAX_FREE
+    if hierarchy is None and (reduced == "proxy" or (reduced is None and big)):
+        from .mesh.proxysolve import proxy_solve  # any other large mesh: a decimated proxy
+
+        weights, static, solver = proxy_solve(pts, tris, c, used, mask, REDUCED_TARGET)
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("the deformation basis is not finite (degenerate mesh?)")
+        return DeformationBasis(weights, static, f"{METHOD_VERSION}/{solver}")
     static_c = None
     if mask is None:
         if hierarchy is not None:

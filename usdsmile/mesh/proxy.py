@@ -1,0 +1,274 @@
+"""A coarse proxy of any triangle mesh and the sparse map that carries functions back.
+
+The large-mesh deformation (``usdsmile.deform``) solves the biharmonic problem on a coarse
+*proxy* of the face and prolongates the weights, ``w = P a``.  For a mesh that is exactly a
+``meshops.loop_subdivide`` result the proxy is its ancestor and P the subdivision matrices;
+for every other mesh (scans, sculpts, retopologised quads, renumbered copies) the proxy is
+built here, by quadric edge-collapse decimation (``fast_simplification``, Garland and
+Heckbert's quadrics) to a target vertex count with the open boundary kept (so the face
+outline and the opened mouth and eye holes survive, and no collapse can join the lips), and
+P holds each fine vertex's barycentric coordinates on a nearby proxy triangle:
+
+* every fine vertex is followed through the collapse history to the proxy vertex it was
+  merged into (an edge path: same connected piece of the mesh, never across an opening);
+* among the proxy triangles around that vertex (its one-ring, then the two-ring) the one
+  whose plane-projected barycentric coordinates are least negative is taken, and negative
+  coordinates are clipped to 0 and renormalised, so every row of P is a convex combination
+  (rows sum to 1: constants are reproduced exactly, linear functions up to the clip).
+
+Nothing here depends on the vertex numbering but the decimation's own tie-breaking, and the
+cost is linear in the number of points (decimation ~1 s per million triangles on the bench
+machine, P a few vectorised passes).  Pure numpy/scipy plus ``fast_simplification``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._lazy import LazyModule
+
+sparse = LazyModule("scipy.sparse")
+
+__all__ = ["Proxy", "build_proxy"]
+
+
+@dataclass(frozen=True)
+class Proxy:
+    """A coarse proxy: points (m, 3), triangles (t, 3), P (n, m) csr (rows sum to 1), and
+    ``fine_index`` (m,): the mesh vertex each proxy vertex is (the one it survived as)."""
+
+    points: np.ndarray
+    triangles: np.ndarray
+    prolongation: "sparse.csr_matrix"
+    fine_index: np.ndarray
+
+
+def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
+                keep: np.ndarray | None = None) -> Proxy:
+    """Decimate (points (n, 3), triangles (t, 3)) to about ``target`` vertices and map back.
+
+    Vertices in no triangle get an all-zero row of P.  Raises ValueError if the decimation
+    returns nothing usable.
+    """
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    tris = np.ascontiguousarray(triangles, dtype=np.int64)
+    # decimate a canonical copy (vertices in spatial order, triangles sorted): the proxy,
+    # hence the basis, is then the same for any numbering of the same mesh
+    order = canonical_order(pts)
+    inv = np.empty_like(order)
+    inv[order] = np.arange(len(order))
+    proxy = _build(pts[order], _canonical_triangles(inv[tris]), target,
+                   None if keep is None else inv[np.asarray(keep, dtype=np.int64)])
+    p_mat = proxy.prolongation[inv].tocsr()  # row i: the canonical copy's row inv[i]
+    return Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
+
+
+def canonical_order(pts: np.ndarray) -> np.ndarray:
+    """The vertices in an order that depends on their positions only, (n,) int64: sorted by
+    a hash of the coordinates' bits (ties by position, then index).  A scrambled order, not a
+    sweep: the decimation's greedy passes then coarsen evenly (sorted by x, the proxy of the
+    110k face was 1.7 % off the direct solve; hashed, 0.4 %)."""
+    n = len(pts)
+    bits = np.ascontiguousarray(pts, dtype=np.float64).view(np.uint64).reshape(n, 3)
+    with np.errstate(over="ignore"):
+        key = (bits[:, 0] * np.uint64(0x9E3779B97F4A7C15)
+               ^ bits[:, 1] * np.uint64(0xC2B2AE3D27D4EB4F)
+               ^ bits[:, 2] * np.uint64(0x165667B19E3779F9))
+        key ^= key >> np.uint64(29)
+        key *= np.uint64(0xBF58476D1CE4E5B9)
+        key ^= key >> np.uint64(32)
+    return np.lexsort((np.arange(n), pts[:, 2], pts[:, 1], pts[:, 0], key))
+
+
+def _canonical_triangles(tris: np.ndarray) -> np.ndarray:
+    """Each triangle rotated to start at its smallest index (orientation kept), then sorted."""
+    first = np.argmin(tris, axis=1)
+    rot = (first[:, None] + np.arange(3)[None, :]) % 3
+    tris = np.take_along_axis(tris, rot, axis=1)
+    return np.ascontiguousarray(tris[np.lexsort((tris[:, 2], tris[:, 1], tris[:, 0]))])
+
+
+def _build(pts: np.ndarray, tris: np.ndarray, target: int, keep: np.ndarray | None) -> Proxy:
+    import fast_simplification
+
+    tris = np.ascontiguousarray(tris, dtype=np.int32)
+    n = len(pts)
+    used = np.zeros(n, dtype=bool)
+    used[tris.reshape(-1)] = True
+    n_used = int(used.sum())
+    # a closed manifold has t ~ 2 v; an open face a little less: aim the triangle count so
+    # that the vertex count lands near the target
+    want = int(round(len(tris) * min(1.0, target / max(n_used, 1))))
+    pts_lib, _, collapses = fast_simplification.simplify(
+        pts, tris, target_count=max(want, 4), preserve_border=True, return_collapses=True)
+    # fine vertex -> the surviving vertex it was collapsed into (pointer jumping on the
+    # collapse forest: each vertex dies at most once, into a vertex alive at that time)
+    parent = np.arange(n, dtype=np.int64)
+    collapses = np.asarray(collapses, dtype=np.int64).reshape(-1, 2)
+    parent[collapses[:, 1]] = collapses[:, 0]
+    while True:
+        nxt = parent[parent]
+        if np.array_equal(nxt, parent):
+            break
+        parent = nxt
+    # the proxy: the fine triangles whose three vertices collapsed into three different
+    # survivors (exactly the decimation's own triangles), on the survivors, placed where the
+    # decimation put them (its flip checks hold for those positions)
+    t_root = parent[tris]
+    distinct = ((t_root[:, 0] != t_root[:, 1]) & (t_root[:, 1] != t_root[:, 2])
+                & (t_root[:, 0] != t_root[:, 2]))
+    t_root = t_root[distinct]
+    if len(t_root) == 0:
+        raise ValueError("the mesh decimated to nothing: cannot build a coarse proxy")
+    alive = np.zeros(n, dtype=bool)
+    alive[t_root.reshape(-1)] = True
+    rank = np.cumsum(alive) - 1
+    kept = np.nonzero(alive)[0]
+    if len(pts_lib) != len(kept):
+        raise ValueError(f"decimation bookkeeping mismatch: {len(kept)} survivors, "
+                         f"{len(pts_lib)} proxy points")
+    pts_c = np.asarray(pts_lib, dtype=np.float64)  # the survivors, in index order
+    tris_c = rank[t_root]
+    # a vertex whose survivor kept no triangle (a tiny piece decimated away) gets no row:
+    # it stays still
+    root = np.where(used & alive[parent], rank[parent], -1)
+    if keep is not None and len(keep):
+        pts_c, tris_c, kept, alive, rank = _insert(pts, keep, root, pts_c, tris_c, kept, alive, rank)
+    # a survivor the decimation did not move (the open boundary, kept whole, and the handles
+    # put in) takes its own proxy vertex's value exactly; every other vertex (the moved
+    # survivors too: quadric placement slides them along the surface by up to several edges)
+    # a barycentric combination on the proxy triangle it lies on
+    still = np.zeros(n, dtype=bool)
+    still[kept] = np.all(pts_c[rank[kept]] == pts[kept], axis=1)
+    root = np.where(alive, rank, root)
+    merged = np.nonzero((root >= 0) & ~still)[0]
+    prolong = _barycentric_map(pts, merged, root[merged], pts_c, tris_c)
+    exact = np.nonzero(still)[0]
+    inject = sparse.csr_matrix((np.ones(len(exact)), (exact, rank[exact])), shape=(n, len(pts_c)))
+    return Proxy(pts_c, tris_c, (prolong + inject).tocsr(), kept)
+
+
+def _rings(tris_c: np.ndarray, m: int) -> "sparse.csr_matrix":
+    """Vertex -> incident triangles, (m, t) csr of ones."""
+    t = len(tris_c)
+    rows = tris_c.reshape(-1)
+    cols = np.repeat(np.arange(t), 3)
+    return sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(m, t))
+
+
+def _insert(pts, keep, root, pts_c, tris_c, kept, alive, rank):
+    """Make the ``keep`` vertices (the handles') proxy vertices too: each one that did not
+    survive splits the proxy triangle it lies on into three at its own position."""
+    keep = np.unique(np.asarray(keep, dtype=np.int64))
+    keep = keep[(root[keep] >= 0) & ~alive[keep]]
+    if len(keep) == 0:
+        return pts_c, tris_c, kept, alive, rank
+    tri, _ = _locate(pts, keep, root[keep], pts_c, tris_c)
+    pts_c, tris_c = list(pts_c), np.array(tris_c)
+    alive, rank, new_kept = alive.copy(), rank.copy(), list(kept)
+    split = {}  # triangle -> its three pieces, when a second handle falls on it
+    for v, t in zip(keep, tri):
+        t = int(t)
+        if t in split:  # the piece of that triangle this vertex lies on
+            pieces = np.array(split[t])
+            sub, _ = _locate(pts, np.array([v]), np.array([tris_c[pieces[0], 2]]),
+                             np.asarray(pts_c), tris_c[pieces], rings=False)
+            t = int(pieces[sub[0]])
+        a, b, c = tris_c[t]
+        m = len(pts_c)
+        pts_c.append(pts[v])
+        first = len(tris_c)
+        tris_c = np.concatenate([tris_c, [[b, c, m], [c, a, m]]])
+        tris_c[t] = [a, b, m]
+        split[t] = [t, first, first + 1]
+        split[first] = split[first + 1] = split[t]
+        alive[v] = True
+        rank[v] = m
+        new_kept.append(v)
+    return np.asarray(pts_c), tris_c, np.asarray(new_kept), alive, rank
+
+
+def _barycentric_map(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarray,
+                     tris_c: np.ndarray) -> "sparse.csr_matrix":
+    n, m = len(pts), len(pts_c)
+    best_tri, b = _locate(pts, fine, root, pts_c, tris_c)
+    rows = np.repeat(fine, 3)
+    cols = tris_c[best_tri].reshape(-1)
+    return sparse.csr_matrix((b.reshape(-1), (rows, cols)), shape=(n, m))
+
+
+def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarray,
+            tris_c: np.ndarray, rings: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """(triangle (q,), clipped barycentric coordinates (q, 3)) of the fine vertices ``fine``
+    on the proxy, searched around their proxy vertices ``root`` (``rings=False``: among all
+    of ``tris_c``)."""
+    if not rings:
+        bary = _plane_barycentrics(np.repeat(pts[fine], len(tris_c), axis=0), pts_c,
+                                   np.tile(tris_c, (len(fine), 1)))
+        best = bary.reshape(len(fine), len(tris_c), 3).min(axis=2).argmax(axis=1)
+        return best, None
+    m = len(pts_c)
+    ring = _rings(tris_c, m)
+    best_tri = np.full(len(fine), -1, dtype=np.int64)
+    best_bary = np.zeros((len(fine), 3))
+    best_score = np.full(len(fine), -np.inf)
+    # one-ring candidates for everyone, then the two- and three-ring for those still outside
+    todo = np.arange(len(fine))
+    vv = None
+    for step in range(3):
+        if len(todo) == 0:
+            break
+        rows = sparse.csr_matrix((np.ones(len(todo)), (np.arange(len(todo)), root[todo])),
+                                 shape=(len(todo), m))
+        if step > 0:
+            if vv is None:
+                vv = (ring @ ring.T).tocsr()
+            for _ in range(step):
+                rows = (rows @ vv).tocsr()
+        cand = (rows @ ring).tocsr() if step > 0 else ring[root[todo]].tocsr()
+        counts = np.diff(cand.indptr)
+        live = counts > 0
+        who = np.repeat(todo, counts)
+        tri = cand.indices.astype(np.int64)
+        bary = _plane_barycentrics(pts[fine[who]], pts_c, tris_c[tri])
+        score = bary.min(axis=1)
+        # the best candidate of each vertex (candidates come grouped by vertex, in order)
+        starts = cand.indptr[:-1][live]
+        top = np.maximum.reduceat(score, starts)
+        pos = np.where(score == np.repeat(top, counts[live]), np.arange(len(score)), len(score))
+        pick = np.minimum.reduceat(pos, starts)
+        w = todo[live]
+        better = score[pick] > best_score[w]
+        w, pick = w[better], pick[better]
+        best_score[w] = score[pick]
+        best_tri[w] = tri[pick]
+        best_bary[w] = bary[pick]
+        todo = todo[best_score[todo] < -1e-3]
+    if np.any(best_tri < 0):
+        raise ValueError("a mesh vertex found no proxy triangle near it")
+    b = np.clip(best_bary, 0.0, None)
+    sums = b.sum(axis=1, keepdims=True)
+    b = np.where(sums > 0, b / np.where(sums > 0, sums, 1.0), 1.0 / 3.0)
+    return best_tri, b
+
+
+def _plane_barycentrics(p: np.ndarray, pts_c: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """Barycentric coordinates (q, 3) of points p (q, 3) projected on triangles tri (q, 3)."""
+    a = pts_c[tri[:, 0]]
+    e1 = pts_c[tri[:, 1]] - a
+    e2 = pts_c[tri[:, 2]] - a
+    d = p - a
+    d11 = np.einsum("ij,ij->i", e1, e1)
+    d12 = np.einsum("ij,ij->i", e1, e2)
+    d22 = np.einsum("ij,ij->i", e2, e2)
+    r1 = np.einsum("ij,ij->i", d, e1)
+    r2 = np.einsum("ij,ij->i", d, e2)
+    det = d11 * d22 - d12 * d12
+    ok = det > 1e-30 * (d11 * d22 + 1e-300)
+    det = np.where(ok, det, 1.0)
+    v = np.where(ok, (d22 * r1 - d12 * r2) / det, -1.0)
+    w = np.where(ok, (d11 * r2 - d12 * r1) / det, -1.0)
+    return np.stack([1.0 - v - w, v, w], axis=1)
+
