@@ -57,12 +57,16 @@ def handle_displacements(rig: FaceRig, smile: SmileSet, labels: Sequence[str] | 
 
 
 def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
-    """The face's cached deformation basis (face-frame geometry, one column per handle)."""
+    """The face's cached deformation basis (one column per handle), computed in the face's
+    normalised frame (:mod:`usdsmile.mesh.normalised`: per-axis scale equivariant)."""
     from .deform import cached_basis
+    from .mesh.normalised import axis_scale
 
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
+    bound = handles(rig)
     try:
-        return cached_basis(pts, triangles, handles(rig), cache_dir=cache_dir)
+        pts = pts * axis_scale(pts, bound)
+        return cached_basis(pts, triangles, bound, cache_dir=cache_dir)
     except ValueError as exc:
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
 
