@@ -1,0 +1,255 @@
+#!/usr/bin/env python3
+"""Build the production-style sample samples/ict_face.usda from ICT-FaceKit (MIT, see NOTICE).
+
+    python samples/build_ict.py [--out samples/ict_face.usda]
+
+The ICT Face Model Light (samples/source/ict/ict_facekit.npz) as a studio would ship it:
+Y-up, centimetres, kind=component, every part a prim with its UVs (faceVarying ``st``) and
+its quads kept as quads:
+
+* ``Skin``: the one connected skin surface of ICT's parts 0-4 (Face, Head and Neck, Mouth
+  socket, Eye sockets, which share their seam points), with a GeomSubset per part
+  (family ``part``) -- split into separate meshes, the seams at the lips and lids would tear
+  as soon as the skin moved;
+* the other 12 parts as their own meshes (``GumsAndTongue``, ``Teeth``, ``EyeballLeft``, ...,
+  ``EyelashesRight``); an eyeball's origin is its centre (a sphere fitted to its sclera),
+  so its eye prim turns about it;
+* a SmileRig on the skin with the paper's 20 key points from ICT's Multi-PIE 68 landmarks,
+  the pupils bound to the eyeball prims at the iris centres, and a SmileAttachment per part
+  as ``usdsmile author`` proposes it (lashes, occlusion, lacrimal fluid, eye blend: surface;
+  eyeballs: eye; teeth, gums and tongue: rigid);
+* a ``duchenne`` smile set measured with usdsmile's own measure path from ICT's FACS shapes
+  AU6 + AU12 (cheekSquint_L/R + mouthSmile_L/R at weight 1).
+
+``write_asset`` also builds other ICT identities (tests/ictfaces.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+NPZ = HERE / "source" / "ict" / "ict_facekit.npz"
+ROOT = "ICTFace"
+SKIN = "Skin"
+SKIN_PARTS = 5  # parts 0-4: one connected surface
+DUCHENNE = ("cheekSquint_L", "cheekSquint_R", "mouthSmile_L", "mouthSmile_R")
+
+#: the paper's key points on ICT's Multi-PIE 68 landmarks (0-based): a vertex, or the midpoint
+#: of two (snapped onto the skin). +X is the subject's left: landmarks 22-26 and 42-47 are
+#: the subject's left brow and eye, 54 the left lip corner.
+KEYPOINT_LANDMARKS = {
+    "LA": (22,), "LB": (24,), "LC": (26,), "RA": (21,), "RB": (19,), "RC": (17,),
+    "LD": (42,), "LE": (43, 44), "LF": (45,), "LG": (46, 47),
+    "RD": (39,), "RE": (37, 38), "RF": (36,), "RG": (40, 41),
+    "LI": (54,), "RI": (48,), "J": (62,), "K": (66,),
+}
+EYES = {"LH": ("EyeballLeft", "iris left", "sclera left"), "RH": ("EyeballRight", "iris right", "sclera right")}
+
+
+def load(npz: Path = NPZ) -> dict:
+    with np.load(npz) as d:
+        return {k: d[k] for k in d.files}
+
+
+def prim_name(part: str) -> str:
+    return "".join(w[:1].upper() + w[1:] for w in part.split())
+
+
+def face_points(data: dict, identity=None, expression=None) -> np.ndarray:
+    """(26719, 3) float64 points: the neutral plus identity and expression deltas, each a
+    {name: weight} dict (ICT's linear model)."""
+    pts = data["neutral"].astype(np.float64)
+    for names, deltas, table in ((identity, data["identities"], data["identity_names"]),
+                                 (expression, data["expressions"], data["expression_names"])):
+        for name, w in (names or {}).items():
+            pts = pts + float(w) * deltas[list(table).index(name)].astype(np.float64)
+    return pts
+
+
+def _corners(data: dict, faces: range) -> tuple[np.ndarray, np.ndarray, slice]:
+    counts = data["face_vertex_counts"]
+    starts = np.r_[0, np.cumsum(counts)]
+    span = slice(int(starts[faces.start]), int(starts[faces.stop]))
+    return counts[faces.start:faces.stop], data["face_vertex_indices"][span], span
+
+
+def parts(data: dict) -> list[dict]:
+    """Mesh prims to write: name, the ICT point range, the face range, subsets."""
+    vr, fr, names = data["part_vertex_ranges"], data["part_face_ranges"], data["part_names"]
+    out = [{"name": SKIN, "points": range(0, int(vr[SKIN_PARTS - 1][1])),
+            "faces": range(0, int(fr[SKIN_PARTS - 1][1])),
+            "subsets": [(prim_name(names[i]), range(*map(int, fr[i]))) for i in range(SKIN_PARTS)]}]
+    for i in range(SKIN_PARTS, len(names)):
+        out.append({"name": prim_name(names[i]), "points": range(*map(int, vr[i])),
+                    "faces": range(*map(int, fr[i])), "subsets": []})
+    return out
+
+
+def eye_centres(data: dict, points: np.ndarray) -> dict[str, np.ndarray]:
+    """Eyeball prim name -> centre (a sphere fitted to its sclera)."""
+    from usdsmile.mesh.attach import sphere_centre
+
+    detail = {str(n).lower(): range(*map(int, r)) for n, r in
+              zip(data["eyeball_detail_names"], data["eyeball_detail_vertex_ranges"])}
+    out = {}
+    for prim, _, sclera in EYES.values():
+        out[prim] = sphere_centre(points[detail[_detail_key(detail, sclera)]])[0]
+    return out
+
+
+def _detail_key(detail: dict, want: str) -> str:
+    key = want.replace(" ", "")
+    for name in detail:
+        if name.replace(" ", "").replace("_", "") == key:
+            return name
+    raise KeyError(f"{want} not in {sorted(detail)}")
+
+
+def iris_centres(data: dict, points: np.ndarray) -> dict[str, np.ndarray]:
+    detail = {str(n).lower(): range(*map(int, r)) for n, r in
+              zip(data["eyeball_detail_names"], data["eyeball_detail_vertex_ranges"])}
+    return {label: points[detail[_detail_key(detail, iris)]].mean(axis=0) for label, (_, iris, _) in EYES.items()}
+
+
+def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarray | None = None,
+                notes: str = "", doc: str = "") -> Path:
+    """Write a rigged ICT face with ``points`` (26719, 3) to ``path``; with ``smile_points``
+    (the same face smiling) a ``duchenne`` set measured from the two poses."""
+    from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
+
+    from usdsmile import author, shapes, usdio
+    from usdsmile.atomic import export_layer
+    from usdsmile.frame import to_face
+    from usdsmile.keypoints_io import KeyPointTable
+    from usdsmile.mesh import attach
+    from usdsmile.model import Binding, KeyPoint
+    from usdsmile.usd import attachments
+
+    path = Path(path)
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 0.01)
+    root = UsdGeom.Xform.Define(stage, f"/{ROOT}")
+    stage.SetDefaultPrim(root.GetPrim())
+    Usd.ModelAPI(root).SetKind(Kind.Tokens.component)
+    Usd.ModelAPI(root).SetAssetName(ROOT)
+    stage.GetRootLayer().documentation = doc or (
+        "usdsmile production-style sample: ICT-FaceKit light (MIT, Copyright (c) 2020 USC Institute "
+        "for Creative Technologies; see samples/NOTICE), all parts, rigged; built by samples/build_ict.py.")
+    centres = eye_centres(data, points)
+    uv = data["uv"]
+    for part in parts(data):
+        counts, idx, span = _corners(data, part["faces"])
+        first = part["points"].start
+        local = points[part["points"].start:part["points"].stop]
+        mesh = UsdGeom.Mesh.Define(stage, f"/{ROOT}/{part['name']}")
+        if part["name"] in centres:  # the eye prim turns about its origin: the eyeball's centre
+            mesh.AddTranslateOp().Set(Gf.Vec3d(*map(float, centres[part["name"]])))
+            local = local - centres[part["name"]]
+        mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(local, dtype=np.float32)))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(counts, dtype=np.int32)))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.ascontiguousarray(idx - first, dtype=np.int32)))
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.CreateOrientationAttr(UsdGeom.Tokens.rightHanded)
+        lo, hi = local.min(axis=0), local.max(axis=0)
+        mesh.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]))
+        uv_idx = data["face_uv_indices"][span]
+        used, compact = np.unique(uv_idx, return_inverse=True)
+        st = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray,
+                                                     UsdGeom.Tokens.faceVarying)
+        st.Set(Vt.Vec2fArray.FromNumpy(np.ascontiguousarray(uv[used], dtype=np.float32)))
+        st.SetIndices(Vt.IntArray.FromNumpy(compact.astype(np.int32)))
+        for sub_name, faces in part["subsets"]:
+            UsdGeom.Subset.CreateGeomSubset(mesh, sub_name, UsdGeom.Tokens.face,
+                                            Vt.IntArray(list(range(faces.start - part["faces"].start,
+                                                                   faces.stop - part["faces"].start))),
+                                            "part", UsdGeom.Tokens.partition)
+    # the rig: key points from the landmarks, pupils on the eyeballs
+    skin_path = f"/{ROOT}/{SKIN}"
+    skin = usdio.read_mesh(stage, skin_path)
+    lm = data["landmarks68"]
+    table = KeyPointTable(file="<ICT landmarks68>",
+                          vertices={l: int(lm[v[0]]) for l, v in KEYPOINT_LANDMARKS.items() if len(v) == 1},
+                          positions={l: skin.points[[int(lm[i]) for i in v]].mean(axis=0)
+                                     for l, v in KEYPOINT_LANDMARKS.items() if len(v) == 2})
+    table.vertices.update(LH=None, RH=None)
+    rig = author.build_rig(skin, table)
+    keypoints = dict(rig.keypoints)
+    for label, iris in iris_centres(data, points).items():
+        keypoints[label] = KeyPoint(label, to_face(iris[None], rig.frame)[0],
+                                    Binding("eye", eye=f"/{ROOT}/{EYES[label][0]}"))
+    rig = rig.with_(keypoints=keypoints, file=str(path), path=f"/{ROOT}/SmileRig")
+    usdio.define_rig(stage, rig, rig.path)
+    # attachments, as author proposes them
+    size = shapes.face_size(rig)
+    lip_y = float(np.mean([rig.keypoints[l].neutral[1] for l in ("J", "K")]))
+    cache = attachments._xform_cache()
+    for part in parts(data)[1:]:
+        mesh_path = f"/{ROOT}/{part['name']}"
+        _, pts = attachments.skin_space_points(stage, rig, mesh_path, topology=False, cache=cache)
+        mode, key_point, _ = attach.propose(part["name"], to_face(pts, rig.frame), eye_separation=size, lip_y=lip_y)
+        att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache)
+        attachments.write_attachment(stage, rig.path, attachments.attachment_name(rig, mesh_path), att)
+    export_layer(stage.GetRootLayer(), path)
+    if smile_points is not None:
+        _measure_duchenne(path, data, smile_points, notes)
+    return path
+
+
+def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: str) -> None:
+    """Measure the set from the asset and a copy of it with the smiling points, through
+    usdsmile's measure path (the key points' own bindings on both meshes)."""
+    from pxr import Sdf, Usd, UsdGeom, Vt
+
+    from usdsmile import usdio
+    from usdsmile.edit import editing
+    from usdsmile.measure import fit_to, load_poses, measure_set
+    from usdsmile.model import Provenance
+
+    with tempfile.TemporaryDirectory() as tmp:
+        smiling = Path(tmp) / "smiling.usda"
+        layer = Sdf.Layer.CreateAnonymous(".usda")
+        layer.TransferContent(Sdf.Layer.FindOrOpen(str(path)))  # the asset's own layer stays clean
+        stage = Usd.Stage.Open(layer)
+        skin = parts(data)[0]["points"]
+        UsdGeom.Mesh(stage.GetPrimAtPath(f"/{ROOT}/{SKIN}")).GetPointsAttr().Set(
+            Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(smile_points[skin.start:skin.stop], dtype=np.float32)))
+        stage.GetRootLayer().Export(str(smiling))
+        neutral_pose, smiling_pose = load_poses(path, smiling)
+        smile = measure_set("duchenne", neutral_pose, smiling_pose, mode="fapu", notes=notes or (
+            "Duchenne (felt) smile, FACS AU6 + AU12: ICT-FaceKit's cheekSquint_L/R + mouthSmile_L/R at weight 1, "
+            "measured from the ICT neutral and that expression."))
+    smile = smile.with_(provenance=Provenance(
+        "measured", "ICT-FaceKit expressions cheekSquint_L/R + mouthSmile_L/R (AU6 + AU12) at weight 1",
+        smile.provenance.created, smile.provenance.tool, smile.provenance.notes))
+    with editing(path) as edit:
+        rig = usdio.read_rig(edit.stage)
+        usdio.write_smile_set(edit.stage.GetPrimAtPath(rig.path), fit_to(rig, smile))
+
+
+def build(out: Path, npz: Path = NPZ) -> Path:
+    data = load(npz)
+    neutral = face_points(data)
+    smiling = face_points(data, expression={n: 1.0 for n in DUCHENNE})
+    return write_asset(out, data, neutral, smile_points=smiling)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, default=HERE / "ict_face.usda")
+    p.add_argument("--npz", type=Path, default=NPZ)
+    args = p.parse_args(argv)
+    print(build(args.out, args.npz))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

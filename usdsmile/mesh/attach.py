@@ -1,0 +1,327 @@
+"""Meshes attached to a face's skin: binding and evaluation (pure numpy/scipy, no ``pxr``).
+
+A multi-part face asset (ICT-FaceKit, a studio head) has one skin mesh that the smile
+deforms and other meshes that must go with it. Their attachment modes (``MODES``):
+
+* ``surface`` -- lashes, eye occlusion, lacrimal fluid, eye blend, cards: each point is bound
+  once to the skin's surface (:func:`bind_surface`): the three skin points of its closest
+  triangle, the barycentric coordinates of the closest point there, and its offset from that
+  point in the surface's local frame (tangent, bitangent, interpolated normal). On the
+  deformed skin the frame is rebuilt and the point put back (:func:`evaluate_surface`), so
+  a point on the skin stays on it and a lash standing off the lid turns with the lid.
+* ``eye`` -- an eyeball: rigid, turned by its pupil key point's gaze about the eyeball's
+  centre (:func:`sphere_centre`, :func:`gaze_rotation`).
+* ``rigid`` -- moves with the head only (upper teeth).
+* ``jaw`` -- moves with the jaw (lower teeth, tongue); until the rig has a jaw this is rigid.
+* ``static`` -- not moved by the smile.
+
+Everything is in the skin mesh's local space.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..surface import closest_on_triangles
+
+MODES = ("surface", "eye", "rigid", "jaw", "static")
+#: modes whose points the smile's deformation moves (and that get a BlendShape).
+DEFORMED = ("surface",)
+
+
+@dataclass(frozen=True)
+class SurfaceBinding:
+    """Per attached point: its skin triangle's points, barycentric weights and local offset."""
+
+    vertices: np.ndarray  # (m, 3) int: skin point indices of the triangle
+    barycentric: np.ndarray  # (m, 3) float64, rows sum to 1
+    offsets: np.ndarray  # (m, 3) float64: (tangent, bitangent, normal) components
+    distance: np.ndarray  # (m,) float64: distance to the skin when bound
+
+    def __len__(self) -> int:
+        return len(self.vertices)
+
+
+def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (n, 3); zero where a point is in no triangle."""
+    pts = np.asarray(points, dtype=np.float64)
+    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    cross = np.cross(pts[tris[:, 1]] - pts[tris[:, 0]], pts[tris[:, 2]] - pts[tris[:, 0]])
+    acc = np.zeros_like(pts)
+    for c in range(3):
+        np.add.at(acc, tris[:, c], cross)
+    norm = np.linalg.norm(acc, axis=1, keepdims=True)
+    return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
+
+
+def closest_triangles(points, triangles, query, *, candidates: int = 16):
+    """Exact closest point on a triangle mesh for each query point (vectorised).
+
+    The ``candidates`` triangles with the nearest centroids (scipy cKDTree) are projected on
+    exactly; a point whose best distance leaves room for a closer triangle (its centroid
+    within best distance + the largest centroid-to-corner radius) is searched again with
+    every triangle in that ball. Returns ``(triangle (k,), barycentric (k, 3), foot (k, 3),
+    distance (k,))``.
+    """
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, dtype=np.float64)
+    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    q = np.asarray(query, dtype=np.float64).reshape(-1, 3)
+    if len(tris) == 0:
+        raise ValueError("the skin has no triangles")
+    corners = pts[tris]
+    centroids = corners.mean(axis=1)
+    radius = float(np.linalg.norm(corners - centroids[:, None], axis=2).max())
+    tree = cKDTree(centroids)
+    k = min(candidates, len(tris))
+    _, cand = tree.query(q, k=k)
+    cand = np.asarray(cand).reshape(len(q), k)
+
+    def project(rows, cands):
+        flat = cands.reshape(-1)
+        rep = np.repeat(q[rows], cands.shape[1], axis=0)
+        foot, bary = closest_on_triangles(rep, corners[flat, 0], corners[flat, 1], corners[flat, 2])
+        dist = np.linalg.norm(foot - rep, axis=1).reshape(len(rows), -1)
+        best = dist.argmin(axis=1)
+        pick = np.arange(len(rows)) * cands.shape[1] + best
+        return flat[pick], bary[pick], foot[pick], dist[np.arange(len(rows)), best]
+
+    tri, bary, foot, dist = project(np.arange(len(q)), cand)
+    if k < len(tris):  # the k-th centroid may be nearer than a closer triangle's centroid
+        far = np.linalg.norm(centroids[cand[:, -1]] - q, axis=1)
+        unsure = np.nonzero(far < dist + radius)[0]
+        if len(unsure):
+            balls = tree.query_ball_point(q[unsure], dist[unsure] + radius + 1e-12)
+            sizes = np.array([len(b) for b in balls])
+            rows = np.repeat(np.arange(len(unsure)), sizes)
+            flat = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            f, b = closest_on_triangles(q[unsure][rows], corners[flat, 0], corners[flat, 1], corners[flat, 2])
+            d = np.linalg.norm(f - q[unsure][rows], axis=1)
+            order = np.lexsort((d, rows))  # by row, nearest first
+            first = order[np.r_[0, np.cumsum(sizes)[:-1]]]
+            better = d[first] < dist[unsure]
+            sel, src = unsure[better], first[better]
+            tri[sel], bary[sel], foot[sel], dist[sel] = flat[src], b[src], f[src], d[src]
+    return tri, bary, foot, dist
+
+
+def surface_frames(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray,
+                   barycentric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(foot (m, 3), frames (m, 3, 3))``: the bound surface point and its local frame
+    (rows: tangent along the triangle's first edge, bitangent, interpolated unit normal)."""
+    corners = points[vertices]  # (m, 3, 3)
+    foot = np.einsum("mk,mkc->mc", barycentric, corners)
+    n = np.einsum("mk,mkc->mc", barycentric, normals[vertices])
+    face_n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    n = np.where((np.linalg.norm(n, axis=1) > 1e-12)[:, None], n, face_n)  # unused normals
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    t = corners[:, 1] - corners[:, 0]
+    t = t - np.einsum("mc,mc->m", t, n)[:, None] * n
+    t = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+    b = np.cross(n, t)
+    return foot, np.stack([t, b, n], axis=1)
+
+
+def pieces(n: int, triangles) -> np.ndarray:
+    """(n,) label of the connected piece of each point of a mesh with ``triangles``."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    rows, cols = tris.reshape(-1), np.roll(tris, 1, axis=1).reshape(-1)
+    graph = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
+def bind_surface(skin_points, skin_triangles, points, triangles=None, *, root_distance: float,
+                 max_distance: float, candidates: int = 16) -> SurfaceBinding:
+    """Bind ``points`` (m, 3) of a mesh with ``triangles`` to the skin surface.
+
+    A point within ``root_distance`` of the skin is a *root*: bound to its closest skin
+    point. The other points of a piece (connected through ``triangles``) that has roots are
+    bound to the surface point of their nearest root, with their offset in that point's local
+    frame, so a lash turns with the lid it grows from instead of sticking to whatever skin is
+    nearest its tip. A piece without roots is bound point by point to the closest skin point,
+    each within ``max_distance``; else ValueError names the first point too far.
+    """
+    from scipy.spatial import cKDTree
+
+    skin = np.asarray(skin_points, dtype=np.float64)
+    tris = np.asarray(skin_triangles, dtype=np.int64).reshape(-1, 3)
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    tri, bary, _, dist = closest_triangles(skin, tris, p, candidates=candidates)
+    src = np.arange(len(p))
+    label = pieces(len(p), triangles) if triangles is not None and len(p) else np.arange(len(p))
+    root = dist <= root_distance
+    order = np.argsort(label, kind="stable")
+    bounds = np.r_[0, np.cumsum(np.bincount(label))]
+    for i in range(len(bounds) - 1):
+        members = order[bounds[i]:bounds[i + 1]]
+        roots = members[root[members]]
+        if len(roots) == 0:
+            far = members[dist[members] > max_distance]
+            if len(far):
+                j = int(far[np.argmax(dist[far])])
+                raise ValueError(f"point {j} is {dist[j]:.4g} from the skin (farther than "
+                                 f"{max_distance:.4g}) and its piece touches no skin")
+            continue
+        rest = members[~root[members]]
+        if len(rest):
+            src[rest] = roots[cKDTree(p[roots]).query(p[rest])[1]]
+    vertices, bary = tris[tri[src]], bary[src]
+    foot, frames = surface_frames(skin, vertex_normals(skin, tris), vertices, bary)
+    offsets = np.einsum("mrc,mc->mr", frames, p - foot)
+    return SurfaceBinding(vertices, bary, offsets, dist)
+
+
+def evaluate_surface(binding: SurfaceBinding, skin_points, skin_triangles,
+                     normals: np.ndarray | None = None) -> np.ndarray:
+    """Positions (m, 3) of the bound points on the (deformed) skin ``skin_points``."""
+    skin = np.asarray(skin_points, dtype=np.float64)
+    if normals is None:
+        normals = vertex_normals(skin, skin_triangles)
+    foot, frames = surface_frames(skin, normals, binding.vertices, binding.barycentric)
+    return foot + np.einsum("mr,mrc->mc", binding.offsets, frames)
+
+
+def surface_offsets(binding: SurfaceBinding, skin_points, skin_triangles, skin_offsets) -> np.ndarray:
+    """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3)."""
+    skin = np.asarray(skin_points, dtype=np.float64)
+    rest = evaluate_surface(binding, skin, skin_triangles)
+    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64), skin_triangles) - rest
+
+
+def needed_skin_triangles(binding: SurfaceBinding, skin_triangles) -> np.ndarray:
+    """The skin triangles whose normals the binding reads (around its bound points), (t', 3):
+    evaluating with these instead of all triangles gives the same result, faster."""
+    tris = np.asarray(skin_triangles, dtype=np.int64).reshape(-1, 3)
+    used = np.zeros(int(tris.max()) + 1 if len(tris) else 0, dtype=bool)
+    used[np.unique(binding.vertices)] = True
+    return tris[used[tris].any(axis=1)]
+
+
+# ---------------------------------------------------------------- eyes
+
+
+def sphere_centre(points) -> tuple[np.ndarray, float]:
+    """Least-squares sphere through ``points`` (m, 3): ``(centre (3,), radius)``."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 4:
+        raise ValueError("a sphere needs at least 4 points")
+    a = np.c_[2 * p, np.ones(len(p))]
+    sol, *_ = np.linalg.lstsq(a, (p * p).sum(axis=1), rcond=None)
+    centre = sol[:3]
+    r2 = sol[3] + centre @ centre
+    if not np.isfinite(r2) or r2 <= 0:
+        raise ValueError("the points do not lie on a sphere")
+    return centre, float(np.sqrt(r2))
+
+
+def gaze_rotation(centre, neutral_pupil, pupil) -> np.ndarray:
+    """(3, 3) column-vector rotation about ``centre`` taking the neutral pupil's direction to
+    ``pupil``'s (the shortest turn; identity when they coincide)."""
+    c = np.asarray(centre, dtype=np.float64)
+    a = np.asarray(neutral_pupil, dtype=np.float64) - c
+    b = np.asarray(pupil, dtype=np.float64) - c
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s, cos = np.linalg.norm(axis), float(a @ b)
+    if s < 1e-15:
+        return np.eye(3)
+    k = axis / s
+    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + s * kx + (1 - cos) * kx @ kx
+
+
+def rotate_about(points, centre, rotation) -> np.ndarray:
+    """``points`` (m, 3) turned by the column-vector ``rotation`` (3, 3) about ``centre``."""
+    c = np.asarray(centre, dtype=np.float64)
+    return (np.asarray(points, dtype=np.float64) - c) @ np.asarray(rotation).T + c
+
+
+def rigid_fit(a, b) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares rotation R (column vectors) and translation t with ``b ~ a @ R.T + t``."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    ca, cb = a.mean(axis=0), b.mean(axis=0)
+    u, _, vt = np.linalg.svd((a - ca).T @ (b - cb))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    return r, cb - ca @ r.T
+
+
+# ---------------------------------------------------------------- attachments and proposals
+
+#: a point within this fraction of the eye separation from the skin is on it (a root).
+ROOT_DISTANCE = 0.004
+#: a piece with no root is bound point by point, each within this fraction of the eye separation.
+MAX_DISTANCE = 0.1
+
+
+@dataclass(frozen=True)
+class Attachment:
+    """One attached mesh of a rig (a SmileAttachment prim)."""
+
+    mesh: str  # prim path of the attached Mesh
+    mode: str = "static"
+    key_point: str = ""  # 'eye': the pupil (LH, RH)
+    binding: SurfaceBinding | None = None  # 'surface'
+    path: str | None = None  # prim path of the SmileAttachment
+
+    @property
+    def moves_with_skin(self) -> bool:
+        return self.mode in DEFORMED
+
+    @property
+    def moves_with_head(self) -> bool:
+        """Turned by the head rotation (everything but static; an eye through its eye prim)."""
+        return self.mode != "static"
+
+
+SURFACE_WORDS = ("lash", "occlusion", "lacrimal", "tear", "blend", "meniscus", "caruncle", "brow", "card")
+EYE_WORDS = ("eyeball", "cornea", "sclera", "iris")
+MOUTH_WORDS = ("teeth", "tooth", "gum", "tongue")
+LOWER_WORDS = ("lower", "bottom", "mandib")
+UPPER_WORDS = ("upper", "top", "maxill")
+
+
+def _words(name: str) -> str:
+    return "".join(c for c in name.lower() if c.isalnum())
+
+
+def looks_like_eyeball(points_face, eye_separation: float) -> bool:
+    """A closed-ish sphere of an eyeball's size (radius 10-35 % of the eye separation)."""
+    try:
+        centre, radius = sphere_centre(points_face)
+    except ValueError:
+        return False
+    resid = np.abs(np.linalg.norm(np.asarray(points_face) - centre, axis=1) - radius)
+    return 0.1 * eye_separation <= radius <= 0.35 * eye_separation and np.median(resid) < 0.1 * radius
+
+
+def propose(name: str, points_face, *, eye_separation: float, lip_y: float) -> tuple[str, str, str]:
+    """``(mode, key point, why)`` for a mesh called ``name`` with ``points_face`` (m, 3) in the
+    rig's face frame: lashes, occlusion, lacrimal, blend -> surface; an eyeball -> eye (LH if
+    it lies at +X, the subject's left); teeth, gums, tongue -> jaw when named lower or lying
+    below the lips' midline, else rigid; anything else static."""
+    words = _words(name)
+    pts = np.asarray(points_face, dtype=np.float64).reshape(-1, 3)
+    if any(w in words for w in SURFACE_WORDS):
+        return "surface", "", "named like a mesh that lies on the skin"
+    if any(w in words for w in EYE_WORDS) or ("eye" in words and "socket" not in words
+                                              and looks_like_eyeball(pts, eye_separation)):
+        side = "LH" if pts[:, 0].mean() > 0 else "RH"
+        return "eye", side, f"an eyeball on the subject's {'left' if side == 'LH' else 'right'}"
+    if any(w in words for w in MOUTH_WORDS):
+        if any(w in words for w in LOWER_WORDS):
+            return "jaw", "", "named lower"
+        if any(w in words for w in UPPER_WORDS):
+            return "rigid", "", "named upper"
+        if pts[:, 1].max() < lip_y:
+            return "jaw", "", "lies below the lips"
+        if pts[:, 1].min() > lip_y:
+            return "rigid", "", "lies above the lips"
+        return "rigid", "", "spans the upper and lower mouth (cannot follow the jaw as one piece)"
+    return "static", "", "not recognised as a face part"

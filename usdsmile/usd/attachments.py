@@ -1,0 +1,149 @@
+"""Attached meshes of a smile rig on USD stages: SmileAttachment prims <-> :class:`Attachment`.
+
+The maths is :mod:`usdsmile.mesh.attach`; this module reads and writes the prims,
+carries points between the attached mesh's and the skin's local spaces, and reports bad
+input as one line naming the file, the prim and the attribute.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .. import usdio
+from ..errors import AssetError
+from ..mesh import attach
+from ..mesh.attach import MODES, Attachment, SurfaceBinding
+
+ATTACHMENT_TYPE = "SmileAttachment"
+
+
+def _xform_cache():
+    from pxr import Usd, UsdGeom
+
+    return UsdGeom.XformCache(Usd.TimeCode.Default())
+
+
+def to_skin(stage, skin_path: str, mesh_path: str, cache=None) -> np.ndarray:
+    """(4, 4) row-vector transform from ``mesh_path``'s local space to the skin mesh's (rest)."""
+    cache = cache or _xform_cache()
+    a = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(mesh_path)), dtype=np.float64)
+    b = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(skin_path)), dtype=np.float64)
+    return a @ np.linalg.inv(b)
+
+
+def _points_h(points: np.ndarray, m: np.ndarray) -> np.ndarray:
+    return points @ m[:3, :3] + m[3, :3]
+
+
+def read_attachments(stage, rig) -> list[Attachment]:
+    """The SmileAttachment children of ``rig``'s prim, in prim order."""
+    from pxr import Usd
+
+    prim = stage.GetPrimAtPath(rig.path)
+    file = rig.file or usdio.stage_file(stage)
+    out = []
+    for child in prim.GetFilteredChildren(Usd.TraverseInstanceProxies()):
+        if child.GetTypeName() != ATTACHMENT_TYPE:
+            continue
+        path = str(child.GetPath())
+        mode = str(usdio._get(child, "mode", "static"))
+        if mode not in MODES:
+            raise AssetError(f"unknown attachment mode {mode!r} (known: {', '.join(MODES)})",
+                             file=file, prim=path, attribute="mode")
+        rel = child.GetRelationship("mesh")
+        targets = rel.GetTargets() if rel else []
+        if not targets:
+            raise AssetError("the attachment names no mesh", file=file, prim=path, attribute="mesh")
+        binding = None
+        if mode == "surface":
+            verts = np.asarray(usdio._get(child, "skinVertices", []), dtype=np.int64).reshape(-1, 3)
+            bary = np.asarray(usdio._get(child, "barycentric", []), dtype=np.float64).reshape(-1, 3)
+            offs = np.asarray(usdio._get(child, "offsets", []), dtype=np.float64).reshape(-1, 3)
+            if not (len(verts) == len(bary) == len(offs)):
+                raise AssetError(f"{len(verts)} skinVertices, {len(bary)} barycentric, {len(offs)} offsets",
+                                 file=file, prim=path, attribute="skinVertices")
+            binding = SurfaceBinding(verts, bary, offs, np.zeros(len(verts)))
+        out.append(Attachment(str(targets[0]), mode, str(usdio._get(child, "keyPoint", "")), binding, path))
+    return out
+
+
+def attachment_name(rig, mesh_path: str) -> str:
+    """The SmileAttachment prim's name: the mesh's, unless a key point has it."""
+    name = mesh_path.rpartition("/")[2]
+    return f"{name}_mesh" if name in rig.keypoints else name
+
+
+def write_attachment(stage, rig_path: str, name: str, att: Attachment):
+    from pxr import Sdf, Vt
+
+    prim = stage.DefinePrim(f"{rig_path}/{name}", ATTACHMENT_TYPE)
+    u, T = Sdf.VariabilityUniform, Sdf.ValueTypeNames
+    prim.CreateRelationship("mesh", custom=False).SetTargets([Sdf.Path(att.mesh)])
+    prim.CreateAttribute("mode", T.Token, custom=False, variability=u).Set(att.mode)
+    if att.key_point:
+        prim.CreateAttribute("keyPoint", T.Token, custom=False, variability=u).Set(att.key_point)
+    if att.binding is not None:
+        b = att.binding
+        prim.CreateAttribute("skinVertices", T.Int3Array, custom=False, variability=u).Set(
+            Vt.Vec3iArray.FromNumpy(np.ascontiguousarray(b.vertices, dtype=np.int32)))
+        prim.CreateAttribute("barycentric", T.Double3Array, custom=False, variability=u).Set(
+            Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(b.barycentric, dtype=np.float64)))
+        prim.CreateAttribute("offsets", T.Double3Array, custom=False, variability=u).Set(
+            Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(b.offsets, dtype=np.float64)))
+    return prim
+
+
+def skin_space_points(stage, rig, mesh_path: str, *, topology: bool = True, cache=None):
+    """``(MeshData, points in skin space (m, 3))`` of an attached mesh."""
+    mesh = usdio.read_mesh(stage, mesh_path, topology=topology)
+    return mesh, _points_h(mesh.points, to_skin(stage, rig.mesh, mesh_path, cache))
+
+
+def bind(stage, rig, mesh_path: str, mode: str, key_point: str = "", *, skin=None, face_size: float,
+         cache=None) -> Attachment:
+    """An :class:`Attachment` of ``mesh_path`` in ``mode``, bound to the rig's skin (``skin``:
+    its MeshData, read if not given). Bad input raises AssetError naming the prim."""
+    from pxr import UsdGeom
+
+    file = rig.file or usdio.stage_file(stage)
+    if mode not in MODES:
+        raise AssetError(f"unknown attachment mode {mode!r} (known: {', '.join(MODES)})", file=file,
+                         prim=mesh_path)
+    if mesh_path == rig.mesh:
+        raise AssetError("is the rig's skin mesh; it cannot be attached to itself", file=file, prim=mesh_path)
+    if mode == "eye":
+        kp = rig.keypoints.get(key_point)
+        eye = kp.binding.eye if kp is not None and kp.binding.kind == "eye" else None
+        if not eye:
+            raise AssetError(f"an eye attachment needs a pupil key point bound to an eye prim, "
+                             f"{key_point or 'none'} is not", file=file, prim=mesh_path, attribute="keyPoint",
+                             hint="author --eyes LEFT,RIGHT binds the pupils")
+        eye_prim = stage.GetPrimAtPath(eye)
+        if not eye_prim or not eye_prim.IsA(UsdGeom.Xformable):
+            raise AssetError("the eye prim is not Xformable", file=file, prim=eye, attribute="xformOpOrder")
+        if not (mesh_path == eye or mesh_path.startswith(eye + "/")):
+            raise AssetError(f"an eye-mode mesh must be the eye prim {eye} or lie under it (so the gaze "
+                             "turns it)", file=file, prim=mesh_path, attribute="mesh")
+        return Attachment(mesh_path, mode, key_point)
+    usdio.read_mesh(stage, mesh_path, topology=False)  # a Mesh with finite points, or a clear error
+    if mode != "surface":
+        return Attachment(mesh_path, mode)
+    skin = skin or usdio.read_mesh(stage, rig.mesh)
+    mesh, pts = skin_space_points(stage, rig, mesh_path, cache=cache)
+    try:
+        binding = attach.bind_surface(skin.points, skin.triangles, pts, mesh.triangles,
+                                      root_distance=attach.ROOT_DISTANCE * face_size,
+                                      max_distance=attach.MAX_DISTANCE * face_size)
+    except ValueError as exc:
+        raise AssetError(f"no skin surface near it: {exc}", file=file, prim=mesh_path, attribute="points",
+                         hint="attach it as rigid or static, or move it onto the skin") from None
+    return Attachment(mesh_path, mode, binding=binding)
+
+
+def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=None) -> np.ndarray:
+    """(m, 3) offsets of a surface-attached mesh, in its own local space, for skin offsets
+    ``skin_offsets`` (n, 3, skin-local)."""
+    tris = attach.needed_skin_triangles(att.binding, skin.triangles)
+    moved = attach.surface_offsets(att.binding, skin.points, tris, skin_offsets)
+    m = to_skin(stage, rig.mesh, att.mesh, cache)
+    return moved @ np.linalg.inv(m[:3, :3])
