@@ -74,11 +74,13 @@ def closest_triangles(points, triangles, query, *, candidates: int = 16):
         raise ValueError("the skin has no triangles")
     corners = pts[tris]
     centroids = corners.mean(axis=1)
-    radius = float(np.linalg.norm(corners - centroids[:, None], axis=2).max())
-    tree = cKDTree(centroids)
-    k = min(candidates, len(tris))
-    _, cand = tree.query(q, k=k)
-    cand = np.asarray(cand).reshape(len(q), k)
+    radii = np.linalg.norm(corners - centroids[:, None], axis=2).max(axis=1)
+    # the few largest triangles (the back of a head) are always projected on; the others are
+    # searched near each point, within (best distance + their largest radius)
+    small = radii <= np.quantile(radii, 0.99)
+    large = np.nonzero(~small)[0]
+    small_ids = np.nonzero(small)[0]
+    radius = float(radii[small].max()) if len(small_ids) else 0.0
 
     def project(rows, cands):
         flat = cands.reshape(-1)
@@ -89,15 +91,27 @@ def closest_triangles(points, triangles, query, *, candidates: int = 16):
         pick = np.arange(len(rows)) * cands.shape[1] + best
         return flat[pick], bary[pick], foot[pick], dist[np.arange(len(rows)), best]
 
-    tri, bary, foot, dist = project(np.arange(len(q)), cand)
-    if k < len(tris):  # the k-th centroid may be nearer than a closer triangle's centroid
+    rows_all = np.arange(len(q))
+    tree = cKDTree(centroids[small_ids]) if len(small_ids) else None
+    k = min(candidates, len(small_ids))
+    if k:
+        cand = small_ids[np.asarray(tree.query(q, k=k)[1]).reshape(len(q), k)]
+        tri, bary, foot, dist = project(rows_all, cand)
+    else:
+        tri, bary, foot, dist = (np.zeros(len(q), np.int64), np.zeros((len(q), 3)), np.zeros((len(q), 3)),
+                                 np.full(len(q), np.inf))
+    if len(large):
+        t, b, f, d = project(rows_all, np.broadcast_to(large, (len(q), len(large))).copy())
+        better = d < dist
+        tri[better], bary[better], foot[better], dist[better] = t[better], b[better], f[better], d[better]
+    if 0 < k < len(small_ids):  # the k-th centroid may be nearer than a closer triangle's centroid
         far = np.linalg.norm(centroids[cand[:, -1]] - q, axis=1)
         unsure = np.nonzero(far < dist + radius)[0]
         if len(unsure):
             balls = tree.query_ball_point(q[unsure], dist[unsure] + radius + 1e-12)
             sizes = np.array([len(b) for b in balls])
             rows = np.repeat(np.arange(len(unsure)), sizes)
-            flat = np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])
+            flat = small_ids[np.concatenate([np.asarray(b, dtype=np.int64) for b in balls])]
             f, b = closest_on_triangles(q[unsure][rows], corners[flat, 0], corners[flat, 1], corners[flat, 2])
             d = np.linalg.norm(f - q[unsure][rows], axis=1)
             order = np.lexsort((d, rows))  # by row, nearest first
