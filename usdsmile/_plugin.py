@@ -6,7 +6,7 @@ import os
 from pathlib import Path
 
 PLUGIN_NAME = "usdSmile"
-SCHEMA_TYPES = ("SmileRig", "SmileKeyPoint", "SmileSetAPI")
+SCHEMA_TYPES = ("SmileRig", "SmileKeyPoint", "SmileSetAPI", "SmileAttachment")
 
 
 def schema_path() -> Path:

@@ -20,6 +20,7 @@ from .edit import editing, same_file
 from .errors import AssetError, UsageError
 from .measure import now_iso
 from .model import FaceRig, Provenance, SmileSet
+from .usd.attachments import AttachedShapes
 
 
 @dataclass
@@ -29,6 +30,7 @@ class TransferResult:
     written: str | None
     sets: list[SmileSet] = field(default_factory=list)
     shapes: dict[str, int] = field(default_factory=dict)  # smile -> moving points
+    attached: dict[str, dict[str, int]] = field(default_factory=dict)  # smile -> attached mesh -> moving
     diff: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
@@ -37,7 +39,8 @@ class TransferResult:
             "smiles": [{"name": s.name, "mode": s.mode, "keypoints": len(s.labels),
                         "rotation": [float(x) for x in s.rotation],
                         "paper_fallbacks": list(s.paper_fallbacks),
-                        "moving_points": self.shapes.get(s.name)} for s in self.sets],
+                        "moving_points": self.shapes.get(s.name),
+                        "attached_moving_points": self.attached.get(s.name, {})} for s in self.sets],
         }
 
 
@@ -84,6 +87,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         if mesh:
             face_basis, _ = shapes.asset_basis(edit.stage, dst, cache_dir=cache_dir)
             size = shapes.face_size(dst)
+            attached = AttachedShapes(edit.stage, dst)
         for name in names:
             moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
             usdio.write_smile_set(rig_prim, moved)
@@ -91,6 +95,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             if mesh:
                 offsets = shapes.mesh_offsets(dst, moved, face_basis)
                 _, result.shapes[name] = skelio.write_blend_shape(edit.stage, dst.mesh, name, offsets, size)
+                result.attached[name] = attached.write(name, offsets, size)
         if dry_run:
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)

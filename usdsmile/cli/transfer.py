@@ -40,6 +40,8 @@ def run(args) -> int:
     for s in result.sets:
         moving = result.shapes.get(s.name)
         shape = f", mesh shape {moving} moving points" if moving is not None else ""
+        if result.attached.get(s.name):
+            shape += f", shapes on {len(result.attached[s.name])} attached meshes"
         print(f"{verb} {args.output or args.dst}: smile {s.name} from {args.src} ({s.mode}, "
               f"{len(s.labels)} key points{shape})")
     return 0

@@ -147,3 +147,39 @@ def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=No
     moved = attach.surface_offsets(att.binding, skin.points, tris, skin_offsets)
     m = to_skin(stage, rig.mesh, att.mesh, cache)
     return moved @ np.linalg.inv(m[:3, :3])
+
+
+class AttachedShapes:
+    """The smile offsets of a rig's surface-attached meshes, from the skin's (one read of the
+    attachments and the skin for every smile)."""
+
+    def __init__(self, stage, rig):
+        self.stage, self.rig = stage, rig
+        self.attachments = read_attachments(stage, rig)
+        self.surface = [a for a in self.attachments if a.moves_with_skin]
+        self.skin = usdio.read_mesh(stage, rig.mesh) if self.surface else None
+        self._cache = _xform_cache()
+        file = rig.file or usdio.stage_file(stage)
+        for att in self.surface:
+            n = len(usdio.read_mesh(stage, att.mesh, topology=False).points)
+            b = att.binding
+            if len(b) != n:
+                raise AssetError(f"the binding has {len(b)} points for the mesh's {n}: re-author the rig",
+                                 file=file, prim=att.path, attribute="skinVertices")
+            if len(b) and (b.vertices.min() < 0 or b.vertices.max() >= len(self.skin.points)):
+                raise AssetError(f"skinVertices reach past the skin's {len(self.skin.points)} points",
+                                 file=file, prim=att.path, attribute="skinVertices")
+
+    def offsets(self, skin_offsets) -> dict[str, np.ndarray]:
+        """mesh path -> (m, 3) offsets in that mesh's local space."""
+        return {a.mesh: surface_offsets(self.stage, self.rig, a, self.skin, skin_offsets, cache=self._cache)
+                for a in self.surface}
+
+    def write(self, smile: str, skin_offsets, face_size: float) -> dict[str, int]:
+        """Write ``<mesh>/Smile_<smile>`` on every surface-attached mesh; mesh -> moving points."""
+        from .. import skelio
+
+        out = {}
+        for mesh, off in self.offsets(skin_offsets).items():
+            out[mesh] = skelio.write_blend_shape(self.stage, mesh, smile, off, face_size)[1]
+        return out
