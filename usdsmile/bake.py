@@ -43,6 +43,8 @@ from . import rotation as euler
 from .edit import editing, same_file
 from .errors import AssetError, UsageError
 from .model import ORIGIN, FaceRig
+from .usd.attachments import bake_points as bake_attached_points
+from .usd.attachments import bake_skel as bake_attached_skel
 
 MODES = ("skel", "points", "keypoints")
 DEFAULT_FPS = 24.0
@@ -383,6 +385,7 @@ def _write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resu
     skelio.write_animation(stage, anim_path, [skelio.HEAD_JOINT], list(tl.smiles), tl.frames,
                            tl.weights, quats, [pivot_skel], [(1.0, 1.0, 1.0)])
     skelio.bind_rigidly(stage, mesh.path, skel_path, geom_bind)
+    bake_attached_skel(stage, rig, list(tl.smiles), offsets, size, skel_path, root, result)
     skelio.set_animation_source(stage, skel_path, anim_path)
     result.prims.update(skel_root=root_path, skeleton=skel_path, animation=anim_path, mesh=mesh.path,
                         **{f"blend_shape:{n}": skelio.shape_path(mesh.path, n) for n in tl.smiles})
@@ -406,6 +409,7 @@ def _write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, re
     prim = geom.GetPrim()
     _set_order(prim, [], _head_ops(prim, pivot_mesh, _quats_wxyz(head_mesh), tl.frames))
     result.prims.update(mesh=mesh.path, head=mesh.path)
+    bake_attached_points(stage, rig, tl, offsets, head_mesh, pivot_mesh, result)
 
 
 def _op(prim, kind: str, suffix: str, inverse: bool = False):

@@ -183,3 +183,60 @@ class AttachedShapes:
         for mesh, off in self.offsets(skin_offsets).items():
             out[mesh] = skelio.write_blend_shape(self.stage, mesh, smile, off, face_size)[1]
         return out
+
+
+# ---------------------------------------------------------------- bake
+
+
+def bake_skel(stage, rig, smiles, skin_offsets: dict, face_size: float, skel_path: str, root_prim,
+              result) -> None:
+    """UsdSkel bake of the attached meshes: a BlendShape per smile on each surface-attached
+    mesh, and every mesh that moves with the head (surface, rigid, jaw) bound rigidly to the
+    head joint; eyes turn through their eye prims' xform ops, static meshes are left alone."""
+    from .. import skelio
+
+    shapes = AttachedShapes(stage, rig)
+    offsets = {name: shapes.offsets(skin_offsets[name]) for name in smiles} if shapes.surface else {}
+    cache = _xform_cache()
+    root_l2w = np.array(cache.GetLocalToWorldTransform(root_prim), dtype=np.float64)
+    for att in shapes.attachments:
+        if att.mode in ("eye", "static"):
+            continue
+        if att.moves_with_skin:
+            for name in smiles:
+                skelio.write_blend_shape(stage, att.mesh, name, offsets[name][att.mesh], face_size)
+        l2w = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(att.mesh)), dtype=np.float64)
+        skelio.bind_rigidly(stage, att.mesh, skel_path, l2w @ np.linalg.inv(root_l2w))
+        result.prims[f"attached:{att.mesh}"] = att.mode
+
+
+def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, result) -> None:
+    """Point-sample bake of the attached meshes: time-sampled points on surface-attached ones,
+    the head rotation (about the pivot) on every one that moves with the head."""
+    from pxr import Gf, UsdGeom, Vt
+
+    from .. import bake
+
+    shapes = AttachedShapes(stage, rig)
+    offsets = {name: shapes.offsets(skin_offsets[name]) for name in tl.smiles} if shapes.surface else {}
+    cache = _xform_cache()
+    for att in shapes.attachments:
+        if att.mode in ("eye", "static"):
+            continue
+        geom = UsdGeom.Mesh(stage.GetPrimAtPath(att.mesh))
+        if att.moves_with_skin:
+            base = usdio.read_mesh(stage, att.mesh, topology=False).points.astype(np.float32)
+            dense = np.stack([offsets[n][att.mesh] for n in tl.smiles]).astype(np.float32)
+            points_attr, extent_attr = geom.GetPointsAttr(), geom.CreateExtentAttr()
+            for i, frame in enumerate(tl.frames):
+                w = tl.weights[i].astype(np.float32)
+                pts = base + np.tensordot(w, dense, axes=1) if np.any(w) else base
+                points_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)), float(frame))
+                lo, hi = pts.min(axis=0), pts.max(axis=0)
+                extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
+        into = np.linalg.inv(to_skin(stage, rig.mesh, att.mesh, cache))  # skin-local -> this mesh's
+        head = bake._rotation_into(into, head_mesh, what="attached mesh", prim=att.mesh)
+        prim = geom.GetPrim()
+        bake._set_order(prim, [], bake._head_ops(prim, bake._point_into(into, pivot_mesh)[:3],
+                                                 bake._quats_wxyz(head), tl.frames))
+        result.prims[f"attached:{att.mesh}"] = att.mode
