@@ -100,7 +100,7 @@ def test_rule_names_are_the_documented_stable_ids():
         "origin-present", "keypoints-finite", "origin-at-eye-corners", "face-frame", "mirror-symmetry",
         "binding-indices", "binding-drift", "mesh-finite", "smile-type-known", "smile-complete", "smile-finite",
         "paper-denominators", "smile-magnitude", "smile-rotation", "smile-provenance", "smile-consistent",
-        "stage-metadata", "default-prim", "bake-consistent"]
+        "stage-metadata", "default-prim", "bake-consistent", "attachment-valid", "attachment-follows"]
     for r in validation.RULES:
         assert r.severity in validation.SEVERITIES and r.category in validation.CATEGORIES
         assert r.description and "\n" not in r.description
@@ -118,7 +118,7 @@ def test_rules_select_by_name_category_and_exclusion():
     names = lambda spec: [r.name for r in validation.select_rules(spec)]  # noqa: E731
     assert names(["binding-drift"]) == ["readable", "binding-drift"]
     assert set(names(["stage"])) == {"readable", "stage-metadata", "default-prim", "bake-consistent"}
-    assert "mirror-symmetry" not in names(["-mirror-symmetry"]) and len(names(["-mirror-symmetry"])) == 24
+    assert "mirror-symmetry" not in names(["-mirror-symmetry"]) and len(names(["-mirror-symmetry"])) == 26
     assert names(["-readable"])[0] == "readable"
     with pytest.raises(ValueError, match="did you mean binding-drift"):
         validation.select_rules(["binding-drfit"])

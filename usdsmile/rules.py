@@ -784,6 +784,8 @@ class BakeConsistent(SetRule):
                                    hint="re-bake the set (usdsmile bake)")
 
 
+from .validate.attached import AttachmentFollows, AttachmentValid  # noqa: E402 - they subclass RigRule
+
 #: Every rule, in report order. Names are an interface: never rename one.
 RULES: tuple[type[Rule], ...] = (
     Readable, Composition,
@@ -792,6 +794,7 @@ RULES: tuple[type[Rule], ...] = (
     SmileTypeKnown, SmileComplete, SmileFinite, PaperDenominators, SmileMagnitude, SmileRotation,
     SmileProvenance, SmileConsistent,
     StageMetadata, DefaultPrim, BakeConsistent,
+    AttachmentValid, AttachmentFollows,
 )
 RULES_BY_NAME: dict[str, type[Rule]] = {r.name: r for r in RULES}
 

@@ -431,6 +431,50 @@ def d_missing_reference(a: Asset):
     return "a reference to a layer that does not exist"
 
 
+def _card(a: Asset, mode: str, *, bind: bool):
+    """A lash card: the skin triangles around LE, lifted off the lid by 0.01 ES, as its own mesh
+    with a SmileAttachment of ``mode`` (bound to the skin when ``bind``)."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    from usdsmile.mesh import attach
+    from usdsmile.meshops import triangulate
+    from usdsmile.usd import attachments
+
+    tris = triangulate(a.counts, a.indices)[0]
+    le = a.rig.keypoints["LE"].binding.vertex_indices[0]
+    ring = tris[(tris == le).any(axis=1)]
+    used, local = np.unique(ring, return_inverse=True)
+    skin = a.points.astype(np.float32).astype(np.float64)
+    normals = attach.vertex_normals(skin, tris)
+    pts = (skin[used] + 0.01 * _es(a) * normals[used]).astype(np.float32)
+    card = UsdGeom.Mesh.Define(a.stage, "/Face/Card")
+    card.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+    card.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(ring)))
+    card.CreateFaceVertexIndicesAttr(Vt.IntArray(list(map(int, local.ravel()))))
+    binding = None
+    if bind:
+        binding = attach.bind_surface(skin, tris, pts.astype(np.float64), local.reshape(-1, 3),
+                                      root_distance=0.02 * _es(a), max_distance=0.1 * _es(a))
+    att = attach.Attachment("/Face/Card", "surface" if bind else "static", binding=binding)
+    prim = attachments.write_attachment(a.stage, a.rig_path, "Card", att)
+    prim.GetAttribute("mode").Set(mode)
+    return card
+
+
+def d_attachment_mode(a: Asset):
+    _card(a, "glued", bind=False)
+    return "a lash card's SmileAttachment has the unknown mode 'glued'"
+
+
+def d_attachment_left_behind(a: Asset):
+    from pxr import Vt
+
+    card = _card(a, "surface", bind=True)
+    pts = np.asarray(card.GetPointsAttr().Get()) + np.float32(0.05 * _es(a))
+    card.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)))
+    return "a surface-attached lash card was moved 0.05 ES off the lid after it was bound"
+
+
 #: file -> (seeding function, rules validate must report, extra Asset options)
 DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_rig.usda": (d_no_rig, ["rig-present"], {}),
@@ -459,6 +503,8 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_default_prim.usda": (d_no_default_prim, ["default-prim"], {}),
     "bake_mismatch.usda": (d_bake_mismatch, ["bake-consistent"], {}),
     "missing_reference.usda": (d_missing_reference, ["composition"], {}),
+    "attachment_unknown_mode.usda": (d_attachment_mode, ["attachment-valid"], {}),
+    "attachment_left_behind.usda": (d_attachment_left_behind, ["attachment-follows"], {}),
 }
 
 #: bad input that is not an asset at all, written as text

@@ -1,0 +1,186 @@
+"""Validation rules for a rig's attached meshes (SmileAttachment prims).
+
+* ``attachment-valid``: each attachment names an existing Mesh other than the skin, has a
+  known mode; an eye attachment's pupil is bound to an Xformable eye prim that is the mesh or
+  above it; a surface binding has one entry per point, indexes the skin and its barycentric
+  weights sum to 1.
+* ``attachment-follows``: a surface-attached mesh sits where its binding puts it on the
+  neutral skin, and for every smile the skin has a BlendShape of, the mesh has one that
+  follows the skin (within 5 % of the skin's local motion).
+"""
+
+from __future__ import annotations
+
+from typing import Iterator
+
+import numpy as np
+
+from ..assetview import Asset, RigView, _f
+from ..mesh import attach
+from ..rules import RigRule
+
+ATTACHMENT_TYPE = "SmileAttachment"
+#: an attached point may be this fraction of its bound skin point's motion off it.
+FOLLOW = 0.05
+
+
+def _attachments(asset: Asset, rig: RigView) -> list:
+    return [c for c in rig.prim.GetChildren() if c.GetTypeName() == ATTACHMENT_TYPE]
+
+
+def _mesh_target(prim) -> str | None:
+    rel = prim.GetRelationship("mesh")
+    targets = rel.GetTargets() if rel else []
+    return str(targets[0]) if targets else None
+
+
+def _surface_arrays(prim):
+    get = lambda n: prim.GetAttribute(n).Get() if prim.GetAttribute(n) else None  # noqa: E731
+    v, b, o = get("skinVertices"), get("barycentric"), get("offsets")
+    return tuple(np.asarray(x if x is not None else [], dtype=t).reshape(-1, 3)
+                 for x, t in ((v, np.int64), (b, np.float64), (o, np.float64)))
+
+
+class AttachmentValid(RigRule):
+    name = "attachment-valid"
+    category = "schema"
+    description = ("every SmileAttachment names an existing Mesh (not the skin) and a known mode; eyes turn "
+                   "through an Xformable eye prim; surface bindings fit the mesh and the skin")
+
+    def check_rig(self, asset: Asset, rig: RigView) -> Iterator:
+        from pxr import UsdGeom
+
+        for prim in _attachments(asset, rig):
+            path = str(prim.GetPath())
+            mode = prim.GetAttribute("mode").Get() if prim.GetAttribute("mode") else None
+            mode = "static" if mode is None else str(mode)
+            if mode not in attach.MODES:
+                yield self.finding(asset, f"unknown attachment mode {mode!r} (known: {', '.join(attach.MODES)})",
+                                   prim=path, attribute="mode")
+                continue
+            mesh_path = _mesh_target(prim)
+            mesh = asset.stage.GetPrimAtPath(mesh_path) if mesh_path else None
+            if not mesh_path:
+                yield self.finding(asset, "the attachment names no mesh", prim=path, attribute="mesh")
+                continue
+            if not mesh or not mesh.IsA(UsdGeom.Mesh):
+                what = "does not exist" if not mesh else f"is a {mesh.GetTypeName() or 'typeless prim'}, not a Mesh"
+                yield self.finding(asset, f"the attached mesh {mesh_path} {what}", prim=path, attribute="mesh")
+                continue
+            if mesh_path == rig.mesh_path:
+                yield self.finding(asset, "attaches the rig's own skin mesh to itself", prim=path, attribute="mesh")
+                continue
+            if mode == "eye":
+                yield from self._eye(asset, rig, prim, path, mesh_path)
+            elif mode == "surface":
+                yield from self._surface(asset, rig, prim, path, mesh)
+
+    def _eye(self, asset, rig, prim, path, mesh_path):
+        from pxr import UsdGeom
+
+        label = prim.GetAttribute("keyPoint").Get() if prim.GetAttribute("keyPoint") else ""
+        kp = rig.keypoints.get(str(label or ""))
+        if kp is None or kp.binding.kind != "eye" or not kp.binding.eye:
+            yield self.finding(asset, f"an eye attachment needs a pupil key point bound to an eye prim; "
+                                      f"{label or 'none'} is not", prim=path, attribute="keyPoint",
+                               hint="usdsmile author --eyes LEFT,RIGHT")
+            return
+        eye = kp.binding.eye
+        eye_prim = asset.stage.GetPrimAtPath(eye)
+        if not eye_prim or not eye_prim.IsA(UsdGeom.Xformable):
+            yield self.finding(asset, f"{label}'s eye prim {eye} is not Xformable: nothing can turn it",
+                               prim=rig.kp_path(label), attribute="eye")
+        elif not (mesh_path == eye or mesh_path.startswith(eye + "/")):
+            yield self.finding(asset, f"the eye mesh {mesh_path} is not {label}'s eye prim {eye} nor under it: "
+                                      "the gaze does not turn it", prim=path, attribute="mesh")
+
+    def _surface(self, asset, rig, prim, path, mesh):
+        pts = mesh.GetAttribute("points").Get()
+        n = 0 if pts is None else len(pts)
+        verts, bary, offs = _surface_arrays(prim)
+        if not (len(verts) == len(bary) == len(offs) == n):
+            yield self.finding(asset, f"the surface binding has {len(verts)} skinVertices, {len(bary)} barycentric "
+                                      f"and {len(offs)} offsets for the mesh's {n} points", prim=path,
+                               attribute="skinVertices", hint="re-author the rig (usdsmile author)")
+            return
+        skin_n = len(rig.mesh.points) if rig.mesh.points is not None else None
+        if n and skin_n is not None and (verts.min() < 0 or verts.max() >= skin_n):
+            yield self.finding(asset, f"skinVertices reach {int(verts.max())}, past the skin's {skin_n} points",
+                               prim=path, attribute="skinVertices")
+        elif n and np.abs(bary.sum(axis=1) - 1).max() > 1e-6:
+            yield self.finding(asset, "barycentric weights do not sum to 1", prim=path, attribute="barycentric")
+
+
+class AttachmentFollows(RigRule):
+    name = "attachment-follows"
+    category = "geometry"
+    description = ("a surface-attached mesh sits where its binding puts it on the skin, and every smile shape "
+                   "of the skin has a shape on it that follows the skin")
+
+    def check_rig(self, asset: Asset, rig: RigView) -> Iterator:
+        from .. import skelio
+        from ..meshops import triangulate
+        from ..usd.attachments import to_skin
+
+        prims = [p for p in _attachments(asset, rig)
+                 if (p.GetAttribute("mode").Get() if p.GetAttribute("mode") else None) == "surface"]
+        skin = rig.mesh
+        if not prims or skin.points is None or not rig.frame_ok:
+            return
+        try:
+            tris = triangulate(skin.counts, skin.indices)[0]
+        except Exception:  # noqa: BLE001 - mesh-finite reports a broken skin
+            return
+        size, tol = rig.size, asset.tol.binding
+        normals = attach.vertex_normals(skin.points, tris)
+        shapes = {}
+        for s in rig.sets:
+            try:
+                shape = skelio.read_blend_shape(asset.stage, rig.mesh_path, s.name, len(skin.points))
+            except Exception:  # noqa: BLE001 - a malformed skin shape is bake-consistent's to report
+                shape = None
+            if shape is not None:
+                shapes[s.name] = shape
+        for prim in prims:
+            path, mesh_path = str(prim.GetPath()), _mesh_target(prim)
+            mesh = asset.stage.GetPrimAtPath(mesh_path) if mesh_path else None
+            pts = mesh.GetAttribute("points").Get() if mesh else None
+            verts, bary, offs = _surface_arrays(prim)
+            if pts is None or len(pts) != len(verts) or (len(verts) and verts.max() >= len(skin.points)):
+                continue  # attachment-valid reports it
+            m = to_skin(asset.stage, rig.mesh_path, mesh_path)
+            local = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+            rest = local @ m[:3, :3] + m[3, :3]
+            binding = attach.SurfaceBinding(verts, bary, offs, np.zeros(len(verts)))
+            put = attach.evaluate_surface(binding, skin.points, tris, normals)
+            dist = np.linalg.norm(put - rest, axis=1)
+            if len(dist) and dist.max() > tol * size:
+                i = int(dist.argmax())
+                yield self.finding(asset, f"{mesh_path} does not follow its surface: point {i} is {_f(dist[i] / size)} "
+                                          f"ES from where its binding puts it on the skin (tolerance {tol:g} ES); the "
+                                          "mesh or the skin moved after the rig was authored", prim=path,
+                                   attribute="offsets", hint="re-author the rig (usdsmile author)")
+                continue
+            for name, skin_off in shapes.items():
+                try:
+                    shape = skelio.read_blend_shape(asset.stage, mesh_path, name, len(local))
+                except Exception as exc:  # noqa: BLE001 - reported as a finding
+                    yield self.finding(asset, f"{mesh_path}'s shape for smile {name} is malformed: {exc}",
+                                       prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}", attribute="offsets")
+                    continue
+                if shape is None:
+                    yield self.finding(asset, f"{mesh_path} has no BlendShape for smile {name}: it stays behind "
+                                              "while the skin smiles", prim=mesh_path, attribute="skel:blendShapes",
+                                       hint="transfer the smile again (usdsmile transfer)")
+                    continue
+                want = attach.evaluate_surface(binding, skin.points + skin_off, tris) - rest
+                got = shape @ m[:3, :3]
+                foot = np.linalg.norm(np.einsum("mk,mkc->mc", bary, skin_off[verts]), axis=1)
+                err = np.linalg.norm(got - want, axis=1)
+                bad = err > FOLLOW * foot + asset.tol.consistency * size
+                if bad.any():
+                    i = int(np.argmax(np.where(bad, err, -1)))
+                    yield self.finding(asset, f"{mesh_path}'s shape for smile {name} does not follow the skin: "
+                                              f"point {i} is {_f(err[i] / size)} ES off (the skin there moves "
+                                              f"{_f(foot[i] / size)} ES)", prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}",
+                                       attribute="offsets", hint="transfer the smile again (usdsmile transfer)")
