@@ -125,13 +125,13 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     (the same face smiling) a ``duchenne`` set measured from the two poses."""
     from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
-    from usdsmile import author, shapes, usdio
-    from usdsmile.atomic import export_layer
-    from usdsmile.frame import to_face
-    from usdsmile.keypoints_io import KeyPointTable
-    from usdsmile.mesh import attach
-    from usdsmile.model import Binding, KeyPoint
-    from usdsmile.usd import attachments
+    from usdsmile import author
+    from usdsmile.core.atomic import export_layer
+    from usdsmile.core.frame import to_face
+    from usdsmile.core.keypoints_io import KeyPointTable
+    from usdsmile.core.model import Binding, KeyPoint
+    from usdsmile.mesh import attach, shapes
+    from usdsmile.usd import attachments, usdio
 
     path = Path(path)
     stage = Usd.Stage.CreateInMemory()
@@ -209,10 +209,10 @@ def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: s
     usdsmile's measure path (the key points' own bindings on both meshes)."""
     from pxr import Sdf, Usd, UsdGeom, Vt
 
-    from usdsmile import usdio
-    from usdsmile.edit import editing
+    from usdsmile.core.model import Provenance
     from usdsmile.measure import fit_to, load_poses, measure_set
-    from usdsmile.model import Provenance
+    from usdsmile.usd import usdio
+    from usdsmile.usd.edit import editing
 
     with tempfile.TemporaryDirectory() as tmp:
         smiling = Path(tmp) / "smiling.usda"

@@ -13,10 +13,9 @@ import numpy as np
 import pytest
 from ictfaces import build_ict, ict_data, ict_face, ict_points, part_range, skin_range
 
-from usdsmile import shapes, usdio
-from usdsmile.frame import to_face
-from usdsmile.mesh import attach
-from usdsmile.usd import attachments
+from usdsmile.core.frame import to_face
+from usdsmile.mesh import attach, shapes
+from usdsmile.usd import attachments, usdio
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "ict_face.usda"
@@ -166,7 +165,7 @@ def test_a_lash_on_a_turning_card_turns_with_it():
 
 
 def test_closest_triangles_is_exact_against_brute_force():
-    from usdsmile.surface import closest_on_triangles
+    from usdsmile.mesh.surface import closest_on_triangles
 
     rng = np.random.default_rng(7)
     pts = rng.normal(size=(300, 3))

@@ -15,11 +15,12 @@ import pytest
 from ictfaces import ict_face
 
 from usdsmile import bake as bk
-from usdsmile import frame as face_frame
-from usdsmile import rotation, shapes, skelio, usdio
-from usdsmile.mesh import attach
+from usdsmile.core import frame as face_frame
+from usdsmile.core import rotation
+from usdsmile.mesh import attach, shapes
 from usdsmile.transfer import transfer
-from usdsmile.usd import attachments
+from usdsmile.usd import attachments, usdio
+from usdsmile.usd import skel as skelio
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "samples"

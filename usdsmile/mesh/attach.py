@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..surface import closest_on_triangles
+from usdsmile.mesh.surface import closest_on_triangles
 
 MODES = ("surface", "eye", "rigid", "jaw", "static")
 #: modes whose points the smile's deformation moves (and that get a BlendShape).

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import usdio
-from ..errors import AssetError
-from ..mesh import attach
-from ..mesh.attach import MODES, Attachment, SurfaceBinding
+from usdsmile.core.errors import AssetError
+from usdsmile.mesh import attach
+from usdsmile.mesh.attach import MODES, Attachment, SurfaceBinding
+from usdsmile.usd import usdio
 
 ATTACHMENT_TYPE = "SmileAttachment"
 
@@ -177,7 +177,7 @@ class AttachedShapes:
 
     def write(self, smile: str, skin_offsets, face_size: float) -> dict[str, int]:
         """Write ``<mesh>/Smile_<smile>`` on every surface-attached mesh; mesh -> moving points."""
-        from .. import skelio
+        from usdsmile.usd import skel as skelio
 
         out = {}
         for mesh, off in self.offsets(skin_offsets).items():
@@ -193,7 +193,7 @@ def bake_skel(stage, rig, smiles, skin_offsets: dict, face_size: float, skel_pat
     """UsdSkel bake of the attached meshes: a BlendShape per smile on each surface-attached
     mesh, and every mesh that moves with the head (surface, rigid, jaw) bound rigidly to the
     head joint; eyes turn through their eye prims' xform ops, static meshes are left alone."""
-    from .. import skelio
+    from usdsmile.usd import skel as skelio
 
     shapes = AttachedShapes(stage, rig)
     offsets = {name: shapes.offsets(skin_offsets[name]) for name in smiles} if shapes.surface else {}
@@ -215,7 +215,7 @@ def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, resul
     the head rotation (about the pivot) on every one that moves with the head."""
     from pxr import Gf, UsdGeom, Vt
 
-    from .. import bake
+    from usdsmile.usd import animate as bake
 
     shapes = AttachedShapes(stage, rig)
     offsets = {name: shapes.offsets(skin_offsets[name]) for name in tl.smiles} if shapes.surface else {}

@@ -1,0 +1,236 @@
+"""Pictures of a smile: the scene data that ``usdsmile inspect`` draws.
+
+What to draw (pure numpy + USD reading, no VTK): :func:`load_face` reads an asset into a
+:class:`Face`; :func:`neutral_panel`, :func:`smiling_panel`, :func:`mesh_panel` turn it into
+:class:`Panel` s, one per viewport. Drawing them is :mod:`usdsmile.preview.drawing`; the
+inspect command is :mod:`usdsmile.preview.command`.
+
+Every face is drawn in its own face frame (:mod:`usdsmile.core.frame`) scaled by its
+face size ES (:func:`usdsmile.mesh.shapes.face_size`, the eye separation): O at the
+origin, +X the subject's left, +Y up, +Z out of the face, one unit = ES. A Y-up
+centimetre hero and a Z-up metre villain placed anywhere therefore look the same,
+and ``front`` always looks down -Z of the face frame at the face.
+
+The smiling mesh is neutral + :func:`usdsmile.mesh.shapes.mesh_offsets` (the shared
+deformation; nothing is re-implemented here), then turned about O by the set's
+head rotation (:func:`usdsmile.core.rotation.pose`); ``pose=False`` draws it unturned.
+Its colours are |offset| of the deformation alone (the rigid head turn is not a
+displacement of the face), in the stage's units, or in ES when comparing faces.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from usdsmile.core import rotation
+from usdsmile.core.frame import to_face
+from usdsmile.core.model import ORIGIN, FaceRig
+from usdsmile.mesh import shapes
+from usdsmile.usd import usdio
+
+VIEWS = ("front", "side", "three-quarter")
+
+
+def unit_name(meters_per_unit: float) -> str:
+    """``0.01`` -> ``"cm"``; an unusual unit -> ``"units (0.3048 m)"``."""
+    for mpu, name in ((1.0, "m"), (0.01, "cm"), (0.001, "mm"), (0.1, "dm"), (0.0254, "in"),
+                      (0.3048, "ft"), (1000.0, "km")):
+        if math.isclose(meters_per_unit, mpu, rel_tol=1e-6):
+            return name
+    return f"units ({meters_per_unit:g} m)"
+
+
+# ------------------------------------------------------------------ what to draw
+
+
+@dataclass
+class Face:
+    """A face asset read for drawing. Geometry is mesh-local; ``rig`` is None if it has none."""
+
+    file: str
+    mesh: usdio.MeshData
+    rig: FaceRig | None
+    frame: np.ndarray  # (4, 4) face -> mesh local (the rig's, or guessed from upAxis)
+    units: str
+    eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre mesh-local, radius)
+    _basis: object = None
+
+    @property
+    def name(self) -> str:
+        return Path(self.file).name
+
+    @property
+    def smiles(self) -> Mapping:
+        return self.rig.smiles if self.rig is not None else {}
+
+    @property
+    def size(self) -> float:
+        """ES in mesh units (or, without a rig, a third of the mesh's width)."""
+        if self.rig is not None:
+            return shapes.face_size(self.rig)
+        extent = np.ptp(to_face(self.mesh.points, self.frame), axis=0)
+        return float(max(extent[0], extent[1]) / 3 or 1.0)
+
+    def basis(self):
+        if self._basis is None:
+            usdio.check_bindings(self.rig, self.mesh)
+            self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles)
+        return self._basis
+
+    def to_drawing(self, mesh_points) -> np.ndarray:
+        """Mesh-local points (n, 3) -> drawing space: face frame / ES."""
+        return to_face(mesh_points, self.frame) / self.size
+
+
+def _guessed_frame(stage, points: np.ndarray) -> np.ndarray:
+    """Without a rig: +Y up for Y-up stages; Z-up stages face -Y. O at the bounds' centre."""
+    from pxr import UsdGeom
+
+    frame = np.eye(4)
+    if UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.z:
+        frame[:3, :3] = [[1, 0, 0], [0, 0, 1], [0, -1, 0]]
+    frame[3, :3] = (points.min(axis=0) + points.max(axis=0)) / 2
+    return frame
+
+
+def _first_mesh(stage) -> str | None:
+    from pxr import Usd, UsdGeom
+
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
+        if prim.IsA(UsdGeom.Mesh):
+            return str(prim.GetPath())
+    return None
+
+
+def _eyes(stage, mesh_path: str) -> list[tuple[np.ndarray, float]]:
+    """Sphere prims (eyeballs) as (centre in the mesh's local space, radius)."""
+    from pxr import Usd, UsdGeom
+
+    t = Usd.TimeCode.Default()
+    mesh_prim = stage.GetPrimAtPath(mesh_path)
+    to_mesh = UsdGeom.Xformable(mesh_prim).ComputeLocalToWorldTransform(t).GetInverse()
+    out = []
+    for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
+        if not prim.IsA(UsdGeom.Sphere):
+            continue
+        m = UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(t) * to_mesh
+        centre = np.array(m.ExtractTranslation(), dtype=np.float64)
+        scale = float(np.linalg.norm(np.array(m.GetRow3(0))))
+        radius = float(UsdGeom.Sphere(prim).GetRadiusAttr().Get() or 1.0) * scale
+        out.append((centre, radius))
+    return out
+
+
+def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
+    """Read an asset for drawing. An asset without a SmileRig gives ``rig=None`` and
+    its first Mesh (see :attr:`Face.rig`); any other defect raises as usual."""
+    from pxr import UsdGeom
+
+    from usdsmile.core.errors import AssetError
+
+    stage = usdio.open_stage(path)
+    file = str(path)
+    rig = None
+    if rig_path or usdio.find_rigs(stage):
+        rig = usdio.read_rig(stage, rig_path).with_(file=file)
+        mesh = usdio.read_mesh(stage, rig.mesh)
+        frame = np.asarray(rig.frame, dtype=np.float64)
+    else:
+        mesh_path = _first_mesh(stage)
+        if mesh_path is None:
+            raise AssetError("no SmileRig and no Mesh prim: nothing to draw", file=file)
+        mesh = usdio.read_mesh(stage, mesh_path)
+        frame = _guessed_frame(stage, mesh.points)
+    units = unit_name(UsdGeom.GetStageMetersPerUnit(stage))
+    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path))
+
+
+@dataclass
+class Panel:
+    """One viewport's content, in drawing space (face frame / ES)."""
+
+    caption: str
+    points: np.ndarray  # (n, 3) mesh points
+    triangles: np.ndarray  # (t, 3)
+    scalars: np.ndarray | None = None  # (n,) colour-mapped values
+    scalar_title: str = ""
+    clim: tuple[float, float] | None = None
+    keypoints: dict[str, np.ndarray] = field(default_factory=dict)  # label -> (3,)
+    arrows: tuple[np.ndarray, np.ndarray] | None = None  # (starts (k, 3), ends (k, 3))
+    axes: np.ndarray | None = field(default_factory=lambda: np.eye(3))  # rows X, Y, Z; None: no axes
+    eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre, radius)
+
+
+def _eye_spheres(face: Face, turn: np.ndarray | None = None) -> list[tuple[np.ndarray, float]]:
+    out = []
+    for centre, radius in face.eyes:
+        c = face.to_drawing(centre[None])[0]
+        out.append((c if turn is None else c @ turn.T, radius / face.size))
+    return out
+
+
+def mesh_panel(face: Face) -> Panel:
+    """The mesh alone (an asset without a rig): no key points, no frame."""
+    return Panel(f"{face.name}: mesh only (no SmileRig)", face.to_drawing(face.mesh.points),
+                 face.mesh.triangles, axes=None, eyes=_eye_spheres(face))
+
+
+def neutral_panel(face: Face, *, caption: str | None = None) -> Panel:
+    rig = face.rig
+    kps = {l: rig.keypoints[l].neutral / face.size for l in rig.labels}
+    if ORIGIN in rig.keypoints:
+        kps[ORIGIN] = rig.keypoints[ORIGIN].neutral / face.size
+    return Panel(caption or "neutral", face.to_drawing(face.mesh.points), face.mesh.triangles,
+                 keypoints=kps, eyes=_eye_spheres(face))
+
+
+def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool = False,
+                  caption: str | None = None) -> Panel:
+    """The smiling mesh coloured by |offset|; key points, displacement arrows, turned axes.
+
+    ``normalise``: colours in ES (comparable between faces) instead of the stage's units.
+    """
+    rig = face.rig
+    s = rig.smiles[smile]
+    offsets = shapes.mesh_offsets(rig, s, face.basis())  # mesh-local
+    magnitude = np.linalg.norm(offsets, axis=1)
+    points = face.to_drawing(face.mesh.points + offsets)
+    target = shapes.smiling_positions(rig, s)
+    labels = [l for l in rig.labels if l in target]
+    start = np.array([rig.keypoints[l].neutral for l in labels]).reshape(-1, 3) / face.size
+    end = np.array([target[l] for l in labels]).reshape(-1, 3) / face.size
+    turn = rotation.matrix(s.rotation, s.rotation_order) if pose else np.eye(3)
+    points, start, end = points @ turn.T, start @ turn.T, end @ turn.T
+    kps = dict(zip(labels, end))
+    if ORIGIN in rig.keypoints:
+        kps[ORIGIN] = (rig.keypoints[ORIGIN].neutral / face.size) @ turn.T
+    if normalise:
+        scalars, title = magnitude / face.size, "displacement (ES)"
+    else:
+        scalars, title = magnitude, f"displacement ({face.units})"
+    moved = np.linalg.norm(end - start, axis=1) > 1e-9
+    if caption is None:
+        turned = ("head turn " + ", ".join(f"{a:g}" for a in s.rotation) + f" deg {s.rotation_order}"
+                  if pose and np.any(s.rotation) else "head unturned" if np.any(s.rotation) else "")
+        caption = "smiling" + (f" ({turned})" if turned else "")
+    return Panel(caption, points, face.mesh.triangles, scalars=scalars, scalar_title=title,
+                 clim=(0.0, float(magnitude.max() / (face.size if normalise else 1.0)) or 1.0),
+                 keypoints=kps, arrows=(start[moved], end[moved]), axes=turn.T.copy(),
+                 eyes=_eye_spheres(face, turn))
+
+
+def smile_title(face: Face, smile: str | None, sep: str = "\n") -> str:
+    """``hero.usda`` + ``sep`` + ``knowing (Knowing smile), fapu mode``."""
+    from usdsmile.core import catalogue
+
+    if smile is None:
+        return face.name
+    s = face.smiles[smile]
+    kind = catalogue.get(smile).name if catalogue.is_known(smile) else "custom set"
+    return f"{face.name}{sep}{smile} ({kind}), {s.mode} mode"

@@ -1,0 +1,140 @@
+"""Editing a face asset without losing anything.
+
+:func:`editing` opens an asset for changes and, when the block succeeds, writes
+either the asset's own root layer in place (atomically: temporary file beside
+it, then rename) or, with ``out``, a new layer that sublayers the asset (by a
+path relative to ``out``) and holds only the changes, the asset untouched.
+``dry_run`` writes nothing. Nothing is written if the block raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import os
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+from usdsmile.core import atomic
+from usdsmile.core.errors import OutputError, UsageError
+from usdsmile.usd import usdio
+from usdsmile.usd.usdio import USD_SUFFIXES, open_stage
+
+STAGE_METADATA = ("upAxis", "metersPerUnit", "defaultPrim", "timeCodesPerSecond",
+                  "framesPerSecond", "startTimeCode", "endTimeCode")
+
+
+@dataclass
+class Edit:
+    stage: object
+    asset: Path
+    target: Path  # the file that will be written
+    in_place: bool
+    dry_run: bool
+    before: str = ""
+    written: bool = False
+
+    @property
+    def layer(self):
+        return self.stage.GetEditTarget().GetLayer()
+
+    def diff(self, context: int = 0, limit: int = 80) -> list[str]:
+        """A unified diff of the edited layer (for ``--dry-run``)."""
+        after = self.layer.ExportToString()
+        lines = list(difflib.unified_diff(self.before.splitlines(), after.splitlines(),
+                                          str(self.target), str(self.target), n=context, lineterm=""))
+        return lines[:limit] + ([f"... ({len(lines) - limit} more lines)"] if len(lines) > limit else [])
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.abspath(a) == os.path.abspath(b)
+
+
+def relative_sublayer(asset: Path, target: Path) -> str:
+    rel = os.path.relpath(Path(asset).resolve(), Path(target).resolve().parent)
+    return rel if rel.startswith(".") else f"./{rel}"
+
+
+@contextlib.contextmanager
+def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
+            dry_run: bool = False, compact: bool = False) -> Iterator[Edit]:
+    """Open ``asset`` for editing; write on success (see module doc).
+
+    In place, a crate (.usdc) layer is saved incrementally: USD appends the values that
+    changed and leaves the old ones in the file, so repeated edits that change large
+    arrays grow it. ``compact`` rewrites the whole layer instead (slower on big meshes).
+    """
+    asset = Path(asset)
+    if out is None:
+        if dry_run:
+            stage = open_stage(asset)
+            yield Edit(stage, asset, asset, True, True, stage.GetRootLayer().ExportToString())
+            return
+        atomic.check_writable(asset, what="asset")
+        if compact:  # edit the asset's layer in memory, export it whole beside it, rename
+            stage = open_stage(asset)
+            edit = Edit(stage, asset, asset, True, False)
+            yield edit
+            atomic.export_layer(stage.GetRootLayer(), asset)
+            edit.written = True
+            return
+        # edit a copy beside the asset and rename it over the asset: Save() of a crate file
+        # appends only what changed (Export would rewrite every array), and relative asset
+        # paths resolve the same from the same folder; messages about the copy name the asset
+        with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, asset):
+            try:
+                shutil.copyfile(asset, tmp)
+            except (FileNotFoundError, PermissionError):
+                open_stage(asset)  # the one clear line for a missing or unreadable asset
+                raise
+            stage = open_stage(tmp)
+            edit = Edit(stage, asset, asset, True, False)
+            yield edit
+            if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
+                raise OutputError("USD could not save the layer", file=str(asset))
+        edit.written = True
+        return
+    stage = open_stage(asset)
+    target = Path(out)
+    if target.suffix.lower() not in USD_SUFFIXES[:3]:
+        raise UsageError(f"output must end in {', '.join(USD_SUFFIXES[:3])}", file=str(target))
+    if same_file(target, asset):
+        raise UsageError("output is the asset itself; leave out -o to edit it in place", file=str(target))
+    if dry_run:
+        edit = _over_layer(stage, asset, target, None, dry_run=True)
+        edit.before = edit.layer.ExportToString()
+        yield edit
+        return
+    # the new layer lives in a temporary file beside OUT from the start, so its
+    # relative sublayer path resolves while we edit; it is renamed over OUT at the end
+    with atomic.replacing(target) as tmp:
+        edit = _over_layer(stage, asset, target, tmp, dry_run=False)
+        yield edit
+        if not edit.layer.Save(force=True):
+            raise OutputError("USD could not save the layer", file=str(target))
+        edit.written = True
+
+
+def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: bool) -> Edit:
+    from pxr import Sdf, Usd
+
+    if tmp is None:
+        layer = Sdf.Layer.CreateAnonymous(target.suffix)
+        sub = os.fspath(asset.resolve())
+    else:
+        tmp.unlink(missing_ok=True)
+        layer = Sdf.Layer.CreateNew(os.fspath(tmp))
+        if layer is None:
+            raise OutputError("cannot create the output layer", file=str(target))
+        sub = relative_sublayer(asset, target)
+    root = stage.GetRootLayer()
+    for key in STAGE_METADATA:
+        if root.pseudoRoot.HasInfo(key):
+            layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
+    layer.subLayerPaths.append(sub)
+    return Edit(Usd.Stage.Open(layer), asset, target, False, dry_run)
