@@ -48,14 +48,18 @@ def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
     return Binding("weights", tuple(acc), tuple(acc.values()))
 
 
-def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
-    """Mesh-local position and binding of every key point of ``table``."""
+def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
+         eyes: dict | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
+    """Mesh-local position and binding of every key point of ``table``; ``eyes`` (pupil label ->
+    (eye prim path, mesh-local position)) binds pupils to eye prims at those positions."""
     from usdsmile.mesh.surface import snap
 
     n = len(mesh.points)
     out: dict[str, tuple[np.ndarray, Binding]] = {}
+    for label, (eye, pos) in (eyes or {}).items():
+        out[label] = (np.asarray(pos, dtype=np.float64).reshape(3).copy(), Binding("eye", eye=eye))
     for label, v in table.vertices.items():
-        if v is None:
+        if v is None or label in out:
             continue
         if not 0 <= v < n:
             raise KeyPointError(f"key point {label}: vertex {v} is past the mesh's {n} points",
@@ -82,9 +86,10 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> di
 
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
-              smiles: dict[str, SmileSet] | None = None) -> FaceRig:
-    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted."""
-    bound = bind(mesh, table)
+              smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None) -> FaceRig:
+    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted;
+    ``eyes`` as for :func:`bind`."""
+    bound = bind(mesh, table, eyes=eyes)
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]
     if missing:  # a studio may add key points, never leave the paper's out
