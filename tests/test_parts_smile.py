@@ -177,3 +177,32 @@ def test_eyes_and_teeth_stay_rigid_in_the_bake(baked):
         sub = slice(None, None, max(1, len(a) // 600))
         assert np.abs(pdist(a[sub]) - pdist(b[sub])).max() < 1e-4, mesh  # rigid: distances kept
     assert any(np.abs(got[1.0][m] - got[apex][m]).max() > 0.05 for m in EYES)  # the gaze and head turn them
+
+
+def test_inspect_draws_the_attached_meshes_posed_like_the_skin(smiled, tmp_path):
+    from usdsmile.core.frame import to_face
+    from usdsmile.preview import scene
+
+    path, smile, _ = smiled["sample"]
+    face = scene.load_face(path)
+    assert len(face.parts) == 12
+    neutral, smiling = scene.neutral_panel(face), scene.smiling_panel(face, smile, pose=False)
+    assert len(neutral.parts) == len(smiling.parts) == 12
+    stage, rig, skin = _read(path)
+    off = skelio.read_blend_shape(stage, rig.mesh, smile, len(skin.points))
+    for part, (pts, _, _) in zip(face.parts, smiling.parts):
+        name = part.attachment.mesh
+        if part.mode == "surface":  # drawn where the transfer's shape puts it
+            mesh = usdio.read_mesh(stage, name, topology=False)
+            want = mesh.points + skelio.read_blend_shape(stage, name, smile, len(mesh.points))
+            assert np.abs(pts - to_face(want, rig.frame) / face.size).max() < 1e-5, name
+        elif part.mode == "eye":  # turned about its centre by the gaze: same distances to it
+            c = to_face(part.centre[None], rig.frame)[0] / face.size
+            base = to_face(part.points, rig.frame) / face.size
+            assert np.allclose(np.linalg.norm(pts - c, axis=1), np.linalg.norm(base - c, axis=1), atol=1e-9)
+            assert np.abs(pts - base).max() > 1e-3  # knowing glances sideways
+    out = tmp_path / "ict.png"
+    from conftest import run_cli
+
+    proc = run_cli("inspect", path, "--smile", smile, "-o", out)
+    assert proc.returncode == 0 and out.stat().st_size > 10_000, proc.stderr

@@ -103,6 +103,9 @@ def _draw_panel(plotter, panel: Panel, font: int, show_labels: bool, title: str 
     for centre, radius in panel.eyes:
         plotter.add_mesh(pv.Sphere(radius=radius, center=centre, theta_resolution=24, phi_resolution=24),
                          color=EYE, smooth_shading=True)
+    for points, triangles, (colour, opacity) in panel.parts:  # the rig's attached meshes
+        plotter.add_mesh(pv.PolyData(np.asarray(points, dtype=np.float64), _faces(triangles)),
+                         color=colour, opacity=opacity, smooth_shading=True)
     if panel.axes is not None:  # O and the frame's axes: on top, so the skin cannot hide them
         overlay = _overlay(plotter)
         for axis, colour in zip(panel.axes, AXES):

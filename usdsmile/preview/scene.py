@@ -32,6 +32,8 @@ from usdsmile.core import rotation
 from usdsmile.core.frame import to_face
 from usdsmile.core.model import ORIGIN, FaceRig
 from usdsmile.mesh import shapes
+from usdsmile.preview.parts import load_parts, style
+from usdsmile.preview.parts import smiling as smiling_parts
 from usdsmile.usd import usdio
 
 VIEWS = ("front", "side", "three-quarter")
@@ -59,6 +61,7 @@ class Face:
     frame: np.ndarray  # (4, 4) face -> mesh local (the rig's, or guessed from upAxis)
     units: str
     eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre mesh-local, radius)
+    parts: list = field(default_factory=list)  # preview.parts.Part: the rig's attached meshes
     _basis: object = None
 
     @property
@@ -148,7 +151,8 @@ def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
         mesh = usdio.read_mesh(stage, mesh_path)
         frame = _guessed_frame(stage, mesh.points)
     units = unit_name(UsdGeom.GetStageMetersPerUnit(stage))
-    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path))
+    parts = load_parts(stage, rig) if rig is not None else []
+    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), parts)
 
 
 @dataclass
@@ -165,6 +169,7 @@ class Panel:
     arrows: tuple[np.ndarray, np.ndarray] | None = None  # (starts (k, 3), ends (k, 3))
     axes: np.ndarray | None = field(default_factory=lambda: np.eye(3))  # rows X, Y, Z; None: no axes
     eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre, radius)
+    parts: list[tuple[np.ndarray, np.ndarray, tuple]] = field(default_factory=list)  # (points, tris, (colour, opacity))
 
 
 def _eye_spheres(face: Face, turn: np.ndarray | None = None) -> list[tuple[np.ndarray, float]]:
@@ -187,7 +192,8 @@ def neutral_panel(face: Face, *, caption: str | None = None) -> Panel:
     if ORIGIN in rig.keypoints:
         kps[ORIGIN] = rig.keypoints[ORIGIN].neutral / face.size
     return Panel(caption or "neutral", face.to_drawing(face.mesh.points), face.mesh.triangles,
-                 keypoints=kps, eyes=_eye_spheres(face))
+                 keypoints=kps, eyes=_eye_spheres(face),
+                 parts=[(face.to_drawing(p.points), p.triangles, style(p)) for p in face.parts])
 
 
 def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool = False,
@@ -208,6 +214,9 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
     turn = rotation.matrix(s.rotation, s.rotation_order) if pose else np.eye(3)
     points, start, end = points @ turn.T, start @ turn.T, end @ turn.T
     kps = dict(zip(labels, end))
+    posed = smiling_parts(face.parts, rig, target, face.mesh.points, face.mesh.triangles, offsets)
+    parts = [(face.to_drawing(pts) @ (np.eye(3) if p.mode == "static" else turn).T, p.triangles, style(p))
+             for p, pts in zip(face.parts, posed)]
     if ORIGIN in rig.keypoints:
         kps[ORIGIN] = (rig.keypoints[ORIGIN].neutral / face.size) @ turn.T
     if normalise:
@@ -222,7 +231,7 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
     return Panel(caption, points, face.mesh.triangles, scalars=scalars, scalar_title=title,
                  clim=(0.0, float(magnitude.max() / (face.size if normalise else 1.0)) or 1.0),
                  keypoints=kps, arrows=(start[moved], end[moved]), axes=turn.T.copy(),
-                 eyes=_eye_spheres(face, turn))
+                 eyes=_eye_spheres(face, turn), parts=parts)
 
 
 def smile_title(face: Face, smile: str | None, sep: str = "\n") -> str:
