@@ -206,3 +206,39 @@ def test_inspect_draws_the_attached_meshes_posed_like_the_skin(smiled, tmp_path)
 
     proc = run_cli("inspect", path, "--smile", smile, "-o", out)
     assert proc.returncode == 0 and out.stat().st_size > 10_000, proc.stderr
+
+
+def test_validate_passes_the_transfer_and_bake_and_finds_a_mesh_left_behind(smiled, baked, tmp_path):
+    from pxr import Sdf, Usd
+
+    from conftest import run_cli
+
+    path, smile, skel, points = baked
+    proc = run_cli("validate", path, skel.written[0], points.written[0], "--json")
+    assert proc.returncode == 0, proc.stdout
+    broken = tmp_path / "left_behind.usda"
+    shutil.copy(path, broken)
+    layer = Sdf.Layer.FindOrOpen(str(broken))
+    Usd.Stage.Open(layer).RemovePrim(f"/ICTFace/EyelashesLeft/Smile_{smile}")
+    layer.Save()
+    proc = run_cli("validate", broken)
+    assert proc.returncode == 1 and "[attachment-follows]" in proc.stdout
+    assert f"/ICTFace/EyelashesLeft has no BlendShape for smile {smile}" in proc.stdout
+
+
+def test_a_binding_that_no_longer_fits_its_mesh_is_refused_in_one_line(tmp_path):
+    from pxr import Sdf, Vt
+
+    from conftest import digest, run_cli
+
+    dst = tmp_path / "ict.usda"
+    shutil.copy(SAMPLES / "ict_face.usda", dst)
+    layer = Sdf.Layer.FindOrOpen(str(dst))
+    attr = layer.GetAttributeAtPath("/ICTFace/SmileRig/EyelashesLeft.offsets")
+    attr.default = Vt.Vec3dArray(list(attr.default)[:-1])
+    layer.Save()
+    before = digest(dst)
+    proc = run_cli("transfer", SAMPLES / "hero.usda", dst, "--smile", "knowing")
+    assert proc.returncode == 1 and digest(dst) == before
+    line = proc.stderr.strip()
+    assert "\n" not in line and "</ICTFace/SmileRig/EyelashesLeft>.skinVertices" in line and str(dst) in line, line
