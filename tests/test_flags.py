@@ -32,7 +32,7 @@ def test_validate_quiet_prints_the_summary_line_only():
     proc = run_cli("validate", SAMPLES, "-q")
     assert proc.returncode == 0
     lines = proc.stdout.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("usdsmile validate: PASSED: 2 assets")
+    assert len(lines) == 1 and lines[0].startswith("usdsmile validate: PASSED: 3 assets")
 
 
 def test_fsync_on_still_writes_atomically(hero, villain):
