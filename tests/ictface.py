@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from usdsmile import frame as ff
-from usdsmile import meshops
-from usdsmile.model import Binding, FaceRig, KeyPoint
+from usdsmile.core import frame as ff
+from usdsmile.core.model import Binding, FaceRig, KeyPoint
+from usdsmile.mesh import topology
 
 NPZ = Path(__file__).resolve().parents[1] / "samples" / "source" / "ict" / "ict_facekit.npz"
 
@@ -36,7 +36,7 @@ def skin() -> tuple[np.ndarray, np.ndarray, tuple, tuple]:
     stop_f = int(d["part_face_ranges"][4, 1])
     counts = d["face_vertex_counts"][:stop_f]
     indices = d["face_vertex_indices"][:int(counts.sum())]
-    tris, _ = meshops.triangulate(counts, indices)
+    tris, _ = topology.triangulate(counts, indices)
     points = d["neutral"][:stop_v].astype(np.float64)
     marks = d["landmarks68"]
     labels = tuple(LANDMARKS)

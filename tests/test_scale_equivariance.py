@@ -8,13 +8,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usdsmile import deform, samplefaces, shapes, skelio, usdio
-from usdsmile import frame as ff
-from usdsmile.model import SmileSet
-from usdsmile.transfer import transfer
-
+import samplefaces
 from conftest import SAMPLES
 from ictface import rig_for, skin
+
+from usdsmile.core import frame as ff
+from usdsmile.core.model import SmileSet
+from usdsmile.mesh import shapes
+from usdsmile.mesh.deform import build_basis
+from usdsmile.transfer import transfer
+from usdsmile.usd import skel as skelio
+from usdsmile.usd import usdio
 
 SCALE = np.array([1.3, 0.8, 1.1])
 #: the documented promise: the scaled face's offsets are the scaled offsets to 1e-6 of the peak
@@ -72,8 +76,8 @@ def test_an_ict_face_scaled_per_axis_gets_exactly_the_scaled_blend_shape(tmp_pat
     # and the test can tell: the basis of the face-frame mesh itself is not equivariant
     face_pts = ff.to_face(points, frame)
     d = shapes.handle_displacements(rig, smile)
-    raw_a = deform.build_basis(face_pts, tris, handles).apply(d)
-    raw_b = deform.build_basis(face_pts * SCALE, tris, handles).apply(d * SCALE)
+    raw_a = build_basis(face_pts, tris, handles).apply(d)
+    raw_b = build_basis(face_pts * SCALE, tris, handles).apply(d * SCALE)
     assert np.abs(raw_b - raw_a * SCALE).max() > 0.01 * np.abs(raw_b).max()
 
 

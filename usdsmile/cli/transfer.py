@@ -27,7 +27,7 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from ..transfer import transfer
+    from usdsmile.transfer import transfer
 
     result = transfer(args.src, args.dst, args.smile, mode=args.mode, out=args.output,
                       dry_run=args.dry_run, common=args.common, mesh=args.mesh, compact=args.compact)
@@ -40,6 +40,8 @@ def run(args) -> int:
     for s in result.sets:
         moving = result.shapes.get(s.name)
         shape = f", mesh shape {moving} moving points" if moving is not None else ""
+        if result.attached.get(s.name):
+            shape += f", shapes on {len(result.attached[s.name])} attached meshes"
         print(f"{verb} {args.output or args.dst}: smile {s.name} from {args.src} ({s.mode}, "
               f"{len(s.labels)} key points{shape})")
     return 0

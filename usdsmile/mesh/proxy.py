@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._lazy import LazyModule
+from usdsmile.core.lazy import LazyModule
 
 sparse = LazyModule("scipy.sparse")
 

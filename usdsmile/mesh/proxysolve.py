@@ -26,8 +26,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._lazy import LazyModule
-from .proxy import build_proxy
+from usdsmile.core.lazy import LazyModule
+from usdsmile.mesh.operators import _biharmonic_system
+from usdsmile.mesh.proxy import build_proxy
+from usdsmile.mesh.solvers import _check_handles_movable, _solve_constrained
+from usdsmile.mesh.static import _default_static
+from usdsmile.mesh.topology import boundary_loops
 
 sparse = LazyModule("scipy.sparse")
 
@@ -35,26 +39,24 @@ sparse = LazyModule("scipy.sparse")
 def proxy_solve(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, mask: np.ndarray | None,
                 target: int) -> tuple[np.ndarray, np.ndarray, str]:
     """(weights (n, k), static (n,) bool, solver label) of the proxy solve."""
-    from .. import deform as d
-
     px = build_proxy(pts, tris, target, keep=np.unique(c.indices[c.data != 0]))
     p_mat = px.prolongation
     n, m = p_mat.shape
     used_c = np.zeros(m, dtype=bool)
     used_c[px.triangles.reshape(-1)] = True
     if mask is None:
-        static = _lifted_static(pts, px, c, used, _proxy_default_static(px, c, d))
+        static = _lifted_static(pts, px, c, used, _proxy_default_static(px, c))
     else:
         static = mask | ~used
     # a proxy vertex is static when the mesh vertex it survived as is
     static_c = static[px.fine_index]
     free = used & ~static
-    d._check_handles_movable(c, free)
+    _check_handles_movable(c, free)
     c_coarse = (c @ sparse.diags(free.astype(np.float64)) @ p_mat).tocsr()
     free_c = used_c & ~static_c
-    d._check_handles_movable(c_coarse, free_c)
-    q, idx = d._biharmonic_system(px.points, px.triangles, free_c)
-    a = d._solve_constrained(q, c_coarse[:, idx])
+    _check_handles_movable(c_coarse, free_c)
+    q, idx = _biharmonic_system(px.points, px.triangles, free_c)
+    a = _solve_constrained(q, c_coarse[:, idx])
     weights = np.asarray(p_mat[:, idx] @ a)
     weights[~free] = 0.0
     return weights, static, f"proxy:{len(idx)}"
@@ -62,10 +64,8 @@ def proxy_solve(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, mask: np
 
 def proxy_static(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, target: int) -> np.ndarray:
     """The default static mask of a large mesh as ``proxy_solve`` makes it, (n,) bool."""
-    from .. import deform as d
-
     px = build_proxy(pts, tris, target, keep=np.unique(c.indices[c.data != 0]))
-    return _lifted_static(pts, px, c, used, _proxy_default_static(px, c, d))
+    return _lifted_static(pts, px, c, used, _proxy_default_static(px, c))
 
 
 def _lifted_static(pts, px, c, used, static_c) -> np.ndarray:
@@ -78,20 +78,18 @@ def _lifted_static(pts, px, c, used, static_c) -> np.ndarray:
     return static
 
 
-def _proxy_default_static(px, c, d) -> np.ndarray:
+def _proxy_default_static(px, c) -> np.ndarray:
     """The default static mask computed on the proxy, (m,) bool."""
     cc = (c @ px.prolongation).tocsr()
     handles = [(cc.indices[cc.indptr[j]:cc.indptr[j + 1]], cc.data[cc.indptr[j]:cc.indptr[j + 1]])
                for j in range(cc.shape[0])]
-    return d._default_static(px.points, px.triangles, handles)
+    return _default_static(px.points, px.triangles, handles)
 
 
 def _outline_above_lowest(pts: np.ndarray, px, c) -> np.ndarray:
     """The fine mesh's outer boundary loop at or above the lowest handle, (n,) bool.
 
     The decimation keeps the open boundary whole, so the proxy's loops are the fine loops."""
-    from ..meshops import boundary_loops
-
     out = np.zeros(len(pts), dtype=bool)
     loops = boundary_loops(px.triangles)
     if not loops:
