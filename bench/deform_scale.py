@@ -1,11 +1,14 @@
 """Measure deform's build / cache load / apply on subdivided MediaPipe faces (110k-1.75M vertices).
 
-Run:  python bench/deform_scale.py [levels ...] [--direct]      (default: 4 5 6)
+Run:  python bench/deform_scale.py [levels ...] [--direct] [--renumbered]   (default: 4 5 6)
 Prints, per level: vertices, seconds to subdivide, the default static mask, build_basis
 (the solver it chose), cached_basis cold (build + float32 store) and warm (key + load),
 one apply of the cached basis, flipped triangles for the smile, and the process's peak RSS.
 The bench machine is shared with other processes: every timing is the best of two runs.
-``--direct`` also times the direct solve at <= 150k vertices (slow).  Reads the canonical face
+``--direct`` also times the direct solve at <= 150k vertices (slow).  ``--renumbered`` also
+builds the basis of the same mesh renumbered at random (no Loop ancestry: the decimated-proxy
+solver), and with ``--direct`` compares it with the direct solve of the renumbered mesh (and
+that solve's time with the original numbering's).  Reads the canonical face
 shipped in samples/source/
 """
 
@@ -24,7 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from usdsmile.mesh import cache as basis_cache
-from usdsmile.mesh import deform, holes, obj, subdivision, topology
+from usdsmile.mesh import deform, holes, obj, static, subdivision, topology
 
 DATA = ROOT / "samples" / "source"
 
@@ -67,7 +70,8 @@ def best_of(runs: int, fn):
 def main(argv: list[str] | None = None) -> int:
     args = list(argv if argv is not None else sys.argv[1:])
     direct = "--direct" in args
-    levels = [int(a) for a in args if a != "--direct"] or [4, 5, 6]
+    renumbered = "--renumbered" in args
+    levels = [int(a) for a in args if not a.startswith("--")] or [4, 5, 6]
     pts0, tris0, handles, disp = face()
     for level in levels:
         t_sub, (pts, tris) = best_of(1, lambda: subdivision.loop_subdivide(pts0, tris0, level))
@@ -90,11 +94,30 @@ def main(argv: list[str] | None = None) -> int:
               f"warm {min(warm):.3f} s  apply {t_apply * 1e3:.1f} ms  flipped {flips}  "
               f"peak RSS {peak_mb():.0f} MB", flush=True)
         if direct and len(pts) <= 150_000:
-            static = basis.static
-            t_direct, ref = best_of(1, lambda: deform.build_basis(pts, tris, handles, static, reduced=False))
+            mask = basis.static
+            t_direct, ref = best_of(1, lambda: deform.build_basis(pts, tris, handles, mask, reduced=False))
             a, b = ref.apply(disp), basis.apply(disp)
             print(f"  direct {t_direct:.2f} s; max |coarse - direct| / max |direct| = "
                   f"{np.abs(a - b).max() / np.abs(a).max():.4f}", flush=True)
+        if renumbered:
+            rng = np.random.default_rng(level)
+            perm = rng.permutation(len(pts))
+            inv = np.empty_like(perm)
+            inv[perm] = np.arange(len(perm))
+            p2, t2 = pts[perm], inv[tris][rng.permutation(len(tris))]
+            h2 = [([int(inv[i]) for i in idx], w) for idx, w in handles]
+            t_proxy, other = best_of(2, lambda: deform.build_basis(p2, t2, h2))
+            print(f"  renumbered: build {t_proxy:.2f} s ({other.method.rsplit('/', 1)[-1]})  "
+                  f"peak RSS {peak_mb():.0f} MB", flush=True)
+            if direct and len(pts) <= 150_000:
+                mask = other.static
+                t_ref, ref = best_of(1, lambda: deform.build_basis(p2, t2, h2, mask, reduced=False))
+                t_orig, _ = best_of(1, lambda: deform.build_basis(pts, tris, handles, mask[inv], reduced=False))
+                a, b = ref.apply(disp), other.apply(disp)
+                rms = np.sqrt(((a - b) ** 2).sum(axis=1).mean())
+                print(f"  renumbered: direct {t_ref:.2f} s (original numbering {t_orig:.2f} s); "
+                      f"proxy vs direct: max {np.abs(a - b).max() / np.abs(a).max():.4f}, "
+                      f"rms {rms / np.abs(a).max():.4f} of the largest displacement", flush=True)
     return 0
 
 
