@@ -67,7 +67,7 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
 
 def canonical_order(pts: np.ndarray) -> np.ndarray:
     """The vertices in an order that depends on their positions only, (n,) int64: sorted by
-    a hash of the coordinates' bits (ties by position, then index).  A scrambled order, not a
+    a hash of the coordinates' bits (coincident points keep their index order).  A scrambled order, not a
     sweep: the decimation's greedy passes then coarsen evenly (sorted by x, the proxy of the
     110k face was 1.7 % off the direct solve; hashed, 0.4 %)."""
     n = len(pts)
@@ -79,7 +79,7 @@ def canonical_order(pts: np.ndarray) -> np.ndarray:
         key ^= key >> np.uint64(29)
         key *= np.uint64(0xBF58476D1CE4E5B9)
         key ^= key >> np.uint64(32)
-    return np.lexsort((np.arange(n), pts[:, 2], pts[:, 1], pts[:, 0], key))
+    return np.argsort(key, kind="stable")  # equal keys: only coincident points, in index order
 
 
 def _canonical_triangles(tris: np.ndarray) -> np.ndarray:
@@ -87,6 +87,10 @@ def _canonical_triangles(tris: np.ndarray) -> np.ndarray:
     first = np.argmin(tris, axis=1)
     rot = (first[:, None] + np.arange(3)[None, :]) % 3
     tris = np.take_along_axis(tris, rot, axis=1)
+    n = int(tris.max()) + 1
+    if n < 2 ** 21:  # one int64 key: (a * n + b) * n + c
+        key = (tris[:, 0] * n + tris[:, 1]) * n + tris[:, 2]
+        return np.ascontiguousarray(tris[np.argsort(key, kind="stable")])
     return np.ascontiguousarray(tris[np.lexsort((tris[:, 2], tris[:, 1], tris[:, 0]))])
 
 
@@ -200,7 +204,8 @@ def _barycentric_map(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c:
 
 
 def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarray,
-            tris_c: np.ndarray, rings: bool = True) -> tuple[np.ndarray, np.ndarray]:
+            tris_c: np.ndarray, rings: bool = True, block: int = 1 << 17
+            ) -> tuple[np.ndarray, np.ndarray]:
     """(triangle (q,), clipped barycentric coordinates (q, 3)) of the fine vertices ``fine``
     on the proxy, searched around their proxy vertices ``root`` (``rings=False``: among all
     of ``tris_c``)."""
@@ -215,36 +220,40 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
     best_bary = np.zeros((len(fine), 3))
     best_score = np.full(len(fine), -np.inf)
     # one-ring candidates for everyone, then the two- and three-ring for those still outside
+    frames = _triangle_frames(pts_c, tris_c)
     todo = np.arange(len(fine))
     vv = None
     for step in range(3):
         if len(todo) == 0:
             break
-        rows = sparse.csr_matrix((np.ones(len(todo)), (np.arange(len(todo)), root[todo])),
-                                 shape=(len(todo), m))
-        if step > 0:
-            if vv is None:
-                vv = (ring @ ring.T).tocsr()
-            for _ in range(step):
-                rows = (rows @ vv).tocsr()
-        cand = (rows @ ring).tocsr() if step > 0 else ring[root[todo]].tocsr()
-        counts = np.diff(cand.indptr)
-        live = counts > 0
-        who = np.repeat(todo, counts)
-        tri = cand.indices.astype(np.int64)
-        bary = _plane_barycentrics(pts[fine[who]], pts_c, tris_c[tri])
-        score = bary.min(axis=1)
-        # the best candidate of each vertex (candidates come grouped by vertex, in order)
-        starts = cand.indptr[:-1][live]
-        top = np.maximum.reduceat(score, starts)
-        pos = np.where(score == np.repeat(top, counts[live]), np.arange(len(score)), len(score))
-        pick = np.minimum.reduceat(pos, starts)
-        w = todo[live]
-        better = score[pick] > best_score[w]
-        w, pick = w[better], pick[better]
-        best_score[w] = score[pick]
-        best_tri[w] = tri[pick]
-        best_bary[w] = bary[pick]
+        if step > 0 and vv is None:
+            vv = (ring @ ring.T).tocsr()
+        for s in range(0, len(todo), block):  # bounded temporaries on millions of points
+            part = todo[s:s + block]
+            cand = ring[root[part]]
+            if step > 0:
+                rows = vv[root[part]]
+                for _ in range(step - 1):
+                    rows = rows @ vv
+                cand = rows @ ring
+            cand = cand.tocsr()
+            counts = np.diff(cand.indptr)
+            live = counts > 0
+            who = np.repeat(part, counts)
+            tri = cand.indices.astype(np.int64)
+            bary = _barycentrics_in(pts[fine[who]], frames[tri])
+            score = bary.min(axis=1)
+            # the best candidate of each vertex (candidates come grouped by vertex, in order)
+            starts = cand.indptr[:-1][live]
+            top = np.maximum.reduceat(score, starts)
+            pos = np.where(score == np.repeat(top, counts[live]), np.arange(len(score)), len(score))
+            pick = np.minimum.reduceat(pos, starts)
+            w = part[live]
+            better = score[pick] > best_score[w]
+            w, pick = w[better], pick[better]
+            best_score[w] = score[pick]
+            best_tri[w] = tri[pick]
+            best_bary[w] = bary[pick]
         todo = todo[best_score[todo] < -1e-3]
     if np.any(best_tri < 0):
         raise ValueError("a mesh vertex found no proxy triangle near it")
@@ -256,19 +265,29 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
 
 def _plane_barycentrics(p: np.ndarray, pts_c: np.ndarray, tri: np.ndarray) -> np.ndarray:
     """Barycentric coordinates (q, 3) of points p (q, 3) projected on triangles tri (q, 3)."""
-    a = pts_c[tri[:, 0]]
-    e1 = pts_c[tri[:, 1]] - a
-    e2 = pts_c[tri[:, 2]] - a
-    d = p - a
+    return _barycentrics_in(p, _triangle_frames(pts_c, tri))
+
+
+def _triangle_frames(pts_c: np.ndarray, tris_c: np.ndarray) -> np.ndarray:
+    """Per triangle (t, 13): corner a, edges e1 = b - a, e2 = c - a, the inverse Gram matrix
+    (A, B, C) and a bias (-1 for a degenerate triangle, whose coordinates are then -1)."""
+    a = pts_c[tris_c[:, 0]]
+    e1 = pts_c[tris_c[:, 1]] - a
+    e2 = pts_c[tris_c[:, 2]] - a
     d11 = np.einsum("ij,ij->i", e1, e1)
     d12 = np.einsum("ij,ij->i", e1, e2)
     d22 = np.einsum("ij,ij->i", e2, e2)
-    r1 = np.einsum("ij,ij->i", d, e1)
-    r2 = np.einsum("ij,ij->i", d, e2)
     det = d11 * d22 - d12 * d12
     ok = det > 1e-30 * (d11 * d22 + 1e-300)
-    det = np.where(ok, det, 1.0)
-    v = np.where(ok, (d22 * r1 - d12 * r2) / det, -1.0)
-    w = np.where(ok, (d11 * r2 - d12 * r1) / det, -1.0)
-    return np.stack([1.0 - v - w, v, w], axis=1)
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    return np.column_stack([a, e1, e2, d22 * inv, -d12 * inv, d11 * inv, np.where(ok, 0.0, -1.0)])
 
+
+def _barycentrics_in(p: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Plane-projected barycentric coordinates (q, 3) of p (q, 3) in frames f (q, 13)."""
+    dx, dy, dz = p[:, 0] - f[:, 0], p[:, 1] - f[:, 1], p[:, 2] - f[:, 2]
+    r1 = dx * f[:, 3] + dy * f[:, 4] + dz * f[:, 5]
+    r2 = dx * f[:, 6] + dy * f[:, 7] + dz * f[:, 8]
+    v = f[:, 9] * r1 + f[:, 10] * r2 + f[:, 12]
+    w = f[:, 10] * r1 + f[:, 11] * r2 + f[:, 12]
+    return np.column_stack([1.0 - v - w, v, w])
