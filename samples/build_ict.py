@@ -16,8 +16,8 @@ its quads kept as quads:
   so its eye prim turns about it;
 * a SmileRig on the skin with the paper's 20 key points from ICT's Multi-PIE 68 landmarks,
   the pupils bound to the eyeball prims at the iris centres, and a SmileAttachment per part
-  as ``usdsmile author`` proposes it (lashes, occlusion, lacrimal fluid, eye blend: surface;
-  eyeballs: eye; teeth, gums and tongue: rigid);
+  as ``usdsmile author`` proposes it (lashes, occlusion, lacrimal fluid: surface; eyeballs:
+  eye; teeth, gums and tongue: rigid), but for the eye blend meshes (rigid: see OVERRIDES);
 * a ``duchenne`` smile set measured with usdsmile's own measure path from ICT's FACS shapes
   AU6 + AU12 (cheekSquint_L/R + mouthSmile_L/R at weight 1).
 
@@ -51,6 +51,10 @@ KEYPOINT_LANDMARKS = {
     "RD": (39,), "RE": (37, 38), "RF": (36,), "RG": (40, 41),
     "LI": (54,), "RI": (48,), "J": (62,), "K": (66,),
 }
+#: where the sample overrides author's proposal (as ``--attach PATH=MODE`` would): ICT's eye
+#: blend meshes sit at the eye corners and ICT's own lid shapes leave them where they are
+#: (eyeBlink moves the lid 0.7 cm under them, them not at all), so they go with the head.
+OVERRIDES = {"EyeBlendLeft": "rigid", "EyeBlendRight": "rigid"}
 EYES = {"LH": ("EyeballLeft", "iris left", "sclera left"), "RH": ("EyeballRight", "iris right", "sclera right")}
 
 
@@ -196,6 +200,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
         mesh_path = f"/{ROOT}/{part['name']}"
         _, pts = attachments.skin_space_points(stage, rig, mesh_path, topology=False, cache=cache)
         mode, key_point, _ = attach.propose(part["name"], to_face(pts, rig.frame), eye_separation=size, lip_y=lip_y)
+        mode = OVERRIDES.get(part["name"], mode)
         att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache)
         attachments.write_attachment(stage, rig.path, attachments.attachment_name(rig, mesh_path), att)
     export_layer(stage.GetRootLayer(), path)

@@ -62,7 +62,8 @@ def test_the_sample_is_a_studio_asset_y_up_cm_component_with_every_part_and_uvs(
     assert np.allclose(skin.points, data["neutral"][skin_range().start:skin_range().stop], atol=1e-6)
     assert {a.mesh.rpartition("/")[2]: a.mode for a in atts} == {
         "GumsAndTongue": "rigid", "Teeth": "rigid", "EyeballLeft": "eye", "EyeballRight": "eye",
-        **{f"{p}{s}": "surface" for p in ("LacrimalFluid", "EyeBlend", "EyeOcclusion", "Eyelashes")
+        "EyeBlendLeft": "rigid", "EyeBlendRight": "rigid",
+        **{f"{p}{s}": "surface" for p in ("LacrimalFluid", "EyeOcclusion", "Eyelashes")
            for s in ("Left", "Right")}}
 
 
@@ -144,6 +145,23 @@ def test_lashes_and_occlusion_follow_the_lids_as_icts_own_shapes_do(tmp_path, id
         assert count > 20, (name, count)
         if lid > 0.01:  # the other eye's shapes leave this lid where it is (float32 residue ~1e-5 cm)
             assert err <= 0.05 * lid, f"{identity} {name} {shape}: {err:.4f} cm off for a lid motion of {lid:.4f}"
+
+
+def test_icts_own_lid_shapes_leave_the_eye_blend_where_it_is_so_the_sample_keeps_it_rigid():
+    d = ict_data()
+    names = list(d["expression_names"])
+    for side in ("Left", "Right"):
+        blend = part_range(f"EyeBlend{side}")
+        lid = ict_points(None, None)  # the lid skin next to it: the closest skin points
+        from scipy.spatial import cKDTree
+
+        s = skin_range()
+        near = cKDTree(lid[s.start:s.stop]).query(lid[blend.start:blend.stop])[1]
+        for shape in ("eyeBlink", "eyeSquint", "eyeWide"):
+            delta = d["expressions"][names.index(f"{shape}_{side[0]}")].astype(float)
+            skin_motion = np.linalg.norm(delta[s.start:s.stop][near], axis=1).max()
+            own = np.linalg.norm(delta[blend.start:blend.stop], axis=1).max()
+            assert skin_motion > 0.1 and own < 0.01 * skin_motion, (side, shape, own, skin_motion)
 
 
 def test_binding_a_mesh_far_from_every_surface_is_refused():

@@ -48,7 +48,8 @@ def _rig(path):
 def test_author_proposes_the_samples_attachments_and_binds_the_pupils_to_the_eyes(bare_ict, tmp_path):
     asset, keys = bare_ict
     out = tmp_path / "rigged.usda"
-    proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--eyes", EYES, "-o", out, "--json")
+    proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--eyes", EYES, "-o", out, "--json",
+                   *[a for side in ("Left", "Right") for a in ("--attach", f"/ICTFace/EyeBlend{side}=rigid")])
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
     assert summary["on_eye_prims"] == ["LH", "RH"] and len(summary["attachments"]) == 12

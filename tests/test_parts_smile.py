@@ -71,7 +71,7 @@ def test_attached_surface_meshes_follow_the_skin(smiled, face):
     off = skelio.read_blend_shape(stage, rig.mesh, smile, len(skin.points))
     atts = attachments.read_attachments(stage, rig)
     surface = [a for a in atts if a.mode == "surface"]
-    assert len(surface) == 8 and set(result.attached[smile]) == {a.mesh for a in surface}
+    assert len(surface) == 6 and set(result.attached[smile]) == {a.mesh for a in surface}
     for att in surface:
         mesh, rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)
         shape = skelio.read_blend_shape(stage, att.mesh, smile, len(mesh.points))
