@@ -6,6 +6,7 @@ occlusion move with the lid skin they lie on exactly (samples/source/ict/README.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 
@@ -206,3 +207,28 @@ def test_proposals_by_name_and_geometry():
     assert attach.propose("upperTeeth", low, eye_separation=6.5, lip_y=-3.4)[0] == "rigid"
     assert attach.propose("Eyelashes_L", low, eye_separation=6.5, lip_y=-3.4)[0] == "surface"
     assert attach.propose("Hat", ball, eye_separation=6.5, lip_y=-3.4)[0] == "static"
+
+
+@pytest.mark.parametrize("defect, expected", [
+    (("/ICTFace/SmileRig/EyeballLeft.keyPoint", "LA"), "an eye attachment needs a pupil key point bound to an eye prim"),
+    (("/ICTFace/SmileRig/LH.eye", "/ICTFace/Skin/Face"), "LH's eye prim /ICTFace/Skin/Face is not Xformable"),
+    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/NoSuchMesh"), "the attached mesh /ICTFace/NoSuchMesh does not exist"),
+    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/Skin"), "attaches the rig's own skin mesh to itself"),
+    (("/ICTFace/SmileRig/EyelashesLeft.mode", "glued"), "unknown attachment mode 'glued'"),
+])
+def test_validate_reports_a_broken_attachment(tmp_path, defect, expected):
+    from conftest import run_cli
+    from pxr import Sdf
+
+    asset = tmp_path / "ict.usda"
+    shutil.copy(SAMPLE, asset)
+    layer = Sdf.Layer.FindOrOpen(str(asset))
+    where, value = defect
+    spec = layer.GetObjectAtPath(where)
+    if isinstance(spec, Sdf.RelationshipSpec):
+        spec.targetPathList.explicitItems = [Sdf.Path(value)]
+    else:
+        spec.default = value
+    layer.Save()
+    proc = run_cli("validate", asset)
+    assert proc.returncode == 1 and "[attachment-valid]" in proc.stdout and expected in proc.stdout, proc.stdout
