@@ -6,6 +6,7 @@ occlusion move with the lid skin they lie on exactly (samples/source/ict/README.
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 
@@ -62,7 +63,8 @@ def test_the_sample_is_a_studio_asset_y_up_cm_component_with_every_part_and_uvs(
     assert np.allclose(skin.points, data["neutral"][skin_range().start:skin_range().stop], atol=1e-6)
     assert {a.mesh.rpartition("/")[2]: a.mode for a in atts} == {
         "GumsAndTongue": "rigid", "Teeth": "rigid", "EyeballLeft": "eye", "EyeballRight": "eye",
-        **{f"{p}{s}": "surface" for p in ("LacrimalFluid", "EyeBlend", "EyeOcclusion", "Eyelashes")
+        "EyeBlendLeft": "rigid", "EyeBlendRight": "rigid",
+        **{f"{p}{s}": "surface" for p in ("LacrimalFluid", "EyeOcclusion", "Eyelashes")
            for s in ("Left", "Right")}}
 
 
@@ -146,6 +148,23 @@ def test_lashes_and_occlusion_follow_the_lids_as_icts_own_shapes_do(tmp_path, id
             assert err <= 0.05 * lid, f"{identity} {name} {shape}: {err:.4f} cm off for a lid motion of {lid:.4f}"
 
 
+def test_icts_own_lid_shapes_leave_the_eye_blend_where_it_is_so_the_sample_keeps_it_rigid():
+    d = ict_data()
+    names = list(d["expression_names"])
+    for side in ("Left", "Right"):
+        blend = part_range(f"EyeBlend{side}")
+        lid = ict_points(None, None)  # the lid skin next to it: the closest skin points
+        from scipy.spatial import cKDTree
+
+        s = skin_range()
+        near = cKDTree(lid[s.start:s.stop]).query(lid[blend.start:blend.stop])[1]
+        for shape in ("eyeBlink", "eyeSquint", "eyeWide"):
+            delta = d["expressions"][names.index(f"{shape}_{side[0]}")].astype(float)
+            skin_motion = np.linalg.norm(delta[s.start:s.stop][near], axis=1).max()
+            own = np.linalg.norm(delta[blend.start:blend.stop], axis=1).max()
+            assert skin_motion > 0.1 and own < 0.01 * skin_motion, (side, shape, own, skin_motion)
+
+
 def test_binding_a_mesh_far_from_every_surface_is_refused():
     skin = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], float)
     with pytest.raises(ValueError, match="point 1 is .* from the skin"):
@@ -188,3 +207,28 @@ def test_proposals_by_name_and_geometry():
     assert attach.propose("upperTeeth", low, eye_separation=6.5, lip_y=-3.4)[0] == "rigid"
     assert attach.propose("Eyelashes_L", low, eye_separation=6.5, lip_y=-3.4)[0] == "surface"
     assert attach.propose("Hat", ball, eye_separation=6.5, lip_y=-3.4)[0] == "static"
+
+
+@pytest.mark.parametrize("defect, expected", [
+    (("/ICTFace/SmileRig/EyeballLeft.keyPoint", "LA"), "an eye attachment needs a pupil key point bound to an eye prim"),
+    (("/ICTFace/SmileRig/LH.eye", "/ICTFace/Skin/Face"), "LH's eye prim /ICTFace/Skin/Face is not Xformable"),
+    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/NoSuchMesh"), "the attached mesh /ICTFace/NoSuchMesh does not exist"),
+    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/Skin"), "attaches the rig's own skin mesh to itself"),
+    (("/ICTFace/SmileRig/EyelashesLeft.mode", "glued"), "unknown attachment mode 'glued'"),
+])
+def test_validate_reports_a_broken_attachment(tmp_path, defect, expected):
+    from conftest import run_cli
+    from pxr import Sdf
+
+    asset = tmp_path / "ict.usda"
+    shutil.copy(SAMPLE, asset)
+    layer = Sdf.Layer.FindOrOpen(str(asset))
+    where, value = defect
+    spec = layer.GetObjectAtPath(where)
+    if isinstance(spec, Sdf.RelationshipSpec):
+        spec.targetPathList.explicitItems = [Sdf.Path(value)]
+    else:
+        spec.default = value
+    layer.Save()
+    proc = run_cli("validate", asset)
+    assert proc.returncode == 1 and "[attachment-valid]" in proc.stdout and expected in proc.stdout, proc.stdout
