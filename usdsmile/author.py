@@ -130,3 +130,27 @@ def default_rig_path(stage, mesh_path: str) -> str:
         return str(mesh.AppendChild("SmileRig"))
     parent = mesh.GetParentPath()
     return str(parent.AppendChild("SmileRig")) if parent != Sdf.Path.absoluteRootPath else "/SmileRig"
+
+
+def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = None) -> None:
+    """Refuse a ``--rig`` path whose authoring would remove something that is not a rig.
+
+    ``author`` replaces an existing SmileRig there (its sets are refitted); any other
+    prim -- the mesh, a parent of it, a Scope of other data -- is never removed.
+    """
+    from pxr import Sdf
+
+    from usdsmile.usd.usdio import RIG_TYPE
+
+    if not Sdf.Path.IsValidPathString(rig_path) or not Sdf.Path(rig_path).IsAbsoluteRootOrPrimPath() \
+            or Sdf.Path(rig_path) == Sdf.Path.absoluteRootPath:
+        raise UsageError(f"--rig {rig_path!r} is not an absolute prim path", file=file)
+    rig, mesh = Sdf.Path(rig_path).MakeAbsolutePath(Sdf.Path.absoluteRootPath), Sdf.Path(mesh_path)
+    if mesh.HasPrefix(rig):
+        raise UsageError(f"--rig {rig_path} is the mesh or one of its ancestors; a rig is a prim of its own",
+                         file=file, prim=rig_path)
+    existing = stage.GetPrimAtPath(rig)
+    if existing and existing.GetTypeName() != RIG_TYPE:
+        kind = existing.GetTypeName() or "typeless prim"
+        raise UsageError(f"--rig {rig_path} is an existing {kind}, not a SmileRig; author never removes it",
+                         file=file, prim=rig_path, hint="name a new prim path, or an existing SmileRig to replace")

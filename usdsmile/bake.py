@@ -52,7 +52,7 @@ from usdsmile.usd.animate import (
     write_skel,
     write_time_metadata,
 )
-from usdsmile.usd.edit import editing, same_file
+from usdsmile.usd.edit import check_not_input, editing, same_file
 
 MODES = ("skel", "points", "keypoints")
 DEFAULT_FPS = 24.0
@@ -253,11 +253,12 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
     from pxr import UsdGeom
 
     json_path, csv_path = keypoint_outputs(out, asset)
+    stage = usdio.open_stage(asset)
     for p in (json_path, csv_path):
         if same_file(p, asset):
             raise UsageError("output is the asset itself", file=str(p))
+        check_not_input(p, (stage,))
         atomic.check_writable(p)
-    stage = usdio.open_stage(asset)
     rig = usdio.read_rig(stage).with_(file=str(asset))
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)

@@ -75,12 +75,13 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
     src_path, dst_path = Path(src_path), Path(dst_path)
     if same_file(src_path, dst_path):
         raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path))
-    src = usdio.read_rig(usdio.open_stage(src_path))
+    src_stage = usdio.open_stage(src_path)
+    src = usdio.read_rig(src_stage)
     if not src.smiles:
         raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
     names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
     result = TransferResult(str(src_path), str(dst_path), None)
-    with editing(dst_path, out, dry_run=dry_run, compact=compact) as edit:
+    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,)) as edit:
         dst = usdio.read_rig(edit.stage)
         dst = dst.with_(file=str(dst_path))
         rig_prim = edit.stage.GetPrimAtPath(dst.path)

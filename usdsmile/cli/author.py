@@ -34,6 +34,7 @@ def run(args) -> int:
         stage = edit.stage
         mesh = usdio.read_mesh(stage, args.mesh)
         rig_path = args.rig or author.default_rig_path(stage, args.mesh)
+        author.check_rig_path(stage, rig_path, args.mesh, file=str(args.face))
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
         if existing and existing.GetTypeName() == usdio.RIG_TYPE:

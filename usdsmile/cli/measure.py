@@ -53,7 +53,8 @@ def run(args) -> int:
     smile = measure_set(name, neutral, smiling, mode=args.mode, rotation=args.rotation,
                         rotation_order=args.rotation_order, posed=args.posed,
                         strict_paper=args.strict_paper, notes=args.notes)
-    with editing(args.into, args.output, dry_run=args.dry_run) as edit:
+    with editing(args.into, args.output, dry_run=args.dry_run,
+                 inputs=(args.neutral, args.smiling)) as edit:
         rig = usdio.read_rig(edit.stage)
         stored = fit_to(rig, smile)
         usdio.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)

@@ -50,6 +50,11 @@ def run(args) -> int:
         raise UsageError("give at least one PATH (or --list-rules)")
     if args.junit and args.junit != "-":
         from usdsmile.core.atomic import check_writable
+        from usdsmile.usd.usdio import USD_SUFFIXES
+
+        if args.junit.lower().endswith(USD_SUFFIXES):
+            raise UsageError("--junit names a USD file; the JUnit report is XML (e.g. report.xml)",
+                             file=args.junit)
         from usdsmile.core.errors import OutputError
 
         try:
@@ -68,6 +73,9 @@ def run(args) -> int:
         else:
             from usdsmile.core.atomic import write_text
 
+            from usdsmile.usd.edit import check_not_input
+
+            check_not_input(args.junit, [a.file for a in result.assets], what="--junit file")
             write_text(args.junit, xml)
     if args.json:
         sys.stdout.write(report.to_json(result))

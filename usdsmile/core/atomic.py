@@ -4,17 +4,127 @@ A reader (or a process killed mid-write) sees either the old file whole or the
 new file whole; two writers racing leave one of them complete. Set
 ``USDSMILE_FSYNC=1`` to also fsync the file and its folder before the rename, so
 the new file survives a power loss too (slower on large assets).
+
+Temporary files are named ``.<name>.usdsmile-tmp-<pid>-<random><suffix>`` beside the
+target (:func:`is_temporary` recognises them; every command ignores them), and the
+next write of the same target removes those whose process is gone (a killed edit).
+A target that is a symbolic link is written through the link: the file it points to
+is replaced, the link stays.
+
+In-place edits hold an advisory lock (:func:`locked`: ``flock`` on the asset itself) from
+reading the asset to renaming the new version over it, so concurrent writers of one asset
+run one after the other and none loses another's change. ``USDSMILE_LOCK_TIMEOUT``
+(seconds, default 600) bounds the wait.
 """
 
 from __future__ import annotations
 
 import contextlib
+import glob
 import os
 import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
 
 from usdsmile.core.errors import OutputError
+
+TEMP_MARK = ".usdsmile-tmp-"
+DEFAULT_LOCK_TIMEOUT = 600.0
+
+
+def is_temporary(path: str | os.PathLike) -> bool:
+    """True for usdsmile's own temporary files (never assets)."""
+    return TEMP_MARK in os.path.basename(os.fspath(path))
+
+
+def real_target(path: str | os.PathLike) -> Path:
+    """The file a write to ``path`` should replace: a symbolic link's target, else ``path``."""
+    path = Path(path)
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # EPERM: it exists, owned by someone else
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files a killed writer left beside ``path``; return them."""
+    path = Path(path)
+    removed = []
+    pattern = os.path.join(glob.escape(os.fspath(path.parent)), f".{glob.escape(path.name)}{TEMP_MARK}*")
+    for tmp in glob.glob(pattern):
+        rest = os.path.basename(tmp)[len(path.name) + 1 + len(TEMP_MARK):]
+        pid = rest.split("-", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+                removed.append(Path(tmp))
+    return removed
+
+
+def _lock_timeout() -> float:
+    text = os.environ.get("USDSMILE_LOCK_TIMEOUT", "")
+    try:
+        value = float(text) if text else DEFAULT_LOCK_TIMEOUT
+    except ValueError:
+        value = DEFAULT_LOCK_TIMEOUT
+    return value if value >= 0 else DEFAULT_LOCK_TIMEOUT
+
+
+@contextlib.contextmanager
+def locked(path: str | os.PathLike, *, timeout: float | None = None) -> Iterator[Path]:
+    """Hold the advisory edit lock of the existing file ``path`` (waits for other writers).
+
+    The lock is ``flock`` on the file itself, so no lock file is left anywhere. A writer
+    replaces the file by rename, so a waiter that gets the lock checks that it locked the
+    file now at ``path`` (same inode) and otherwise locks the new one. Where ``fcntl`` is
+    missing (Windows) edits are not serialised.
+    """
+    import time
+
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield Path(path)
+        return
+    target = real_target(path)
+    wait = _lock_timeout() if timeout is None else timeout
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            fd = os.open(target, os.O_RDONLY)
+        except OSError as exc:
+            raise OutputError(f"cannot open to lock it: {exc.strerror or exc}", file=str(path)) from None
+        try:
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    if time.monotonic() > deadline:
+                        raise OutputError(f"another process is editing it (waited {wait:g} s for its lock; "
+                                          "USDSMILE_LOCK_TIMEOUT sets the wait)", file=str(path)) from None
+                    time.sleep(0.02)
+            try:
+                current = os.stat(target).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                current = False
+        except BaseException:
+            os.close(fd)
+            raise
+        if current:
+            break
+        os.close(fd)  # the file was replaced while we waited: lock the new one
+    try:
+        yield target
+    finally:
+        os.close(fd)
 
 
 def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
@@ -36,9 +146,11 @@ def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
 @contextlib.contextmanager
 def replacing(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside ``path`` (same suffix); rename it over ``path`` on success."""
-    path = Path(path)
+    path = real_target(path)
     check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    remove_stale_temporaries(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}{os.getpid()}-", suffix=path.suffix,
+                               dir=path.parent)
     os.close(fd)
     tmp_path = Path(tmp)
     try:

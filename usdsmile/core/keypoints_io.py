@@ -22,6 +22,7 @@ import csv
 import io
 import json
 import math
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -95,9 +96,14 @@ def _check_label(label, file, where, allow_custom: bool) -> str:
 
 def _read_text(path: Path) -> str:
     try:
-        if path.stat().st_size > MAX_BYTES:
+        if not stat.S_ISREG(path.stat().st_mode) and not path.is_dir():
+            raise InputError("is not a regular file (a FIFO, device or socket); key points are read "
+                             "from regular files only", file=str(path))
+        with open(path, "rb") as fh:  # counted while reading: st_size says nothing of /proc files
+            data = fh.read(MAX_BYTES + 1)
+        if len(data) > MAX_BYTES:
             raise InputError(f"key-point file is larger than {MAX_BYTES // (1024 * 1024)} MiB", file=str(path))
-        return path.read_text(encoding="utf-8-sig")
+        return data.decode("utf-8-sig")
     except FileNotFoundError:
         raise InputError("no such file", file=str(path)) from None
     except IsADirectoryError:

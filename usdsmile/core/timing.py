@@ -242,7 +242,14 @@ def parse_frames(text: str) -> tuple[int, int]:
     return check_range(int(m.group(1)), int(m.group(2)), what="--frames")
 
 
+#: the longest bake, in frames (about 69 minutes at 24 fps): a documented bound, so a typo
+#: such as ``knowing:1-1000000000`` is refused instead of filling memory
+MAX_FRAMES = 100_000
+
+
 def check_range(start: int, end: int, *, what: str = "frame range") -> tuple[int, int]:
+    if end - start + 1 > MAX_FRAMES:
+        raise UsageError(f"{what} {start}:{end} spans {end - start + 1:,} frames; at most {MAX_FRAMES:,}")
     if end < start:
         raise UsageError(f"{what} {start}:{end} is reversed (END before START)")
     if end == start:

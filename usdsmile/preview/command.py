@@ -22,6 +22,11 @@ from usdsmile.preview.scene import (
     smiling_panel,
 )
 
+#: documented bounds on what one inspect may draw (docs/inspect.md): an 8192x8192 RGBA
+#: image is 256 MiB in VTK and as much again in OpenImageIO
+MAX_SIDE = 8192
+MAX_TURNTABLE = 3600
+
 
 @dataclass
 class InspectResult:
@@ -153,8 +158,8 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
 
     started = time.perf_counter()
     width, height = (int(v) for v in size)
-    if not (16 <= width <= 16384 and 16 <= height <= 16384):
-        raise UsageError(f"--size {width}x{height}: each side must be 16..16384 pixels")
+    if not (16 <= width <= MAX_SIDE and 16 <= height <= MAX_SIDE):
+        raise UsageError(f"--size {width}x{height}: each side must be 16..{MAX_SIDE} pixels")
     if view not in VIEWS:
         raise UsageError(f"--view must be one of {', '.join(VIEWS)}, got {view!r}")
     if interactive is None:
@@ -165,6 +170,8 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         raise UsageError("no display: give -o OUT.png (or .jpg, .exr)")
     if turntable_frames < 0:
         raise UsageError(f"--turntable needs a positive number of frames, got {turntable_frames}")
+    if turntable_frames > MAX_TURNTABLE:
+        raise UsageError(f"--turntable {turntable_frames}: at most {MAX_TURNTABLE} frames (one per 0.1 degree)")
     require_inspect()  # before check_output, which asks OpenImageIO about the image type
     targets = frame_paths(out, turntable_frames) if out is not None and turntable_frames else (
         [Path(out)] if out is not None else [])

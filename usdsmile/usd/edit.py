@@ -5,6 +5,12 @@ either the asset's own root layer in place (atomically: temporary file beside
 it, then rename) or, with ``out``, a new layer that sublayers the asset (by a
 path relative to ``out``) and holds only the changes, the asset untouched.
 ``dry_run`` writes nothing. Nothing is written if the block raises.
+
+In place, the asset's edit lock (:func:`usdsmile.core.atomic.locked`) is held from
+the copy to the rename, so concurrent edits of one asset serialise and each keeps
+the others' changes. ``out`` is refused when it is any file the command reads: a
+layer of the asset's layer stack, or one of ``inputs`` (other assets' stages or
+files: a transfer's SRC, a measure's poses).
 """
 
 from __future__ import annotations
@@ -55,6 +61,28 @@ def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
         return os.path.abspath(a) == os.path.abspath(b)
 
 
+def input_files(inputs) -> set[str]:
+    """Real paths of the files behind ``inputs``: stages (every layer they use) or paths."""
+    files: set[str] = set()
+    for item in inputs:
+        if item is None:
+            continue
+        if hasattr(item, "GetUsedLayers"):
+            for layer in item.GetUsedLayers():
+                if layer.realPath:
+                    files.add(os.path.realpath(usdio.original_file(layer.realPath)))
+        else:
+            files.add(os.path.realpath(os.fspath(item)))
+    return files
+
+
+def check_not_input(target: str | os.PathLike, inputs, *, what: str = "output") -> None:
+    """Raise :class:`UsageError` if writing ``target`` would replace one of ``inputs``."""
+    real = os.path.realpath(os.fspath(target))
+    if real in input_files(inputs):
+        raise UsageError(f"{what} is one of the command's inputs; choose another file", file=str(target))
+
+
 def relative_sublayer(asset: Path, target: Path) -> str:
     rel = os.path.relpath(Path(asset).resolve(), Path(target).resolve().parent)
     return rel if rel.startswith(".") else f"./{rel}"
@@ -62,7 +90,7 @@ def relative_sublayer(asset: Path, target: Path) -> str:
 
 @contextlib.contextmanager
 def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
-            dry_run: bool = False, compact: bool = False) -> Iterator[Edit]:
+            dry_run: bool = False, compact: bool = False, inputs=()) -> Iterator[Edit]:
     """Open ``asset`` for editing; write on success (see module doc).
 
     In place, a crate (.usdc) layer is saved incrementally: USD appends the values that
@@ -75,36 +103,48 @@ def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
             stage = open_stage(asset)
             yield Edit(stage, asset, asset, True, True, stage.GetRootLayer().ExportToString())
             return
+        if not os.path.isfile(asset) or not os.access(asset, os.R_OK):
+            open_stage(asset)  # the one clear line for a missing, odd or unreadable asset
         atomic.check_writable(asset, what="asset")
-        if compact:  # edit the asset's layer in memory, export it whole beside it, rename
-            stage = open_stage(asset)
-            edit = Edit(stage, asset, asset, True, False)
-            yield edit
-            atomic.export_layer(stage.GetRootLayer(), asset)
-            edit.written = True
-            return
-        # edit a copy beside the asset and rename it over the asset: Save() of a crate file
-        # appends only what changed (Export would rewrite every array), and relative asset
-        # paths resolve the same from the same folder; messages about the copy name the asset
-        with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, asset):
-            try:
-                shutil.copyfile(asset, tmp)
-            except (FileNotFoundError, PermissionError):
-                open_stage(asset)  # the one clear line for a missing or unreadable asset
-                raise
-            stage = open_stage(tmp)
-            edit = Edit(stage, asset, asset, True, False)
-            yield edit
-            if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
-                raise OutputError("USD could not save the layer", file=str(asset))
+        with atomic.locked(asset):
+            yield from _in_place(asset, compact)
+        return
+    yield from _new_layer(asset, Path(out), dry_run, inputs)
+
+
+def _in_place(asset: Path, compact: bool) -> Iterator[Edit]:
+    """The in-place branch of :func:`editing`, run under the asset's edit lock."""
+    if compact:  # edit the asset's layer in memory, export it whole beside it, rename
+        stage = open_stage(asset)
+        edit = Edit(stage, asset, asset, True, False)
+        yield edit
+        atomic.export_layer(stage.GetRootLayer(), asset)
         edit.written = True
         return
+    # edit a copy beside the asset and rename it over the asset: Save() of a crate file
+    # appends only what changed (Export would rewrite every array), and relative asset
+    # paths resolve the same from the same folder; messages about the copy name the asset
+    with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, asset):
+        try:
+            shutil.copyfile(asset, tmp)
+        except (FileNotFoundError, PermissionError):
+            open_stage(asset)  # the one clear line for a missing or unreadable asset
+            raise
+        stage = open_stage(tmp)
+        edit = Edit(stage, asset, asset, True, False)
+        yield edit
+        if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
+            raise OutputError("USD could not save the layer", file=str(asset))
+    edit.written = True
+
+
+def _new_layer(asset: Path, target: Path, dry_run: bool, inputs) -> Iterator[Edit]:
     stage = open_stage(asset)
-    target = Path(out)
     if target.suffix.lower() not in USD_SUFFIXES[:3]:
         raise UsageError(f"output must end in {', '.join(USD_SUFFIXES[:3])}", file=str(target))
     if same_file(target, asset):
         raise UsageError("output is the asset itself; leave out -o to edit it in place", file=str(target))
+    check_not_input(target, (stage, *inputs))
     if dry_run:
         edit = _over_layer(stage, asset, target, None, dry_run=True)
         edit.before = edit.layer.ExportToString()

@@ -65,8 +65,6 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     """Open a USD stage, or raise :class:`InputError` with one clear line."""
     import stat
 
-    from pxr import Sdf, Tf, Usd
-
     file = original_file(os.fspath(path))  # messages name the asset, not a working copy
     path = os.fspath(path)
     try:
@@ -74,22 +72,52 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     except FileNotFoundError:
         if os.path.islink(path):
             raise InputError(f"dangling symbolic link (to {os.readlink(path)})", file=file) from None
-        raise InputError("no such file", file=file) from None
+        resolved = _resolve_identifier(path)
+        if resolved is None:
+            raise InputError("no such file", file=file) from None
+        if not os.path.exists(resolved):  # a resolver identifier that is no local file: USD's to open
+            return _open(path, file, load_all)
+        path, st = resolved, os.stat(resolved)
     except OSError as exc:
         raise InputError(f"cannot stat: {exc.strerror or exc}", file=file) from None
     if stat.S_ISDIR(st.st_mode):
         raise InputError("is a folder, not a USD file", file=file)
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError("is not a regular file (a FIFO, device or socket); usdsmile reads regular files only",
+                         file=file)
     if not path.lower().endswith(USD_SUFFIXES):
         raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=file)
     if st.st_size == 0:
         raise InputError("empty file, not a USD layer", file=file)
     if not os.access(path, os.R_OK):
         raise InputError("cannot read the file (permission denied)", file=file)
+    return _open(path, file, load_all)
+
+
+def _resolve_identifier(path: str) -> str | None:
+    """What USD's asset resolver makes of a name that is no file here, or None."""
+    from pxr import Ar
+
+    try:
+        resolved = str(Ar.GetResolver().Resolve(path))
+    except Exception:  # noqa: BLE001 - a resolver's own failure: treat as "no such file"
+        return None
+    return resolved or None
+
+
+def _open(path: str, file: str, load_all: bool):
+    from pxr import Sdf, Tf, Usd
+
+    from usdsmile.usd.inputs import check_layer_tree
+
     try:
         cached = Sdf.Layer.Find(path)
         if cached is not None and not cached.dirty:
             cached.Reload()  # another handle may hold a stale copy of a file changed on disk
+        layers = check_layer_tree(path, file=file)  # noqa: F841 - held so the stage reuses them
         stage = Usd.Stage.Open(path, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+    except InputError:
+        raise
     except Tf.ErrorException as exc:
         raise InputError(f"cannot open as USD: {_first_error(exc).replace(path, file)}", file=file,
                          hint="is the file truncated or corrupt, or not USD at all?") from None
@@ -104,7 +132,10 @@ def _first_error(exc: Exception) -> str:
     """The useful part of a Tf.ErrorException: the quoted commentary of its first error."""
     import re
 
-    text = " ".join(str(exc).split())
+    try:
+        text = " ".join(str(exc).split())
+    except UnicodeDecodeError:  # USD's message quotes the bad bytes of a non-UTF-8 text layer
+        return "the text layer is not UTF-8 (USD's .usda files are UTF-8 text)"
     start = text.find(" : '")
     if start >= 0:
         end = text.find("'", start + 4)

@@ -24,6 +24,7 @@ import glob as _glob
 import os
 from typing import Callable, Iterable, Sequence
 
+from usdsmile.core.atomic import is_temporary
 from usdsmile.core.tolerances import TOLERANCES, Tolerances
 from usdsmile.usd.usdio import USD_SUFFIXES
 from usdsmile.validate.assetview import Asset
@@ -123,7 +124,8 @@ def collect(paths: Iterable[str]) -> tuple[list[str], list[AssetResult]]:
             add(path)
         elif _glob.has_magic(path):
             matches = sorted(_glob.glob(path, recursive=True))
-            usd = [m for m in matches if not os.path.isdir(m) and m.lower().endswith(USD_SUFFIXES)]
+            usd = [m for m in matches if not os.path.isdir(m) and m.lower().endswith(USD_SUFFIXES)
+                   and not is_temporary(m)]
             for d in (m for m in matches if os.path.isdir(m)):
                 usd.extend(_walk(d, problems))
             if not usd:
@@ -172,7 +174,7 @@ def _walk(top: str, problems: list[AssetResult]) -> list[str]:
             keep.append(d)
         dirs[:] = keep
         for name in sorted(names):
-            if name.lower().endswith(USD_SUFFIXES):
+            if name.lower().endswith(USD_SUFFIXES) and not is_temporary(name):
                 out.append(os.path.join(root, name))
     return out
 
