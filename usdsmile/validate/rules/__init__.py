@@ -45,6 +45,7 @@ from usdsmile.validate.rules.smile import (
     SmileTypeKnown,
 )
 from usdsmile.validate.rules.stage import BakeConsistent, DefaultPrim, StageMetadata
+from usdsmile.validate.rules.attached import AttachmentFollows, AttachmentValid
 
 __all__ = ["Rule", "RigRule", "SetRule", "RULES", "RULES_BY_NAME", "select_rules"]
 
@@ -56,6 +57,7 @@ RULES: tuple[type[Rule], ...] = (
     SmileTypeKnown, SmileComplete, SmileFinite, PaperDenominators, SmileMagnitude, SmileRotation,
     SmileProvenance, SmileConsistent,
     StageMetadata, DefaultPrim, BakeConsistent,
+    AttachmentValid, AttachmentFollows,
 )
 RULES_BY_NAME: dict[str, type[Rule]] = {r.name: r for r in RULES}
 
