@@ -1,0 +1,160 @@
+"""The lid and lip margins as the target's own geometry shows them (pure numpy/scipy).
+
+The template fit puts every key point near its place; the eyelid centres and the inner
+lip centres are then re-found on a front depth map of the target drawn in the fitted
+face frame (:mod:`usdsmile.mesh.depthmap`). An *opening* is what the front view sees
+through the face: no surface (a hole) or a surface far behind the lids or lips (an eye
+or mouth socket). The upper lid centre is the first surface above the opening in the
+column midway between the eye corners, the lower lid centre the first below it: the
+visible lid margin, not the outer lid surface. J and K are found the same way in the
+midline column of the mouth; a closed mouth shows no opening, and J and K go either side
+of the deepest point of the lip crease. Corners and brows keep the template's place.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .depthmap import DepthMap, render
+
+#: an opening is this many eye widths behind the margin's plane (or no surface at all)
+DEEP = 0.035
+#: depth-map pixel, in eye widths
+STEP = 1.0 / 400.0
+
+
+@dataclass
+class Found:
+    position: np.ndarray  # mesh-local
+    triangle: int  # index into target.triangles
+    bary: np.ndarray
+    quality: float  # 1: seen on the mesh; < 1: the template's guess
+    how: str
+
+
+def snap_points(target, pts):
+    from ..surface import snap
+
+    tri, bary, q, _ = snap(target.points, pts, target.triangles)
+    return tri, bary, q
+
+
+def _plane(pts: np.ndarray) -> np.ndarray:
+    """z = a + b x + c y through face-frame points (least squares)."""
+    a = np.c_[np.ones(len(pts)), pts[:, 0], pts[:, 1]]
+    return np.linalg.lstsq(a, pts[:, 2], rcond=None)[0]
+
+
+def _opening(dm: DepthMap, plane: np.ndarray, ew: float) -> np.ndarray:
+    h, w = dm.depth.shape
+    cols, rows = np.meshgrid(np.arange(w), np.arange(h))
+    x, y = dm.xy(rows, cols)
+    ref = plane[0] + plane[1] * x + plane[2] * y
+    return ~dm.hit | (dm.depth < ref - DEEP * ew)
+
+
+def _column_edges(open_mask: np.ndarray, comp: np.ndarray, col: int, row: int):
+    """Rows just above and just below the opening run through (row, col) in ``col``."""
+    column = comp[:, col]
+    if not column[row]:
+        return None
+    top = row
+    while top + 1 < len(column) and column[top + 1]:
+        top += 1
+    bottom = row
+    while bottom - 1 >= 0 and column[bottom - 1]:
+        bottom -= 1
+    if top + 1 >= len(column) or bottom - 1 < 0:
+        return None
+    return top + 1, bottom - 1
+
+
+def _pixel_point(dm: DepthMap, tris: np.ndarray, pts: np.ndarray, row: int, col: int):
+    t = int(dm.triangle[row, col])
+    if t < 0:
+        return None
+    b = dm.bary[row, col]
+    return t, b, b @ pts[tris[t]]
+
+
+def _seed(open_mask: np.ndarray, dm: DepthMap, x: float, y: float, reach: int):
+    """The opening pixel nearest (x, y) in the column of x, within ``reach`` rows."""
+    row, col = dm.cell(x, y)
+    h, w = open_mask.shape
+    if not (0 <= col < w):
+        return None
+    for dr in range(reach + 1):
+        for r in (row - dr, row + dr):
+            if 0 <= r < h and open_mask[r, col]:
+                return r, col
+    return None
+
+
+def _crease(dm: DepthMap, plane, col: int, row: int, reach: int):
+    """The deepest surface point of ``col`` near ``row`` (a closed lid or lip line)."""
+    h = dm.depth.shape[0]
+    lo, hi = max(row - reach, 1), min(row + reach, h - 2)
+    x, _ = dm.xy(0, col)
+    ys = dm.y0 + np.arange(lo, hi + 1) * dm.step
+    rel = dm.depth[lo:hi + 1, col] - (plane[0] + plane[1] * x + plane[2] * ys)
+    if not np.all(np.isfinite(rel)):
+        return None
+    k = int(np.argmin(rel))
+    return lo + k
+
+
+def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew):
+    """Upper and lower margin points in the column midway between ``corners``."""
+    tris = target.triangles
+    a, b = guess_face[corners[0]], guess_face[corners[1]]
+    xm = (a[0] + b[0]) / 2
+    yc = (guess_face[upper][1] + guess_face[lower][1]) / 2
+    half = reach_ew * ew
+    dm = render(face_pts, tris, xm - 0.02 * ew, xm + 0.02 * ew, yc - half, yc + half, STEP * ew,
+                z_min=min(g[2] for g in guess_face.values()) - 0.5 * ew)
+    col = dm.cell(xm, yc)[1]
+    pts4 = np.array([guess_face[l] for l in (corners[0], upper, corners[1], lower)])
+    plane = _plane(pts4)
+    open_mask = _opening(dm, plane, ew)
+    reach = int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3
+    seed = _seed(open_mask, dm, xm, yc, max(reach, 3))
+    if seed is not None:
+        comp_lab, _ = ndimage.label(open_mask)
+        comp = comp_lab == comp_lab[seed]
+        edges = _column_edges(open_mask, comp, seed[1], seed[0])
+        if edges is not None:
+            top, bottom = edges
+            up = _pixel_point(dm, tris, target.points, top, seed[1])
+            lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
+            if up is not None and lo is not None:
+                return up, lo, "margin above/below the opening"
+    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], max(reach, 3))
+    if row is not None:
+        up = _pixel_point(dm, tris, target.points, row + 1, col)
+        lo = _pixel_point(dm, tris, target.points, row - 1, col)
+        if up is not None and lo is not None and up[0] != lo[0]:
+            return up, lo, "either side of the closed crease"
+    return None
+
+
+def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str, Found]:
+    """Key points on the target: the template's guess, the lids and inner lips re-found."""
+    labels = list(guess)
+    tri, bary, q = snap_points(target, np.array([guess[l] for l in labels]))
+    out = {l: Found(q[i], int(tri[i]), bary[i], 0.8 if l[-1] in "EGJK" else 1.0, "template fit")
+           for i, l in enumerate(labels)}
+    origin = (out["LD"].position + out["RD"].position) / 2
+    face_pts = (target.points - origin) @ axes.T
+    guess_face = {l: (out[l].position - origin) @ axes.T for l in labels}
+    jobs = [("LE", "LG", ("LD", "LF"), 0.15), ("RE", "RG", ("RD", "RF"), 0.15), ("J", "K", ("LI", "RI"), 0.12)]
+    for upper, lower, corners, reach in jobs:
+        found = _pair(target, face_pts, guess_face, upper, lower, corners, eye_width, reach)
+        if found is None:
+            continue
+        (tu, bu, pu), (tl, bl, pl), how = found
+        out[upper] = Found(pu, tu, bu, 1.0, how)
+        out[lower] = Found(pl, tl, bl, 1.0, how)
+    return out
