@@ -75,9 +75,11 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> di
 
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
-              smiles: dict[str, SmileSet] | None = None) -> FaceRig:
-    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted."""
-    bound = bind(mesh, table)
+              smiles: dict[str, SmileSet] | None = None,
+              bound: dict[str, tuple[np.ndarray, Binding]] | None = None) -> FaceRig:
+    """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
+    ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted."""
+    bound = bind(mesh, table) if bound is None else bound
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]
     if missing:  # a studio may add key points, never leave the paper's out

@@ -1,4 +1,4 @@
-"""``usdsmile author FACE --mesh PATH (--keypoints FILE | --profile NAME) [-o OUT]``."""
+"""``usdsmile author FACE --mesh PATH (--keypoints FILE | --profile NAME | --auto) [-o OUT]``."""
 
 from __future__ import annotations
 
@@ -7,27 +7,51 @@ from __future__ import annotations
 def register(sub, help_text: str) -> None:
     p = sub.add_parser("author", help=help_text, description=help_text + ". Key points are "
                        "vertex indices or mesh-local positions (snapped to the surface and bound "
-                       "barycentrically); the face frame is fitted from them. Without -o the asset "
-                       "is edited in place, atomically; with -o a new layer sublayers it.")
+                       "barycentrically), or found on the mesh itself with --auto; the face frame "
+                       "is fitted from them. Without -o the asset is edited in place, atomically; "
+                       "with -o a new layer sublayers it.",
+                       epilog="--auto registers a canonical face template onto any face mesh (any "
+                       "topology, up axis, unit, placement; open or closed eyes and mouth) and "
+                       "refuses, writing nothing, when the mesh is not one face or the fit is poor. "
+                       "See docs/author.md.")
     p.add_argument("face", help="the face asset (.usd, .usda, .usdc)")
     p.add_argument("--mesh", required=True, help="prim path of the face Mesh")
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--keypoints", metavar="FILE", help="key-point file (.json or .csv)")
     src.add_argument("--profile", choices=["mediapipe468"], help="built-in binding of a known topology")
+    src.add_argument("--auto", action="store_true",
+                     help="find the key points on the mesh (no texture, any topology)")
+    p.add_argument("--review", metavar="OUT.png",
+                   help="with --auto: draw the placed key points (inspect's front view) for a human to confirm")
     p.add_argument("--rig", metavar="PATH", help="prim path of the SmileRig (default: beside the mesh)")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (with --auto: per-point confidence)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from .. import author, keypoints_io, usdio
     from ..edit import editing
+    from ..errors import UsageError
     from . import report
 
-    table = (author.topology_profile(args.profile) if args.profile
-             else keypoints_io.read(args.keypoints, allow_custom=True))
+    if args.review and not args.auto:
+        raise UsageError("--review draws the key points --auto found: give --auto")
+    if args.review and args.dry_run:
+        raise UsageError("--review draws the written rig: leave out --dry-run (use -o OUT to keep the asset as it is)")
+    if args.review:
+        from ..contact import check_output
+
+        check_output(args.review)
+    if args.auto:
+        from .. import autoauthor
+
+        table = autoauthor.table()
+    else:
+        table = (author.topology_profile(args.profile) if args.profile
+                 else keypoints_io.read(args.keypoints, allow_custom=True))
+    auto = None
     with editing(args.face, args.output, dry_run=args.dry_run) as edit:
         stage = edit.stage
         mesh = usdio.read_mesh(stage, args.mesh)
@@ -36,19 +60,34 @@ def run(args) -> int:
         existing = stage.GetPrimAtPath(rig_path)
         if existing and existing.GetTypeName() == usdio.RIG_TYPE:
             old = dict(usdio.read_rig(stage, rig_path).smiles)
-        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old)
+        bound = None
+        if args.auto:
+            bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
+            auto = autoauthor.summary(result, seconds)
+        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, bound=bound)
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         usdio.define_rig(stage, rig, rig_path)
-    bound = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
+    bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
         "asset": str(args.face), "written": None if args.dry_run else str(edit.target),
-        "rig": rig_path, "mesh": args.mesh, "keypoints": len(rig.keypoints), "bound": bound,
+        "rig": rig_path, "mesh": args.mesh, "keypoints": len(rig.keypoints), "bound": bound_count,
         "unbound": [l for l, k in rig.keypoints.items() if not k.binding.on_mesh],
         "origin": [float(x) for x in rig.frame[3, :3]], "smile_sets_refitted": sorted(old),
     }
+    if auto is not None:
+        summary["auto"] = auto
+    if args.review:
+        from ..render import inspect
+
+        shot = inspect(edit.target, out=args.review, interactive=False, size=(1200, 900))
+        summary["review"] = shot.written[0] if shot.written else None
+    low = sorted(l for l, p in (auto or {}).get("points", {}).items() if p["confidence"] < 0.5)
     report(args, edit, summary,
            f"{edit.target}: rig {rig_path} on {args.mesh}, {len(rig.keypoints)} key points "
-           f"({bound} bound, unbound: {', '.join(summary['unbound']) or 'none'})"
-           + (f", refitted sets: {', '.join(sorted(old))}" if old else ""))
+           f"({bound_count} bound, unbound: {', '.join(summary['unbound']) or 'none'})"
+           + (f", refitted sets: {', '.join(sorted(old))}" if old else "")
+           + (f", found automatically in {auto['seconds']:.1f} s"
+              + (f" (low confidence: {', '.join(low)})" if low else "") if auto else "")
+           + (f", review {summary['review']}" if args.review else ""))
     return 0

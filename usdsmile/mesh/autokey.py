@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import facefit, facepose, margins
-from .facepose import MeshProblem
+from ..errors import AssetError, KeyPointError
 
 LABELS = ("LA", "LB", "LC", "RA", "RB", "RC", "LD", "LE", "LF", "LG", "RD", "RE", "RF", "RG",
           "LI", "RI", "J", "K")
@@ -79,7 +79,7 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
     skin_pts = pts[np.unique(skin_tris)]
     size = float(np.linalg.norm(skin_pts.max(axis=0) - skin_pts.min(axis=0)))
     if size <= 0:
-        raise MeshProblem("the face's surface has no extent")
+        raise AssetError("the face's surface has no extent")
     areas = facepose.triangle_areas(pts, skin_tris)
     w = np.zeros(len(pts))
     for c in range(3):
@@ -105,14 +105,14 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
                     best = (key, r2, s2, t2, score)
     _, r, s, t, score = best
     if score > MAX_POSE_SCORE:
-        raise MeshProblem(f"no face found on the mesh (the template fits it badly: score {score:.2f}, "
+        raise AssetError(f"no face found on the mesh (the template fits it badly: score {score:.2f}, "
                           f"a face scores below {MAX_POSE_SCORE})")
     fitted_up = r[:, 1]
     tilt = float(np.degrees(np.arccos(np.clip(fitted_up @ up, -1, 1))))
     if tilt > 135.0:
-        raise MeshProblem(f"the face is upside down against the stage's up axis ({tilt:.0f} degrees)")
+        raise AssetError(f"the face is upside down against the stage's up axis ({tilt:.0f} degrees)")
     if tilt > MAX_TILT_DEG:
-        raise MeshProblem(f"the face is rolled or pitched {tilt:.0f} degrees from the stage's up axis "
+        raise AssetError(f"the face is rolled or pitched {tilt:.0f} degrees from the stage's up axis "
                           f"(at most {MAX_TILT_DEG:.0f} can be recovered)")
     eye_width = s * tpl.eye_width
     x0 = facefit.transform(tpl.points, r, s, t)
@@ -121,7 +121,7 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
     core = np.asarray([tpl.keyvertices[l] for l in LABELS])
     residual = float(np.median(resid))
     if residual > MAX_RESIDUAL:
-        raise MeshProblem(f"the face template does not fit the mesh closely (median distance "
+        raise AssetError(f"the face template does not fit the mesh closely (median distance "
                           f"{residual:.3f} eye widths, at most {MAX_RESIDUAL})")
     guess = {l: x[tpl.keyvertices[l]] for l in LABELS}
     placed = margins.refine(target, guess, r.T, eye_width)
@@ -131,7 +131,7 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
         p = placed[label]
         local = resid[_near(x, v, 0.08 * eye_width)]
         c = float(np.clip(1.0 - np.mean(local) / 0.05, 0.0, 1.0))
-        out[label] = Placed(label, p.position, p.triangle, p.bary, None,
+        out[label] = Placed(label, p.position, int(skin_tri[p.triangle]), p.bary, None,
                             round(c * p.quality, 3), p.how)
     axes = _frame_axes(out)
     if eyes:
@@ -209,4 +209,4 @@ def _check_order(p: dict[str, Placed], axes: np.ndarray, eye_width: float) -> No
     if not x["LI"] > x["RI"]:
         problems.append("lip corners swapped")
     if problems:
-        raise MeshProblem("key points out of anatomical order in the fitted face frame: " + "; ".join(problems))
+        raise KeyPointError(f"key points out of anatomical order in the fitted face frame: {'; '.join(problems)}")

@@ -17,9 +17,7 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
-
-class MeshProblem(ValueError):
-    """The mesh cannot carry a face rig; the message says why (one line)."""
+from ..errors import AssetError
 
 
 @dataclass(frozen=True)
@@ -39,9 +37,9 @@ def pieces(points: np.ndarray, triangles: np.ndarray) -> Pieces:
     """Connected pieces (through shared points) and the skin: the largest by area."""
     n = len(points)
     if len(triangles) == 0 or n < 3:
-        raise MeshProblem("the mesh is empty (no faces)")
+        raise AssetError("the mesh is empty (no faces)")
     if not np.all(np.isfinite(points)):
-        raise MeshProblem("the mesh has points that are not finite")
+        raise AssetError("the mesh has points that are not finite")
     t = triangles
     rows = np.r_[t[:, 0], t[:, 1], t[:, 2]]
     cols = np.r_[t[:, 1], t[:, 2], t[:, 0]]
@@ -57,7 +55,7 @@ def pieces(points: np.ndarray, triangles: np.ndarray) -> Pieces:
     labels = np.where(used, remap[np.maximum(labels, 0)], -1)
     areas = np.bincount(labels[t[:, 0]], weights=triangle_areas(points, t), minlength=len(ids))
     if areas.max() <= 0:
-        raise MeshProblem("the mesh has no area (every face is degenerate)")
+        raise AssetError("the mesh has no area (every face is degenerate)")
     return Pieces(labels, len(ids), areas, int(np.argmax(areas)))
 
 
@@ -66,6 +64,7 @@ def check_heads(points: np.ndarray, p: Pieces) -> None:
     skin = points[p.labels == p.skin]
     lo, hi = skin.min(axis=0), skin.max(axis=0)
     size = np.linalg.norm(hi - lo)
+    apart = 0
     for k in range(p.count):
         if k == p.skin or p.areas[k] < 0.35 * p.areas[p.skin]:
             continue
@@ -73,8 +72,9 @@ def check_heads(points: np.ndarray, p: Pieces) -> None:
         olo, ohi = other.min(axis=0), other.max(axis=0)
         overlap = np.clip(np.minimum(hi, ohi) - np.maximum(lo, olo), 0, None)
         if np.prod(overlap) < 0.25 * np.prod(np.maximum(ohi - olo, 1e-12 * size)):
-            raise MeshProblem(f"the mesh holds {1 + sum(1 for j in range(p.count) if j != p.skin and p.areas[j] >= 0.35 * p.areas[p.skin])} "
-                              "separate heads or bodies of similar size; give one head per Mesh")
+            apart += 1
+    if apart:
+        raise AssetError(f"the mesh holds {apart + 1} separate pieces of a head's size; give one head per Mesh")
 
 
 def check_manifold(triangles: np.ndarray) -> None:
@@ -83,7 +83,7 @@ def check_manifold(triangles: np.ndarray) -> None:
     _, counts = np.unique(e, axis=0, return_counts=True)
     bad = int((counts > 2).sum())
     if bad > max(3, 0.002 * len(counts)):
-        raise MeshProblem(f"the face's surface is non-manifold ({bad} edges shared by more than two faces)")
+        raise AssetError(f"the face's surface is non-manifold ({bad} edges shared by more than two faces)")
 
 
 def mirror_plane(points: np.ndarray, weights: np.ndarray, up: np.ndarray, size: float):
