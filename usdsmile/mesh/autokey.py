@@ -85,28 +85,19 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
     for c in range(3):
         np.add.at(w, skin_tris[:, c], areas / 3)
     used = np.unique(skin_tris)
-    normal, offset, mirror_err = facepose.mirror_plane(pts[used], w[used], up, size)
-    tpl = facefit.template()
-    best = None
-    for up_sign in (1.0, -1.0):
-        for front_sign in (1.0, -1.0):
-            axes = facepose.face_axes(up, normal, front_sign, up_sign)
-            tip = facepose.nose_tip(pts[used], axes, normal, offset, size)
-            xs = pts[used] @ axes[0]
-            width = float(np.quantile(xs, 0.99) - np.quantile(xs, 0.01))
-            tw = float(tpl.points[:, 0].max() - tpl.points[:, 0].min())
-            for shrink in (1.0, 0.8, 0.64):
-                s = shrink * width / tw
-                r = axes.T
-                t = tip - s * (r @ tpl.points[facefit.NOSE_TIP])
-                r2, s2, t2, score = facefit.similarity_icp(target, r, s, t)
-                key = (round(score, 12), up_sign < 0, front_sign < 0, -shrink)
-                if best is None or key < best[0]:
-                    best = (key, r2, s2, t2, score)
-    _, r, s, t, score = best
-    if score > MAX_POSE_SCORE:
+    best = _search(target, pts[used], w[used], up, size)
+    if best[4] > MAX_POSE_SCORE or not np.isfinite(best[4]):
+        # a face lying on its side or its back? name it rather than "no face"
+        others = [a for a in np.eye(3) if abs(a @ up) < 0.9]
+        alt = min((_search(target, pts[used], w[used], _unit(a - (a @ up) * up), size) for a in others[:2]),
+                  key=lambda b: b[4], default=None)
+        if alt is not None and alt[4] <= MAX_POSE_SCORE:
+            best = alt
+    _, r, s, t, score, mirror_err = best
+    if not np.isfinite(score) or score > MAX_POSE_SCORE or not s > 0:
         raise AssetError(f"no face found on the mesh (the template fits it badly: score {score:.2f}, "
-                          f"a face scores below {MAX_POSE_SCORE})")
+                         f"a face scores below {MAX_POSE_SCORE})")
+    tpl = facefit.template()
     fitted_up = r[:, 1]
     tilt = float(np.degrees(np.arccos(np.clip(fitted_up @ up, -1, 1))))
     if tilt > 135.0:
@@ -142,6 +133,32 @@ def place(points, triangles, up, *, eyes: bool = True) -> AutoResult:
     _check_order(out, axes, eye_width)
     return AutoResult(out, axes, s, float(np.linalg.norm(out["LF"].position - out["RF"].position)),
                       score, residual, tilt, {"mirror_error": mirror_err, "skin_points": int(len(used))})
+
+
+def _search(target, pts, w, up, size):
+    """The best template pose with up along +-``up``: (key, r, s, t, score, mirror error)."""
+    tpl = facefit.template()
+    normal, offset, mirror_err = facepose.mirror_plane(pts, w, up, size)
+    best = None
+    tw = float(tpl.points[:, 0].max() - tpl.points[:, 0].min())
+    for up_sign in (1.0, -1.0):
+        for front_sign in (1.0, -1.0):
+            axes = facepose.face_axes(up, normal, front_sign, up_sign)
+            tip = facepose.nose_tip(pts, axes, normal, offset, size)
+            xs = pts @ axes[0]
+            width = float(np.quantile(xs, 0.99) - np.quantile(xs, 0.01))
+            for shrink in (1.0, 0.8, 0.64):
+                s = shrink * width / tw
+                r = axes.T
+                t = tip - s * (r @ tpl.points[facefit.NOSE_TIP])
+                r2, s2, t2, score = facefit.similarity_icp(target, r, s, t, iterations=12)
+                score = score if np.isfinite(score) else np.inf
+                key = (round(score, 12), up_sign < 0, front_sign < 0, -shrink)
+                if best is None or key < best[0]:
+                    best = (key, r2, s2, t2)
+    key, r, s, t = best
+    r, s, t, score = facefit.similarity_icp(target, r, s, t, iterations=40)
+    return key, r, s, t, (score if np.isfinite(score) else np.inf), mirror_err
 
 
 def _near(x, v, radius):

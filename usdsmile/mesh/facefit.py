@@ -175,6 +175,8 @@ def pose_score(target: Target, r, s, t) -> float:
     tau = 0.08 * s * tpl.eye_width
     agree = np.einsum("ij,ij->i", tpl.normals @ r.T, target.normals[j])
     d = np.where(agree > 0.3, d, tau)
+    if not tau > 0:
+        return float("inf")
     return float(np.mean(np.minimum(d, tau) ** 2) / tau ** 2)
 
 
@@ -210,7 +212,7 @@ def nonrigid_fit(target: Target, x0: np.ndarray, eye_width: float,
             rhs = rhs + rr
             a = sparse.coo_matrix((blocks.ravel(), (rows, cols)), shape=(3 * m, 3 * m)).tocsc() + alpha * big
             b = rhs.ravel() + alpha * (big @ x0.ravel())
-            x = splu(a).solve(b).reshape(m, 3)
+            x = splu(a, permc_spec="MMD_ATA").solve(b).reshape(m, 3)
     return x
 
 

@@ -104,9 +104,11 @@ def mirror_plane(points: np.ndarray, weights: np.ndarray, up: np.ndarray, size: 
     a /= np.linalg.norm(a)
     b = np.cross(up, a)
 
-    def err(n, c):
-        refl = pts - 2.0 * ((pts - c) @ n)[:, None] * n
-        d, _ = tree.query(refl)
+    few = pts[::max(1, len(pts) // 800)]
+
+    def err(n, c, sample=few):
+        refl = sample - 2.0 * ((sample - c) @ n)[:, None] * n
+        d, _ = tree.query(refl, distance_upper_bound=0.1 * size)
         return float(np.mean(np.minimum(d, 0.1 * size)))
 
     angles = np.radians(np.arange(0.0, 180.0, 2.0))
@@ -131,7 +133,7 @@ def mirror_plane(points: np.ndarray, weights: np.ndarray, up: np.ndarray, size: 
         n, off = n2, off2
         if moved < 1e-12:
             break
-    return n, off, err(n, n * off) / size
+    return n, off, err(n, n * off, pts) / size
 
 
 def face_axes(up: np.ndarray, normal: np.ndarray, front_sign: float, up_sign: float) -> np.ndarray:

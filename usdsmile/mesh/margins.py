@@ -110,7 +110,9 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew):
     """Upper and lower margin points in the column midway between ``corners``."""
     tris = target.triangles
     a, b = guess_face[corners[0]], guess_face[corners[1]]
-    xm = (a[0] + b[0]) / 2
+    # a quarter pixel off the middle: a symmetric mesh has edges on the midline, and a
+    # pixel on an edge could go to either triangle when the asset is turned
+    xm = (a[0] + b[0]) / 2 + 0.25 * STEP * ew
     yc = (guess_face[upper][1] + guess_face[lower][1]) / 2
     half = reach_ew * ew
     dm = render(face_pts, tris, xm - 0.02 * ew, xm + 0.02 * ew, yc - half, yc + half, STEP * ew,
@@ -140,6 +142,34 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew):
     return None
 
 
+def _outer_corner(target, face_pts, guess_face, side, ew):
+    """The outer end of the eye opening (the lateral canthus), if the opening shows."""
+    d, e, f, g = (guess_face[f"{side}{c}"] for c in "DEFG")
+    sign = 1.0 if side == "L" else -1.0
+    xm, yc = (d[0] + f[0]) / 2, (e[1] + g[1]) / 2
+    lo_x, hi_x = sorted((xm, f[0] + sign * 0.08 * ew))
+    dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.1 * ew, yc + 0.1 * ew, STEP * ew,
+                z_min=min(d[2], f[2]) - 0.5 * ew)
+    open_mask = _opening(dm, _plane(np.array([d, e, f, g])), ew)
+    seed = _seed(open_mask, dm, xm, yc, int(0.08 * ew / dm.step))
+    if seed is None:
+        return None
+    lab, _ = ndimage.label(open_mask)
+    rows, cols = np.nonzero(lab == lab[seed])
+    ext = cols.max() if sign > 0 else cols.min()
+    if ext in (0, open_mask.shape[1] - 1):
+        return None  # runs out of the window: not a closed opening
+    row = int(np.median(rows[cols == ext]))
+    col = int(ext + (1 if sign > 0 else -1))
+    hit = _pixel_point(dm, target.triangles, target.points, row, col)
+    if hit is None:
+        return None
+    x, y = dm.xy(row, col)
+    if np.hypot(x - f[0], y - f[1]) > 0.06 * ew:
+        return None
+    return hit
+
+
 def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str, Found]:
     """Key points on the target: the template's guess, the lids and inner lips re-found."""
     labels = list(guess)
@@ -157,4 +187,9 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
         (tu, bu, pu), (tl, bl, pl), how = found
         out[upper] = Found(pu, tu, bu, 1.0, how)
         out[lower] = Found(pl, tl, bl, 1.0, how)
+    for side in "LR":
+        corner = _outer_corner(target, face_pts, guess_face, side, eye_width)
+        if corner is not None:
+            t, b, p = corner
+            out[f"{side}F"] = Found(p, t, b, 1.0, "outer end of the eye opening")
     return out
