@@ -16,11 +16,13 @@ import pytest
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
-from usdsmile import frame, meshops, params, samplefaces, usdio
+import samplefaces
 from usdsmile.cli import main
-from usdsmile.errors import AssetError, KeyPointError
-from usdsmile.mesh import autokey
-from usdsmile.surface import snap
+from usdsmile.core import frame, params
+from usdsmile.core.errors import AssetError, KeyPointError
+from usdsmile.mesh import autokey, topology
+from usdsmile.mesh.surface import snap
+from usdsmile.usd import usdio
 
 from conftest import SAMPLES, digest, run_cli
 
@@ -64,7 +66,7 @@ def ict_face(identity=()):
     p = d["neutral"].astype(np.float64)
     for i, w in identity:
         p = p + w * d["identities"][i]
-    tris, _ = meshops.triangulate(d["face_vertex_counts"], d["face_vertex_indices"])
+    tris, _ = topology.triangulate(d["face_vertex_counts"], d["face_vertex_indices"])
     lm = d["landmarks68"]
     g = {"LA": 22, "LB": 24, "LC": 26, "RA": 21, "RB": 19, "RC": 17, "LD": 42, "LF": 45, "RD": 39, "RF": 36,
          "LI": 54, "RI": 48, "J": 62, "K": 66}

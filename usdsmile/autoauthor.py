@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from .errors import UsdSmileError
-from .keypoints_io import KeyPointTable
-from .model import PAPER_LABELS, Binding
+from usdsmile.core.errors import UsdSmileError
+from usdsmile.core.keypoints_io import KeyPointTable
+from usdsmile.core.model import PAPER_LABELS, Binding
 
 
 def stage_up_in_mesh(stage, mesh_path: str) -> np.ndarray:
@@ -37,7 +37,7 @@ def find(stage, mesh, *, file: str | None = None):
     Returns ``(bound, result, seconds)``: ``bound`` maps each paper label to
     ``(mesh-local position, Binding)`` as :func:`author.build_rig` takes it.
     """
-    from .mesh import autokey
+    from usdsmile.mesh import autokey
 
     start = time.perf_counter()
     try:

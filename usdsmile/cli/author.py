@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 
-
 def register(sub, help_text: str) -> None:
     p = sub.add_parser("author", help=help_text, description=help_text + ". Key points are "
                        "vertex indices or mesh-local positions (snapped to the surface and bound "
@@ -31,9 +30,12 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from .. import author, keypoints_io, usdio
-    from ..edit import editing
-    from ..errors import UsageError
+    from usdsmile import author
+    from usdsmile.core import keypoints_io
+    from usdsmile.core.errors import UsageError
+    from usdsmile.usd import usdio
+    from usdsmile.usd.edit import editing
+
     from . import report
 
     if args.review and not args.auto:
@@ -41,11 +43,11 @@ def run(args) -> int:
     if args.review and args.dry_run:
         raise UsageError("--review draws the written rig: leave out --dry-run (use -o OUT to keep the asset as it is)")
     if args.review:
-        from ..contact import check_output
+        from usdsmile.preview.contact import check_output
 
         check_output(args.review)
     if args.auto:
-        from .. import autoauthor
+        from usdsmile import autoauthor
 
         table = autoauthor.table()
     else:
@@ -78,7 +80,7 @@ def run(args) -> int:
     if auto is not None:
         summary["auto"] = auto
     if args.review:
-        from ..render import inspect
+        from usdsmile.preview.command import inspect
 
         shot = inspect(edit.target, out=args.review, interactive=False, size=(1200, 900))
         summary["review"] = shot.written[0] if shot.written else None

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import facefit, facepose, margins
-from ..errors import AssetError, KeyPointError
+from usdsmile.core.errors import AssetError, KeyPointError
+from usdsmile.mesh import facefit, facepose, margins
 
 LABELS = ("LA", "LB", "LC", "RA", "RB", "RC", "LD", "LE", "LF", "LG", "RD", "RE", "RF", "RG",
           "LI", "RI", "J", "K")
@@ -168,7 +168,7 @@ def _near(x, v, radius):
 
 def _frame_axes(p: dict[str, Placed]) -> np.ndarray:
     """The face frame's axes from the placed points, as usdsmile.frame.fit does."""
-    from ..frame import fit
+    from usdsmile.core.frame import fit
 
     f = fit({l: q.position for l, q in p.items()})
     return f[:3, :3]

@@ -62,16 +62,17 @@ def graph_laplacian(triangles: np.ndarray, n: int) -> sparse.csr_matrix:
 @lru_cache(maxsize=None)
 def template() -> Template:
     """The opened canonical face, Loop-subdivided once (cached)."""
-    from .. import meshops
+    from usdsmile.mesh.subdivision import loop_subdivide
+    from usdsmile.mesh.topology import boundary_loops
 
     with resources.files("usdsmile.data").joinpath("face_template.npz").open("rb") as fh:
         d = np.load(fh)
         pts, tris = d["points"].astype(np.float64), d["triangles"].astype(np.int64)
-    pts, tris = meshops.loop_subdivide(pts, tris, 1)
+    pts, tris = loop_subdivide(pts, tris, 1)
     doc = json.loads(resources.files("usdsmile.data").joinpath("mediapipe468.json").read_text("utf-8"))
     keys = {l: e["vertex"] for l, e in doc["keypoints"].items() if e.get("vertex") is not None}
     width = float(np.linalg.norm(pts[keys["LF"]] - pts[keys["RF"]]))
-    rims = np.concatenate(meshops.boundary_loops(tris)[1:])  # all but the outline
+    rims = np.concatenate(boundary_loops(tris)[1:])  # all but the outline
     return Template(pts, tris, keys, graph_laplacian(tris, len(pts)), vertex_normals(pts, tris), width, rims)
 
 
@@ -105,13 +106,13 @@ class Target:
 
     @classmethod
     def of(cls, points, triangles) -> "Target":
-        from .. import meshops
+        from usdsmile.mesh.topology import unique_edges
 
         pts = np.asarray(points, dtype=np.float64)
         tris = np.asarray(triangles, dtype=np.int64)
         used = np.unique(tris)
         normals = vertex_normals(pts, tris)
-        edges, _, count = meshops.unique_edges(tris)
+        edges, _, count = unique_edges(tris)
         b = edges[count == 1]
         border = np.concatenate([pts[b[:, 0]] + f * (pts[b[:, 1]] - pts[b[:, 0]]) for f in (0.0, 0.25, 0.5, 0.75)])
         return cls(pts, tris, normals, _Tree(pts, used), border, cKDTree(border) if len(border) else None)

@@ -17,7 +17,7 @@ from scipy import sparse
 from scipy.sparse import csgraph
 from scipy.spatial import cKDTree
 
-from ..errors import AssetError
+from usdsmile.core.errors import AssetError
 
 
 @dataclass(frozen=True)

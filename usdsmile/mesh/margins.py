@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from .depthmap import DepthMap, render
+from usdsmile.mesh.depthmap import DepthMap, render
 
 #: an opening is this many eye widths behind the margin's plane (or no surface at all)
 DEEP = 0.035
@@ -36,7 +36,7 @@ class Found:
 
 
 def snap_points(target, pts):
-    from ..surface import snap
+    from usdsmile.mesh.surface import snap
 
     tri, bary, q, _ = snap(target.points, pts, target.triangles)
     return tri, bary, q
