@@ -189,6 +189,8 @@ def _pupil(pts, tris, parts, placed, side, axes, eye_width):
         mid = (lo + hi) / 2
         if not (0.25 * eye_width < extent < 1.2 * eye_width):
             continue
+        if (hi - lo).min() < 0.6 * (hi - lo).max():
+            continue  # not round: lashes, lid occlusion or tear-line strips
         if np.linalg.norm((mid - centre) @ axes[:2].T) > 0.25 * eye_width:
             continue  # not behind this eye (x, y in the face frame)
         depth = (q - centre) @ axes[2]

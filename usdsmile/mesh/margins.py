@@ -24,6 +24,8 @@ from usdsmile.mesh.depthmap import DepthMap, render
 DEEP = 0.035
 #: depth-map pixel, in eye widths
 STEP = 1.0 / 400.0
+#: a lip crease this deep (eye widths, against the lips either side) still counts as the lip line
+GROOVE = 0.008
 
 
 @dataclass
@@ -170,6 +172,52 @@ def _outer_corner(target, face_pts, guess_face, side, ew):
     return hit
 
 
+def _lip_corners(target, face_pts, guess_face, ew):
+    """Both ends of the lip line: the mouth opening or the closed crease, followed sideways
+    from the middle of the mouth until the groove fades (the commissures)."""
+    j, k = guess_face["J"], guess_face["K"]
+    li, ri = guess_face["LI"], guess_face["RI"]
+    yc = (j[1] + k[1]) / 2
+    half = 0.15 * ew
+    step = STEP * ew * 1.5
+    dm = render(face_pts, target.triangles, ri[0] - half, li[0] + half, yc - half, yc + half, step,
+                z_min=min(li[2], ri[2]) - 0.5 * ew)
+    h, w = dm.depth.shape
+    gap = max(int(round(0.02 * ew / step)), 2)
+    depth = np.where(dm.hit, dm.depth, -np.inf)
+    row0, col0 = dm.cell(0.0, yc)
+    if not (gap <= row0 < h - gap and 0 <= col0 < w):
+        return {}
+    found = {}
+    for side, sign in (("LI", 1), ("RI", -1)):
+        row, last = row0, None
+        miss = 0
+        for col in range(col0, w if sign > 0 else -1, sign):
+            lo, hi = max(row - 1, gap), min(row + 1, h - 1 - gap)
+            window = depth[lo:hi + 1, col]
+            r = lo + int(np.argmin(window))
+            around = (depth[r - gap, col] + depth[r + gap, col]) / 2
+            if not np.isfinite(around):
+                break  # off the surface beside the lips
+            groove = around - depth[r, col] if np.isfinite(depth[r, col]) else np.inf
+            if groove > GROOVE * ew:
+                row, last, miss = r, (r, col), 0
+            else:
+                miss += 1
+                if miss > gap:
+                    break
+        if last is None:
+            continue
+        x, y = dm.xy(*last)
+        guess = guess_face[side]
+        if np.hypot(x - guess[0], y - guess[1]) > 0.12 * ew:
+            continue
+        hit = _pixel_point(dm, target.triangles, target.points, *last)
+        if hit is not None:
+            found[side] = hit
+    return found
+
+
 def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str, Found]:
     """Key points on the target: the template's guess, the lids and inner lips re-found."""
     labels = list(guess)
@@ -187,6 +235,10 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
         (tu, bu, pu), (tl, bl, pl), how = found
         out[upper] = Found(pu, tu, bu, 1.0, how)
         out[lower] = Found(pl, tl, bl, 1.0, how)
+    if out["J"].how != "template fit":  # the lip line was seen: follow it to the corners
+        guess_face.update({l: (out[l].position - origin) @ axes.T for l in ("J", "K")})
+        for label, (t, b, p) in _lip_corners(target, face_pts, guess_face, eye_width).items():
+            out[label] = Found(p, t, b, 1.0, "end of the lip line")
     for side in "LR":
         corner = _outer_corner(target, face_pts, guess_face, side, eye_width)
         if corner is not None:
