@@ -338,3 +338,19 @@ def test_cli_refusal_is_one_line_and_writes_nothing(tmp_path):
 def test_cli_usage(bare_face, args, needle):
     proc = run_cli("author", bare_face, "--mesh", "/Face/Face", *args)
     assert proc.returncode == 2 and needle in proc.stderr, proc.stderr
+
+
+@pytest.mark.gl
+def test_review_draws_the_placed_key_points(tmp_path, canonical_face):
+    from test_inspect import gl_problem, is_marker, read
+
+    if problem := gl_problem():
+        pytest.skip(problem)
+    a = tmp_path / "a.usda"
+    samplefaces.write_face_asset(a, canonical_face, name="A", rig=False)
+    png, out = tmp_path / "review.png", tmp_path / "rig.usda"
+    proc = run_cli("author", a, "--mesh", "/A/Face", "--auto", "-o", out, "--review", png, "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["review"] == str(png)
+    img = read(png)
+    assert is_marker((img * 255).round()).sum() > 20  # the key-point markers are drawn
