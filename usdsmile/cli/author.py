@@ -23,6 +23,12 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--review", metavar="OUT.png",
                    help="with --auto: draw the placed key points (inspect's front view) for a human to confirm")
     p.add_argument("--rig", metavar="PATH", help="prim path of the SmileRig (default: beside the mesh)")
+    p.add_argument("--eyes", metavar="LEFT,RIGHT", help="bind the pupils LH, RH to these Xformable eye prims "
+                   "(the subject's left first); the gaze turns them about their origins")
+    p.add_argument("--attach", metavar="PATH=MODE", action="append", default=[],
+                   help="attach mesh PATH as surface, eye, rigid, jaw or static, overriding the proposal "
+                        "(repeatable); the other meshes of the asset are proposed by name and geometry")
+    p.add_argument("--no-attach", action="store_true", help="attach no other mesh")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (with --auto: per-point confidence)")
@@ -33,7 +39,8 @@ def run(args) -> int:
     from usdsmile import author
     from usdsmile.core import keypoints_io
     from usdsmile.core.errors import UsageError
-    from usdsmile.usd import usdio
+    from usdsmile.mesh.shapes import face_size
+    from usdsmile.usd import parts, usdio
     from usdsmile.usd.edit import editing
 
     from . import report
@@ -53,6 +60,9 @@ def run(args) -> int:
     else:
         table = (author.topology_profile(args.profile) if args.profile
                  else keypoints_io.read(args.keypoints, allow_custom=True))
+    overrides, eyes = parts.parse_attach(args.attach), parts.parse_eyes(args.eyes)
+    if args.no_attach and overrides:
+        raise UsageError("--no-attach and --attach contradict each other")
     auto = None
     with editing(args.face, args.output, dry_run=args.dry_run) as edit:
         stage = edit.stage
@@ -67,15 +77,25 @@ def run(args) -> int:
             bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
             auto = autoauthor.summary(result, seconds)
         rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, bound=bound)
+        if eyes:  # the pupils' place needs the face frame: fit it, then bind them and fit again
+            was = {l: rig.keypoints[l].neutral @ rig.frame[:3, :3] + rig.frame[3, :3] for l in ("LH", "RH")}
+            pupils = parts.eye_pupils(stage, args.mesh, eyes, rig.frame, table, file=str(args.face), fallback=was)
+            rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, eyes=pupils, bound=bound)
+        rig = rig.with_(path=rig_path, file=str(args.face))
+        proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         usdio.define_rig(stage, rig, rig_path)
+        parts.write(stage, rig, rig_path, proposals)
     bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
         "asset": str(args.face), "written": None if args.dry_run else str(edit.target),
         "rig": rig_path, "mesh": args.mesh, "keypoints": len(rig.keypoints), "bound": bound_count,
-        "unbound": [l for l, k in rig.keypoints.items() if not k.binding.on_mesh],
+        "unbound": [l for l, k in rig.keypoints.items() if not k.binding.on_mesh and k.binding.kind != "eye"],
+        "on_eye_prims": [l for l, k in rig.keypoints.items() if k.binding.kind == "eye"],
         "origin": [float(x) for x in rig.frame[3, :3]], "smile_sets_refitted": sorted(old),
+        "attachments": [{"mesh": a.mesh, "mode": a.mode, "key_point": a.key_point, "why": why}
+                        for a, why in proposals],
     }
     if auto is not None:
         summary["auto"] = auto
@@ -87,9 +107,12 @@ def run(args) -> int:
     low = sorted(l for l, p in (auto or {}).get("points", {}).items() if p["confidence"] < 0.5)
     report(args, edit, summary,
            f"{edit.target}: rig {rig_path} on {args.mesh}, {len(rig.keypoints)} key points "
-           f"({bound_count} bound, unbound: {', '.join(summary['unbound']) or 'none'})"
+           f"({bound_count} bound, unbound: {', '.join(summary['unbound']) or 'none'}"
+           + (f", on eye prims: {', '.join(summary['on_eye_prims'])}" if summary["on_eye_prims"] else "") + ")"
            + (f", refitted sets: {', '.join(sorted(old))}" if old else "")
            + (f", found automatically in {auto['seconds']:.1f} s"
               + (f" (low confidence: {', '.join(low)})" if low else "") if auto else "")
-           + (f", review {summary['review']}" if args.review else ""))
+           + (f", review {summary['review']}" if args.review else "")
+           + "".join(f"\n  attached {a.mesh}: {a.mode}{' (' + a.key_point + ')' if a.key_point else ''} -- {why}"
+                     for a, why in proposals))
     return 0

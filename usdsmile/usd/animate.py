@@ -15,6 +15,7 @@ from usdsmile.core.errors import AssetError
 from usdsmile.core.model import FaceRig
 from usdsmile.core.rotation import gaze_rotations, quat_from_matrix
 from usdsmile.mesh import shapes
+from usdsmile.usd import attachments
 from usdsmile.usd import skel as skelio
 
 PIVOT_OP, HEAD_OP, GAZE_OP = "smilePivot", "smileHead", "smileGaze"
@@ -111,6 +112,7 @@ def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resul
     skelio.write_animation(stage, anim_path, [skelio.HEAD_JOINT], list(tl.smiles), tl.frames,
                            tl.weights, quats, [pivot_skel], [(1.0, 1.0, 1.0)])
     skelio.bind_rigidly(stage, mesh.path, skel_path, geom_bind)
+    attachments.bake_skel(stage, rig, list(tl.smiles), offsets, size, skel_path, root, result)
     skelio.set_animation_source(stage, skel_path, anim_path)
     result.prims.update(skel_root=root_path, skeleton=skel_path, animation=anim_path, mesh=mesh.path,
                         **{f"blend_shape:{n}": skelio.shape_path(mesh.path, n) for n in tl.smiles})
@@ -134,6 +136,7 @@ def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, res
     prim = geom.GetPrim()
     _set_order(prim, [], _head_ops(prim, pivot_mesh, _quats_wxyz(head_mesh), tl.frames))
     result.prims.update(mesh=mesh.path, head=mesh.path)
+    attachments.bake_points(stage, rig, tl, offsets, head_mesh, pivot_mesh, result)
 
 
 def _op(prim, kind: str, suffix: str, inverse: bool = False):
