@@ -185,9 +185,9 @@ def test_decimated_renumbered_hero(hero_face):
 def test_ict_head_all_parts_in_one_mesh(ict_result):
     result, truth = ict_result
     # goals missed here (measured, see docs/author.md): the brows (0.019-0.067: the template's
-    # brows sit lower over the eyes than the ICT head's Multi-PIE brows), the mean (0.021-0.025,
-    # goal 0.02) and the face depth FD (+10-20 %, goal 10 %: the inner corners LD/RD sit 2 mm
-    # off, which tilts the fitted frame)
+    # brows sit lower over the eyes than the ICT head's Multi-PIE brows), the mean (0.020-0.024,
+    # goal 0.02) and the face depth FD (+3-16 %, goal 10 %: the inner corners LD/RD sit
+    # 1.5-2 mm off, which tilts the fitted frame)
     err = check_accuracy(result, truth, mean=0.03, each_brows=0.075, skip_units=("FD",))
     assert result.points["LH"].vertex is not None and err["LH"] < 0.05  # on the eyeball piece
     assert result.points["LE"].how.startswith("margin") and err["LE"] < 0.02

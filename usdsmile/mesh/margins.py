@@ -26,6 +26,8 @@ DEEP = 0.035
 STEP = 1.0 / 400.0
 #: a lip crease this deep (eye widths, against the lips either side) still counts as the lip line
 GROOVE = 0.008
+#: re-find the inner eye corners on the mesh (else the template's)
+INNER_CORNERS = True
 
 
 @dataclass
@@ -144,12 +146,15 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew):
     return None
 
 
-def _outer_corner(target, face_pts, guess_face, side, ew):
-    """The outer end of the eye opening (the lateral canthus), if the opening shows."""
+def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
+    """An end of the eye opening, if the opening shows: the outer end (the lateral canthus),
+    or the inner end followed towards the nose while the lids' closed crease goes on (a
+    caruncle modelled as skin ends the opening short of the canthus)."""
     d, e, f, g = (guess_face[f"{side}{c}"] for c in "DEFG")
-    sign = 1.0 if side == "L" else -1.0
+    sign = (1.0 if side == "L" else -1.0) * (-1.0 if inner else 1.0)  # + away from the nose
+    corner = d if inner else f
     xm, yc = (d[0] + f[0]) / 2, (e[1] + g[1]) / 2
-    lo_x, hi_x = sorted((xm, f[0] + sign * 0.08 * ew))
+    lo_x, hi_x = sorted((xm, corner[0] + sign * 0.08 * ew))
     dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.1 * ew, yc + 0.1 * ew, STEP * ew,
                 z_min=min(d[2], f[2]) - 0.5 * ew)
     open_mask = _opening(dm, _plane(np.array([d, e, f, g])), ew)
@@ -159,15 +164,29 @@ def _outer_corner(target, face_pts, guess_face, side, ew):
     lab, _ = ndimage.label(open_mask)
     rows, cols = np.nonzero(lab == lab[seed])
     ext = cols.max() if sign > 0 else cols.min()
-    if ext in (0, open_mask.shape[1] - 1):
+    h, w = open_mask.shape
+    if ext in (0, w - 1):
         return None  # runs out of the window: not a closed opening
     row = int(np.median(rows[cols == ext]))
-    col = int(ext + (1 if sign > 0 else -1))
+    step = 1 if sign > 0 else -1
+    col = int(ext + step)
+    if inner:  # the crease beyond the opening's end
+        gap = max(int(round(0.01 * ew / dm.step)), 2)
+        depth = np.where(dm.hit, dm.depth, -np.inf)
+        r, c = row, col
+        while 0 <= c + step < w:
+            lo, hi = max(r - 1, gap), min(r + 1, h - 1 - gap)
+            rr = lo + int(np.argmin(depth[lo:hi + 1, c + step]))
+            around = (depth[rr - gap, c + step] + depth[rr + gap, c + step]) / 2
+            if not (np.isfinite(around) and around - depth[rr, c + step] > GROOVE * ew):
+                break
+            r, c = rr, c + step
+        row, col = r, c
     hit = _pixel_point(dm, target.triangles, target.points, row, col)
     if hit is None:
         return None
     x, y = dm.xy(row, col)
-    if np.hypot(x - f[0], y - f[1]) > 0.06 * ew:
+    if np.hypot(x - corner[0], y - corner[1]) > 0.06 * ew:
         return None
     return hit
 
@@ -240,8 +259,12 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
         for label, (t, b, p) in _lip_corners(target, face_pts, guess_face, eye_width).items():
             out[label] = Found(p, t, b, 1.0, "end of the lip line")
     for side in "LR":
-        corner = _outer_corner(target, face_pts, guess_face, side, eye_width)
-        if corner is not None:
-            t, b, p = corner
-            out[f"{side}F"] = Found(p, t, b, 1.0, "outer end of the eye opening")
+        for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
+                                  (f"{side}D", True, "inner end of the eye opening and its crease")):
+            if inner and not INNER_CORNERS:
+                continue
+            corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
+            if corner is not None:
+                t, b, p = corner
+                out[label] = Found(p, t, b, 1.0, how)
     return out
