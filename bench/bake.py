@@ -54,7 +54,7 @@ def make_face(levels: int, folder: Path) -> tuple[Path, int]:
     import samplefaces
     from pxr import Usd
 
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite, usdio
 
     face = samplefaces.canonical_face(levels)
     path = folder / f"face{levels}.usdc"
@@ -62,7 +62,7 @@ def make_face(levels: int, folder: Path) -> tuple[Path, int]:
     hero = usdio.read_rig(usdio.open_stage(ROOT / "samples" / "hero.usda"))
     knowing = hero.smiles["knowing"].with_(smiling=None)  # from the parameters, on this face
     stage = Usd.Stage.Open(str(path))
-    usdio.write_smile_set(usdio.rig_prim(stage), knowing)
+    rigwrite.write_smile_set(usdio.rig_prim(stage), knowing)
     stage.GetRootLayer().Save()
     return path, len(face.points)
 

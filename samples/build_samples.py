@@ -26,7 +26,7 @@ import samplefaces
 from usdsmile.core import frame
 from usdsmile.core.model import PAPER_LABELS, Provenance, SmileSet  # noqa: E402
 from usdsmile.measure import fit_to, load_poses, measure_set, now_iso  # noqa: E402
-from usdsmile.usd import usdio
+from usdsmile.usd import rigwrite, usdio
 from usdsmile.usd.edit import editing  # noqa: E402
 
 #: The authored knowing smile, in fapu units (fractions of the face's own distances):
@@ -76,7 +76,7 @@ def build(out: Path, levels: int = 2) -> list[Path]:
         rig = usdio.read_rig(edit.stage)
         prim = edit.stage.GetPrimAtPath(rig.path)
         for s in (measured, knowing):
-            usdio.write_smile_set(prim, fit_to(rig, s))
+            rigwrite.write_smile_set(prim, fit_to(rig, s))
     return [hero_path, villain_path]
 
 

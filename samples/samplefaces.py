@@ -83,7 +83,7 @@ def write_face_asset(path: str | os.PathLike, face: FaceMesh, *, name: str = "Fa
     """Write a rigged face asset (mesh + SmileRig, optional eye prims) to ``path``."""
     from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite
 
     local = placement.to_local(face.points)
     stage = Usd.Stage.CreateInMemory()
@@ -123,7 +123,7 @@ def write_face_asset(path: str | os.PathLike, face: FaceMesh, *, name: str = "Fa
     face_rig = build_rig(data, topology_profile("mediapipe468"), topology="mediapipe468")
     if eyes:
         face_rig = _add_eyes(stage, name, face_rig, placement)
-    usdio.define_rig(stage, face_rig, f"/{name}/SmileRig")
+    rigwrite.define_rig(stage, face_rig, f"/{name}/SmileRig")
     export_layer(stage.GetRootLayer(), path)
     return face_rig.with_(path=f"/{name}/SmileRig", file=str(path))
 

@@ -26,14 +26,16 @@ def raised_messages(package: Path = ROOT / "usdsmile") -> dict[str, set[tuple[st
     """template -> {(error class, module:line)}."""
     found: dict[str, set[tuple[str, str]]] = {}
     for path in sorted(package.rglob("*.py")):
+        # every construction of an error class: raised at once, or returned/recorded
+        # (usdio's tolerant reader records the errors its strict mode raises)
         for node in ast.walk(ast.parse(path.read_text())):
-            if not (isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call) and node.exc.args):
+            if not (isinstance(node, ast.Call) and node.args):
                 continue
-            func = node.exc.func
+            func = node.func
             name = getattr(func, "id", None) or getattr(func, "attr", None)
             if name not in ERRORS:
                 continue
-            text = _template(node.exc.args[0])
+            text = _template(node.args[0])
             if text is not None:
                 where = f"{path.relative_to(ROOT)}:{node.lineno}"
                 found.setdefault(" ".join(text.split()), set()).add((name, where))

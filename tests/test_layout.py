@@ -49,12 +49,7 @@ def test_importing_the_usd_layer_registers_the_schema_before_any_stage_is_opened
     assert "pxr" in loaded
 
 
-#: modules still over the limit, each with the change that removes it (keep this empty)
-KNOWN_OVER = {"usdsmile/validate/assetview.py"}  # replaced by usdio's tolerant reader (issue 12)
-
-
 def test_no_module_is_over_420_lines():
     sizes = {p.relative_to(ROOT).as_posix(): len(p.read_text().splitlines()) for p in PACKAGE.rglob("*.py")}
-    over = {p for p, n in sizes.items() if n > 420}
-    assert over - KNOWN_OVER == set()
-    assert KNOWN_OVER <= set(sizes), "a known exception is gone: remove it from KNOWN_OVER"
+    assert len(sizes) > 40
+    assert {p: n for p, n in sizes.items() if n > 420} == {}

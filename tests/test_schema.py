@@ -95,14 +95,14 @@ def test_without_the_plugin_path_a_fresh_process_does_not_know_the_types(hero):
 def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     from pxr import Usd, UsdGeom
 
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite, usdio
 
     stage = usdio.open_stage(usdsmile.usd.plugin.schema_path().parent / "samples" / "hero.usda")
     rig = usdio.read_rig(stage)
     out = tmp_path / "copy.usdc"
     new = Usd.Stage.CreateNew(str(out))
     UsdGeom.Mesh.Define(new, rig.mesh)
-    usdio.define_rig(new, rig, rig.path)
+    rigwrite.define_rig(new, rig, rig.path)
     new.Save()
     code = textwrap.dedent(f"""
         import json, numpy as np, usdsmile

@@ -15,8 +15,8 @@ from usdsmile.cli import main
 from usdsmile.core import frame as ff
 from usdsmile.mesh import shapes, topology
 from usdsmile.transfer import transfer
+from usdsmile.usd import rigwrite, usdio
 from usdsmile.usd import skel as skelio
-from usdsmile.usd import usdio
 
 #: documented round-trip tolerance (README/docs): parameters are unit-free ratios, so
 #: hero -> villain -> hero reproduces the hero's smiling key points to rounding.
@@ -294,7 +294,7 @@ def test_compact_keeps_a_usdc_from_growing_over_repeated_in_place_edits(hero, tm
     stage = Usd.Stage.Open(str(other))
     rig = usdio.read_rig(stage)
     s = rig.smiles["knowing"]
-    usdio.write_smile_set(stage.GetPrimAtPath(rig.path), s.with_(parameters=s.parameters * 1.5, smiling=None))
+    rigwrite.write_smile_set(stage.GetPrimAtPath(rig.path), s.with_(parameters=s.parameters * 1.5, smiling=None))
     stage.GetRootLayer().Save()
 
     def sizes(compact: bool) -> list[int]:

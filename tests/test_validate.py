@@ -88,8 +88,8 @@ def test_stored_smiling_positions_use_the_same_maths_as_params_apply():
     rig = asset.rigs[0]
     for s in rig.sets:
         want = params.apply(list(rig.labels), rig.neutral, s.parameters, mode=s.mode,
-                            paper_fallbacks=s.fallbacks)
-        np.testing.assert_allclose(s.expected_smiling(), want, rtol=0, atol=1e-12)
+                            paper_fallbacks=s.paper_fallbacks)
+        np.testing.assert_allclose(rig.expected_smiling(s), want, rtol=0, atol=1e-12)
     assert {s.mode for s in rig.sets} == {"fapu", "paper"}
 
 

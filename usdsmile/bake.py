@@ -53,6 +53,7 @@ from usdsmile.usd.animate import (
     write_time_metadata,
 )
 from usdsmile.usd.edit import editing, same_file
+from usdsmile.usd.tokens import Set, set_attr
 
 MODES = ("skel", "points", "keypoints")
 DEFAULT_FPS = 24.0
@@ -130,7 +131,7 @@ def motion(rig: FaceRig, tl: timing.Timeline) -> Motion:
             head_vecs[name] = rotvec(euler.matrix(s.rotation, s.rotation_order))
         except ValueError as exc:
             raise AssetError(f"smile set {name}: {exc}", file=rig.file, prim=rig.path,
-                             attribute=usdio.set_attr("rotation", name)) from exc
+                             attribute=set_attr(Set.ROTATION, name)) from exc
     labels = rig.labels
     neutral = rig.neutral(labels)
     smiling = {name: shapes.smiling_positions(rig, rig.smiles[name]) for name in tl.smiles}
@@ -184,7 +185,7 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
     target = Path(out) if out is not None else default_output(asset)
     with editing(asset, target) as edit:
         stage = edit.stage
-        rig = usdio.read_rig(stage).with_(file=str(asset))
+        rig = usdio.read_rig(stage, editable=True).with_(file=str(asset))
         tl = _timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
         pivot_face = parse_pivot(pivot, rig)
         mo = motion(rig, tl)

@@ -21,7 +21,7 @@ from usdsmile.core.errors import AssetError, UsageError
 from usdsmile.core.model import FaceRig, Provenance, SmileSet
 from usdsmile.measure import now_iso
 from usdsmile.mesh import shapes
-from usdsmile.usd import basis, usdio
+from usdsmile.usd import basis, rigwrite, usdio
 from usdsmile.usd import skel as skelio
 from usdsmile.usd.edit import editing, same_file
 
@@ -81,7 +81,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
     names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
     result = TransferResult(str(src_path), str(dst_path), None)
     with editing(dst_path, out, dry_run=dry_run, compact=compact) as edit:
-        dst = usdio.read_rig(edit.stage)
+        dst = usdio.read_rig(edit.stage, editable=True)
         dst = dst.with_(file=str(dst_path))
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
         face_basis = None
@@ -90,7 +90,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             size = shapes.face_size(dst)
         for name in names:
             moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
-            usdio.write_smile_set(rig_prim, moved)
+            rigwrite.write_smile_set(rig_prim, moved)
             result.sets.append(moved)
             if mesh:
                 offsets = shapes.mesh_offsets(dst, moved, face_basis)

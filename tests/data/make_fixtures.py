@@ -3,7 +3,7 @@
     python tests/data/make_fixtures.py [--obj FACE.obj] [--out tests/data]
 
 Every fixture is a real rigged face: MediaPipe's canonical 468-vertex face
-(``--obj``, default /work/shared/data/mediapipe_canonical_face.obj, or the mesh
+(``--obj``, default samples/source/mediapipe_canonical_face.obj, or the mesh
 of the committed ``valid/hero.usda`` when the OBJ is not there), rigged the way
 ``usdsmile author`` rigs it (the built-in ``mediapipe468`` binding profile: key
 points bound to vertices, O the midpoint of vertices 362 and 133, pupils unbound
@@ -32,7 +32,9 @@ ROOT = HERE.parent.parent
 if str(ROOT) not in sys.path:  # run as a script from anywhere
     sys.path.insert(0, str(ROOT))
 
-DEFAULT_OBJ = Path("/work/shared/data/mediapipe_canonical_face.obj")
+from usdsmile.usd import rigwrite  # noqa: E402
+
+DEFAULT_OBJ = ROOT / "samples" / "source" / "mediapipe_canonical_face.obj"
 CREATED = "2024-01-01T00:00:00Z"  # fixed, so the fixtures are reproducible
 TOOL = "usdsmile tests/data/make_fixtures.py"
 
@@ -125,7 +127,6 @@ class Asset:
                  sets=(("knowing", "fapu"),)):
         from pxr import Sdf, Usd, UsdGeom, Vt
 
-        from usdsmile.usd import usdio
 
         self.path = Path(path)
         if self.path.exists():
@@ -146,7 +147,7 @@ class Asset:
         rig = build_rig(self.points.astype(np.float32).astype(np.float64), counts, indices)
         self.rig = rig.with_(smiles={n: make_set(rig, n, mode=m) for n, m in sets})
         self.rig_path = "/Face/SmileRig"
-        self.rig_prim = usdio.define_rig(self.stage, self.rig, self.rig_path)
+        self.rig_prim = rigwrite.define_rig(self.stage, self.rig, self.rig_path)
         self.Sdf = Sdf
 
     def keypoint(self, label: str):
@@ -160,10 +161,9 @@ class Asset:
         self.mesh.GetPointsAttr().Set(pts)
 
     def rewrite_set(self, smile) -> None:
-        from usdsmile.usd import usdio
 
-        usdio.remove_smile_set(self.rig_prim, smile.name)
-        usdio.write_smile_set(self.rig_prim, smile)
+        rigwrite.remove_smile_set(self.rig_prim, smile.name)
+        rigwrite.write_smile_set(self.rig_prim, smile)
 
     def save(self, doc: str) -> None:
         layer = self.stage.GetRootLayer()
@@ -343,11 +343,10 @@ def d_asymmetric_brow(a: Asset):
 
 
 def d_custom_type(a: Asset):
-    from usdsmile.usd import usdio
 
     smile = a.rig.smiles["knowing"]
-    usdio.remove_smile_set(a.rig_prim, "knowing")
-    usdio.write_smile_set(a.rig_prim, smile.with_(name="studioGrin"))
+    rigwrite.remove_smile_set(a.rig_prim, "knowing")
+    rigwrite.write_smile_set(a.rig_prim, smile.with_(name="studioGrin"))
     return "a set named studioGrin: a studio's own smile type, not one of Table 1's 32 (a warning)"
 
 
@@ -433,6 +432,32 @@ def d_missing_reference(a: Asset):
     return "a reference to a layer that does not exist"
 
 
+def d_two_vertex_face(a: Asset):
+    counts = list(map(int, a.counts))
+    counts[0], counts[1] = counts[0] - 1, counts[1] + 1  # same index count: only face 0 is degenerate
+    a.mesh.GetFaceVertexCountsAttr().Set(counts)
+    return "face 0 of the mesh has 2 vertices (face 1 took its third)"
+
+
+def d_two_rigs(a: Asset):
+    a.Sdf.CopySpec(a.stage.GetRootLayer(), a.rig_path, a.stage.GetRootLayer(), a.rig_path + "2")
+    return "a second SmileRig (/Face/SmileRig2, a copy of the first): no command knows which to use"
+
+
+def d_instanced(a: Asset):
+    """The face, rig and mesh as an instanceable internal reference to a class prim."""
+    layer = a.stage.GetRootLayer()
+    a.Sdf.CopySpec(layer, "/Face", layer, "/FaceProto")
+    layer.GetPrimAtPath("/FaceProto").specifier = a.Sdf.SpecifierClass
+    face = layer.GetPrimAtPath("/Face")
+    for child in list(face.nameChildren):
+        del face.nameChildren[child.name]
+    prim = a.stage.GetPrimAtPath("/Face")
+    prim.GetReferences().AddInternalReference("/FaceProto")
+    prim.SetInstanceable(True)
+    return "the rig comes in through an instanceable reference: USD cannot edit it there"
+
+
 #: file -> (seeding function, rules validate must report, extra Asset options)
 DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_rig.usda": (d_no_rig, ["rig-present"], {}),
@@ -461,6 +486,9 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_default_prim.usda": (d_no_default_prim, ["default-prim"], {}),
     "bake_mismatch.usda": (d_bake_mismatch, ["bake-consistent"], {}),
     "missing_reference.usda": (d_missing_reference, ["composition"], {}),
+    "two_vertex_face.usda": (d_two_vertex_face, ["mesh-finite"], {}),
+    "two_rigs.usda": (d_two_rigs, ["rig-present"], {}),
+    "instanced_rig.usda": (d_instanced, ["rig-present"], {}),
 }
 
 #: bad input that is not an asset at all, written as text
@@ -498,7 +526,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--obj", type=Path, default=None, help="the canonical face OBJ")
     parser.add_argument("--out", type=Path, default=HERE, help="folder that gets valid/ and invalid/")
     args = parser.parse_args(argv)
-    import usdsmile  # noqa: F401  (registers the schema)
+    import usdsmile.usd  # noqa: F401  (registers the schema)
 
     face = load_face(args.obj)
     (args.out / "valid").mkdir(parents=True, exist_ok=True)

@@ -23,7 +23,7 @@ def register(sub, help_text: str) -> None:
 def run(args) -> int:
     from usdsmile import author
     from usdsmile.core import keypoints_io
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite, usdio
     from usdsmile.usd.edit import editing
 
     from . import report
@@ -37,11 +37,11 @@ def run(args) -> int:
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
         if existing and existing.GetTypeName() == usdio.RIG_TYPE:
-            old = dict(usdio.read_rig(stage, rig_path).smiles)
+            old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
         rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old)
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
-        usdio.define_rig(stage, rig, rig_path)
+        rigwrite.define_rig(stage, rig, rig_path)
     bound = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
         "asset": str(args.face), "written": None if args.dry_run else str(edit.target),

@@ -36,7 +36,7 @@ def run(args) -> int:
     from usdsmile.core import catalogue
     from usdsmile.core.errors import UsageError
     from usdsmile.measure import fit_to, load_poses, measure_set
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite, usdio
     from usdsmile.usd.edit import editing
 
     from . import report
@@ -54,9 +54,9 @@ def run(args) -> int:
                         rotation_order=args.rotation_order, posed=args.posed,
                         strict_paper=args.strict_paper, notes=args.notes)
     with editing(args.into, args.output, dry_run=args.dry_run) as edit:
-        rig = usdio.read_rig(edit.stage)
+        rig = usdio.read_rig(edit.stage, editable=True)
         stored = fit_to(rig, smile)
-        usdio.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)
+        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)
     summary = {"asset": str(args.into), "written": None if args.dry_run else str(edit.target),
                "rig": rig.path, "smile": name, "mode": stored.mode, "keypoints": len(stored.labels),
                "rotation": [float(x) for x in stored.rotation],

@@ -143,6 +143,8 @@ class FaceRig:
     topology: str = ""
     smiles: Mapping[str, SmileSet] = field(default_factory=dict)
     file: str | None = None  # the asset it was read from
+    #: what a tolerant read found wrong (the errors a strict read raises first), in reading order
+    problems: tuple = ()
 
     @property
     def labels(self) -> tuple[str, ...]:

@@ -141,6 +141,25 @@ def unit_table(labels: Sequence[str], neutral, tol: Tolerances = TOLERANCES) -> 
     return np.array(rows, dtype=np.float64).reshape(-1, 3)
 
 
+def face_size(units: dict[str, float] | None, neutral=None) -> float:
+    """The scale of every tolerance: the eye separation ES when the face has one, else the
+    larger of the key points' X and Y extents, else (no usable units) the largest extent of
+    the finite ``neutral`` points, else 1."""
+    if units:
+        if units.get("ES", 0.0) > 0:
+            return float(units["ES"])
+        ext = max(units.get("EXTX", 0.0), units.get("EXTY", 0.0))
+        if ext > 0:
+            return float(ext)
+    if neutral is not None:
+        pts = np.asarray(neutral, dtype=np.float64).reshape(-1, 3)
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        extent = float(np.ptp(pts, axis=0).max()) if len(pts) > 1 else 0.0
+        if extent > 0:
+            return extent
+    return 1.0
+
+
 def unit_names(labels: Sequence[str]) -> list[tuple[str, str, str]]:
     """The unit names :func:`unit_table` uses for each label (for reports)."""
     return [_REGION_UNITS[region_of(l)] for l in labels]

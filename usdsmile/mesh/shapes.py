@@ -81,5 +81,4 @@ def moving_points(offsets, face_size: float, rel_tol: float = 1e-7) -> np.ndarra
 
 def face_size(rig: FaceRig) -> float:
     """The eye separation ES (or the key points' extent): the scale of every tolerance."""
-    units = params.face_units(rig.labels, rig.neutral())
-    return float(units.get("ES", max(units["EXTX"], units["EXTY"])))
+    return params.face_size(params.face_units(rig.labels, rig.neutral()))

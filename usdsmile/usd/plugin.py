@@ -6,7 +6,9 @@ import os
 from pathlib import Path
 
 PLUGIN_NAME = "usdSmile"
-SCHEMA_TYPES = ("SmileRig", "SmileKeyPoint", "SmileSetAPI")
+from usdsmile.usd.tokens import KEYPOINT_TYPE, RIG_TYPE, SET_API  # noqa: E402
+
+SCHEMA_TYPES = (RIG_TYPE, KEYPOINT_TYPE, SET_API)
 _registered = False
 
 

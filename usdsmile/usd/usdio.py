@@ -1,6 +1,10 @@
 """Read and write the usdSmile schema on USD stages: USD <-> :mod:`usdsmile.core.model`.
 
-The only module (with the commands' writers) that knows attribute names.
+The one reader of the schema: the commands read strictly (the first problem raises a
+one-line error), ``usdsmile validate`` tolerantly (:func:`read_rig_prim` with
+``tolerant=True`` records the same errors on ``FaceRig.problems`` and reads on), so both
+accept and refuse the same assets. Names come from :mod:`usdsmile.usd.tokens`; unauthored
+values are the schema's own fallbacks.
 """
 
 from __future__ import annotations
@@ -12,27 +16,21 @@ from functools import cached_property
 
 import numpy as np
 
-from usdsmile import __version__
 from usdsmile.core.errors import AssetError, InputError, KeyPointError
 from usdsmile.core.model import (
     BINDINGS,
-    ORIGIN,
     Binding,
     FaceRig,
     KeyPoint,
     Provenance,
     SmileSet,
 )
+from usdsmile.usd.tokens import KEYPOINT_TYPE, RIG_TYPE, SET_API, fallback, set_attr  # noqa: F401
+from usdsmile.usd.tokens import KeyPoint as K
+from usdsmile.usd.tokens import Rig as R
+from usdsmile.usd.tokens import Set as S
 
-RIG_TYPE = "SmileRig"
-KEYPOINT_TYPE = "SmileKeyPoint"
-SET_API = "SmileSetAPI"
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
-
-
-def set_attr(name: str, instance: str) -> str:
-    """``smileSet:<instance>:<name>``."""
-    return f"smileSet:{instance}:{name}"
 
 
 @dataclass(frozen=True)
@@ -147,87 +145,132 @@ def find_rigs(stage) -> list:
     return [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.GetTypeName() == RIG_TYPE]
 
 
-def rig_prim(stage, rig_path: str | None = None):
-    """The SmileRig prim at ``rig_path``, or the asset's only one."""
+def _fail(problems: list | None, error: Exception) -> None:
+    """Strict reading (``problems`` None) raises ``error``; tolerant reading records it."""
+    if problems is None:
+        raise error
+    problems.append(error)
+
+
+def rigs_problem(rigs: list, file: str) -> AssetError | None:
+    """Why an asset with these SmileRig prims has no one rig to work on (None: it has one)."""
+    if not rigs:
+        return AssetError(f"no {RIG_TYPE} prim: the asset has no smile rig", file=file,
+                          hint="usdsmile author adds one")
+    if len(rigs) > 1:
+        paths = ", ".join(str(r.GetPath()) for r in rigs)
+        return AssetError(f"several {RIG_TYPE} prims ({paths})", file=file, hint="name one with --rig")
+    return None
+
+
+def instance_problem(prim, file: str) -> AssetError | None:
+    """Why the rig at ``prim`` cannot be edited: it sits inside an instance (None: it can)."""
+    if prim.IsInstanceProxy():
+        return AssetError(f"the {RIG_TYPE} is inside an instance (an instanceable reference): USD cannot "
+                          "edit it there", file=file, prim=str(prim.GetPath()),
+                          hint="set instanceable = false on the reference, or edit the referenced asset")
+    return None
+
+
+def rig_prim(stage, rig_path: str | None = None, *, editable: bool = False):
+    """The SmileRig prim at ``rig_path``, or the asset's only one; ``editable``: one a command can edit."""
     file = stage_file(stage)
     if rig_path:
         prim = stage.GetPrimAtPath(rig_path)
         if not prim or prim.GetTypeName() != RIG_TYPE:
             raise AssetError(f"no {RIG_TYPE} prim there", file=file, prim=rig_path)
-        return prim
-    rigs = find_rigs(stage)
-    if not rigs:
-        raise AssetError(f"no {RIG_TYPE} prim: the asset has no smile rig",
-                         file=file, hint="usdsmile author adds one")
-    if len(rigs) > 1:
-        paths = ", ".join(str(r.GetPath()) for r in rigs)
-        raise AssetError(f"several {RIG_TYPE} prims ({paths})", file=file, hint="name one with --rig")
-    return rigs[0]
+    else:
+        rigs = find_rigs(stage)
+        problem = rigs_problem(rigs, file)
+        if problem is not None:
+            raise problem
+        prim = rigs[0]
+    problem = instance_problem(prim, file) if editable else None
+    if problem is not None:
+        raise problem
+    return prim
 
 
-def _get(prim, name: str, default=None):
+def _get(prim, name: str, schema: str, key: str | None = None):
+    """The attribute's value, or the schema's fallback for it (``key``: its name in the schema)."""
     attr = prim.GetAttribute(name)
-    if not attr:
-        return default
-    value = attr.Get()
-    return default if value is None else value
+    value = attr.Get() if attr else None
+    return fallback(schema, key or name) if value is None else value
 
 
-def _array(prim, name: str, file: str, shape_cols: int | None = None) -> np.ndarray:
-    value = _get(prim, name, [])
+def _array(prim, name: str, file: str, key: str, problems: list | None) -> np.ndarray:
+    """A ``double3[]``/``point3d[]`` set attribute as (n, 3) float64 (tolerant: (0, 3) if unreadable)."""
+    value = _get(prim, name, SET_API, key)
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        return np.asarray(value, dtype=np.float64).reshape(-1, 3)
     except (TypeError, ValueError):
-        raise AssetError("not numeric", file=file, prim=str(prim.GetPath()), attribute=name) from None
-    if shape_cols is not None:
-        arr = arr.reshape(-1, shape_cols)
-    return arr
+        _fail(problems, AssetError("not numeric", file=file, prim=str(prim.GetPath()), attribute=name))
+        return np.zeros((0, 3))
 
 
-def read_keypoint(prim, file: str) -> KeyPoint:
+_NAN3 = np.full(3, np.nan)
+_NO_BINDING = Binding()
+
+
+def read_keypoint(prim, file: str, problems: list | None = None) -> KeyPoint:
+    """One SmileKeyPoint. Strict: raise on the first problem; tolerant: record it, read on
+    (an unauthored or non-numeric neutral position reads as NaN)."""
     path = str(prim.GetPath())
-    attr = prim.GetAttribute("neutralPosition")
-    neutral = attr.Get() if attr and attr.HasAuthoredValue() else None  # the fallback is no position
-    if neutral is None:
-        raise KeyPointError("neutral position is missing", file=file, prim=path, attribute="neutralPosition")
-    neutral = np.asarray(neutral, dtype=np.float64).reshape(3)
-    kind = str(_get(prim, "binding", "none"))
+    attr = prim.GetAttribute(K.NEUTRAL)
+    value = attr.Get() if attr else None
+    if value is None or not attr.HasAuthoredValue():  # the fallback (0, 0, 0) is no position
+        _fail(problems, KeyPointError("neutral position is missing", file=file, prim=path, attribute=K.NEUTRAL))
+        neutral = _NAN3
+    else:
+        try:
+            neutral = np.asarray(value, dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            _fail(problems, AssetError("not numeric", file=file, prim=path, attribute=K.NEUTRAL))
+            neutral = _NAN3
+    kind = str(_get(prim, K.BINDING, KEYPOINT_TYPE))
     if kind not in BINDINGS:
-        raise KeyPointError(f"unknown binding {kind!r}", file=file, prim=path, attribute="binding")
-    idx = tuple(int(i) for i in _get(prim, "vertexIndices", []))
-    w = tuple(float(x) for x in _get(prim, "weights", []))
-    eye_rel = prim.GetRelationship("eye")
-    targets = eye_rel.GetTargets() if eye_rel else []
-    binding = Binding(kind, idx, w, int(_get(prim, "faceIndex", -1)), str(targets[0]) if targets else None)
-    return KeyPoint(prim.GetName(), neutral, binding)
+        _fail(problems, KeyPointError(f"unknown binding {kind!r}", file=file, prim=path, attribute=K.BINDING))
+    if kind == "none":
+        return KeyPoint(prim.GetName(), neutral, _NO_BINDING)
+    try:
+        idx = tuple(int(i) for i in _get(prim, K.VERTEX_INDICES, KEYPOINT_TYPE))
+        w = tuple(float(x) for x in _get(prim, K.WEIGHTS, KEYPOINT_TYPE))
+    except (TypeError, ValueError):
+        _fail(problems, AssetError("not numeric", file=file, prim=path, attribute=K.VERTEX_INDICES))
+        idx, w = (), ()
+    face_index = int(_get(prim, K.FACE_INDEX, KEYPOINT_TYPE)) if kind == "barycentric" else -1
+    eye = None
+    if kind == "eye":
+        rel = prim.GetRelationship(K.EYE)
+        targets = rel.GetTargets() if rel else []
+        eye = str(targets[0]) if targets else None
+    return KeyPoint(prim.GetName(), neutral, Binding(kind, idx, w, face_index, eye))
 
 
-def read_smile_set(rig, name: str, file: str) -> SmileSet:
+def read_smile_set(rig, name: str, file: str, problems: list | None = None) -> SmileSet:
+    """One SmileSetAPI instance. Strict: raise on the first problem; tolerant: record it, read on."""
     path = str(rig.GetPath())
     a = lambda n: set_attr(n, name)  # noqa: E731
-    labels = tuple(str(t) for t in _get(rig, a("keyPoints"), []))
-    params = _array(rig, a("parameters"), file, 3)
+    get = lambda n: _get(rig, a(n), SET_API, n)  # noqa: E731
+    labels = tuple(str(t) for t in get(S.KEY_POINTS))
+    params = _array(rig, a(S.PARAMETERS), file, S.PARAMETERS, problems)
     if len(params) != len(labels):
-        raise AssetError(f"{len(params)} parameters for {len(labels)} key points",
-                         file=file, prim=path, attribute=a("parameters"))
-    smiling = _array(rig, a("smilingPositions"), file, 3)
+        _fail(problems, AssetError(f"{len(params)} parameters for {len(labels)} key points",
+                                   file=file, prim=path, attribute=a(S.PARAMETERS)))
+    smiling = _array(rig, a(S.SMILING), file, S.SMILING, problems)
     if len(smiling) not in (0, len(labels)):
-        raise AssetError(f"{len(smiling)} smiling positions for {len(labels)} key points",
-                         file=file, prim=path, attribute=a("smilingPositions"))
+        _fail(problems, AssetError(f"{len(smiling)} smiling positions for {len(labels)} key points",
+                                   file=file, prim=path, attribute=a(S.SMILING)))
+    rotation = np.asarray(get(S.ROTATION), dtype=np.float64).reshape(-1)
     return SmileSet(
         name=name, labels=labels, parameters=params,
-        mode=str(_get(rig, a("mode"), "fapu")),
-        rotation=np.asarray(_get(rig, a("rotation"), (0, 0, 0)), dtype=np.float64).reshape(3),
-        rotation_order=str(_get(rig, a("rotationOrder"), "XYZ")),
-        paper_fallbacks=tuple(str(t) for t in _get(rig, a("paperFallbacks"), [])),
+        mode=str(get(S.MODE)),
+        rotation=rotation,
+        rotation_order=str(get(S.ROTATION_ORDER)),
+        paper_fallbacks=tuple(str(t) for t in get(S.PAPER_FALLBACKS)),
         smiling=smiling if len(smiling) else None,
-        provenance=Provenance(
-            method=str(_get(rig, a("provenance:method"), "authored")),
-            source=str(_get(rig, a("provenance:source"), "")),
-            created=str(_get(rig, a("provenance:created"), "")),
-            tool=str(_get(rig, a("provenance:tool"), "")),
-            notes=str(_get(rig, a("provenance:notes"), "")),
-        ),
+        provenance=Provenance(method=str(get(S.METHOD)), source=str(get(S.SOURCE)),
+                              created=str(get(S.CREATED)), tool=str(get(S.TOOL)), notes=str(get(S.NOTES))),
     )
 
 
@@ -240,50 +283,74 @@ def smile_set_names(rig) -> list[str]:
     return names
 
 
-def read_rig(stage, rig_path: str | None = None) -> FaceRig:
-    """The :class:`FaceRig` of an asset (its only SmileRig, or the one at ``rig_path``)."""
+def keypoint_prims(prim) -> list:
+    """The SmileKeyPoint children of a rig prim (through instance proxies)."""
     from pxr import Usd
 
-    prim = rig_prim(stage, rig_path)
-    file = stage_file(stage)
+    return [c for c in prim.GetFilteredChildren(Usd.TraverseInstanceProxies()) if c.GetTypeName() == KEYPOINT_TYPE]
+
+
+def read_rig_prim(prim, file: str, *, keypoints: list | None = None, tolerant: bool = False) -> FaceRig:
+    """The :class:`FaceRig` of one SmileRig prim (``keypoints``: its SmileKeyPoint children, if
+    known). Strict (the commands): raise on the first problem. Tolerant (validate): record
+    every problem on ``FaceRig.problems`` and read on, with the schema's fallbacks."""
+    problems: list | None = [] if tolerant else None
     path = str(prim.GetPath())
-    frame = np.asarray(_get(prim, "faceFrame", np.eye(4)), dtype=np.float64).reshape(4, 4)
-    rel = prim.GetRelationship("mesh")
+    try:
+        frame = np.asarray(_get(prim, R.FACE_FRAME, RIG_TYPE), dtype=np.float64).reshape(4, 4)
+    except (TypeError, ValueError):
+        _fail(problems, AssetError("not numeric", file=file, prim=path, attribute=R.FACE_FRAME))
+        frame = np.eye(4)
+    rel = prim.GetRelationship(R.MESH)
     targets = rel.GetTargets() if rel else []
-    keypoints: dict[str, KeyPoint] = {}
-    for child in prim.GetFilteredChildren(Usd.TraverseInstanceProxies()):
-        if child.GetTypeName() == KEYPOINT_TYPE:
-            keypoints[child.GetName()] = read_keypoint(child, file)
-    smiles = {n: read_smile_set(prim, n, file) for n in smile_set_names(prim)}
-    return FaceRig(keypoints=keypoints, frame=frame, mesh=str(targets[0]) if targets else None,
-                   path=path, profile=str(_get(prim, "profile", "paper")),
-                   topology=str(_get(prim, "topology", "")), smiles=smiles, file=file)
+    kps: dict[str, KeyPoint] = {}
+    for child in keypoint_prims(prim) if keypoints is None else keypoints:
+        kps[child.GetName()] = read_keypoint(child, file, problems)
+    smiles = {n: read_smile_set(prim, n, file, problems) for n in smile_set_names(prim)}
+    return FaceRig(keypoints=kps, frame=frame, mesh=str(targets[0]) if targets else None,
+                   path=path, profile=str(_get(prim, R.PROFILE, RIG_TYPE)),
+                   topology=str(_get(prim, R.TOPOLOGY, RIG_TYPE)), smiles=smiles, file=file,
+                   problems=tuple(problems or ()))
 
 
-def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True) -> MeshData:
+def read_rig(stage, rig_path: str | None = None, *, editable: bool = False) -> FaceRig:
+    """The :class:`FaceRig` of an asset (its only SmileRig, or the one at ``rig_path``), read
+    strictly; ``editable``: the command will edit it (refuse a rig inside an instance)."""
+    prim = rig_prim(stage, rig_path, editable=editable)
+    return read_rig_prim(prim, stage_file(stage))
+
+
+def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True,
+              problems: list | None = None) -> MeshData | None:
     """Points and topology of the Mesh at ``mesh_path`` (mesh-local space).
 
     ``topology=False`` reads the points only (``face_vertex_counts``/``indices`` empty).
+    Strict (``problems`` None, the commands): the first problem raises. Tolerant (validate):
+    problems are appended to ``problems``; None when there is no usable mesh at all, else the
+    mesh as read (its defects recorded).
     """
     from pxr import Usd, UsdGeom
 
     file = stage_file(stage)
     if not mesh_path:
-        raise AssetError("the rig names no mesh", file=file, attribute="mesh")
+        return _fail(problems, AssetError("the rig names no mesh", file=file, attribute=R.MESH))
     prim = stage.GetPrimAtPath(mesh_path)
     if not prim:
-        raise AssetError("no prim there", file=file, prim=mesh_path)
+        return _fail(problems, AssetError("no prim there", file=file, prim=mesh_path))
     if not prim.IsA(UsdGeom.Mesh):
-        raise AssetError(f"is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh", file=file, prim=mesh_path)
+        return _fail(problems, AssetError(f"is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh", file=file,
+                                          prim=mesh_path))
     mesh = UsdGeom.Mesh(prim)
     t = Usd.TimeCode.Default() if time is None else time
     points = mesh.GetPointsAttr().Get(t)
     if points is None or len(points) == 0:
-        raise AssetError("mesh has no points", file=file, prim=mesh_path, attribute="points")
+        return _fail(problems, AssetError("mesh has no points", file=file, prim=mesh_path, attribute="points"))
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if not np.all(np.isfinite(pts)):
-        bad = int(np.nonzero(~np.isfinite(pts).all(axis=1))[0][0])
-        raise AssetError(f"point {bad} is not finite", file=file, prim=mesh_path, attribute="points")
+    finite = np.isfinite(pts).all(axis=1)
+    if not finite.all():
+        bad = np.nonzero(~finite)[0]
+        _fail(problems, AssetError(f"point {int(bad[0])} is not finite ({len(bad)} of {len(pts)} points are not)",
+                                   file=file, prim=mesh_path, attribute="points"))
     if not topology:
         empty = np.zeros(0, np.int32)
         return MeshData(mesh_path, pts, empty, empty)
@@ -291,14 +358,14 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True)
     counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
     indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
     if counts.size and counts.min() < 3:
-        raise AssetError(f"face {int(np.argmin(counts))} has fewer than 3 vertices", file=file, prim=mesh_path,
-                         attribute="faceVertexCounts")
+        _fail(problems, AssetError(f"face {int(np.argmin(counts))} has fewer than 3 vertices", file=file,
+                                   prim=mesh_path, attribute="faceVertexCounts"))
     if counts.sum() != len(indices):
-        raise AssetError("faceVertexCounts do not add up to faceVertexIndices",
-                         file=file, prim=mesh_path, attribute="faceVertexCounts")
-    if len(indices) and (indices.min() < 0 or indices.max() >= len(pts)):
-        raise AssetError("faceVertexIndices point past the points", file=file, prim=mesh_path,
-                         attribute="faceVertexIndices")
+        _fail(problems, AssetError(f"faceVertexCounts add up to {int(counts.sum())}, but there are {len(indices)} "
+                                   "faceVertexIndices", file=file, prim=mesh_path, attribute="faceVertexCounts"))
+    elif len(indices) and (indices.min() < 0 or indices.max() >= len(pts)):
+        _fail(problems, AssetError(f"faceVertexIndices reach {int(indices.max())}, past the {len(pts)} points",
+                                   file=file, prim=mesh_path, attribute="faceVertexIndices"))
     return MeshData(mesh_path, pts, counts, indices)
 
 
@@ -312,75 +379,4 @@ def check_bindings(rig: FaceRig, mesh: MeshData) -> None:
             if bad or not b.vertex_indices or len(b.weights) != len(b.vertex_indices):
                 why = (f"vertex {bad[0]} is past the mesh's {n} points" if bad
                        else "vertexIndices and weights do not match")
-                raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute="vertexIndices")
-
-
-# ---------------------------------------------------------------- writing
-
-
-def define_rig(stage, rig: FaceRig, rig_path: str):
-    """Author ``rig`` (key points and smile sets) at ``rig_path`` on the stage's edit target."""
-    from pxr import Gf, Sdf, Vt
-
-    prim = stage.DefinePrim(rig_path, RIG_TYPE)
-    if rig.mesh:
-        prim.CreateRelationship("mesh", custom=False).SetTargets([Sdf.Path(rig.mesh)])
-    prim.CreateAttribute("profile", Sdf.ValueTypeNames.Token, custom=False, variability=Sdf.VariabilityUniform).Set(rig.profile)
-    prim.CreateAttribute("topology", Sdf.ValueTypeNames.String, custom=False, variability=Sdf.VariabilityUniform).Set(rig.topology)
-    prim.CreateAttribute("faceFrame", Sdf.ValueTypeNames.Matrix4d, custom=False, variability=Sdf.VariabilityUniform).Set(
-        Gf.Matrix4d(*np.asarray(rig.frame, dtype=float).reshape(16).tolist()))
-    order = [ORIGIN] + list(rig.labels) if ORIGIN in rig.keypoints else list(rig.labels)
-    for label in order:
-        kp = rig.keypoints[label]
-        child = stage.DefinePrim(f"{rig_path}/{label}", KEYPOINT_TYPE)
-        child.CreateAttribute("neutralPosition", Sdf.ValueTypeNames.Point3d, custom=False).Set(Gf.Vec3d(*map(float, kp.neutral)))
-        b = kp.binding
-        u = Sdf.VariabilityUniform
-        child.CreateAttribute("binding", Sdf.ValueTypeNames.Token, custom=False, variability=u).Set(b.kind)
-        if b.vertex_indices:
-            child.CreateAttribute("vertexIndices", Sdf.ValueTypeNames.IntArray, custom=False, variability=u).Set(Vt.IntArray(list(b.vertex_indices)))
-            child.CreateAttribute("weights", Sdf.ValueTypeNames.DoubleArray, custom=False, variability=u).Set(Vt.DoubleArray(list(b.weights)))
-        if b.face_index >= 0:
-            child.CreateAttribute("faceIndex", Sdf.ValueTypeNames.Int, custom=False, variability=u).Set(int(b.face_index))
-        if b.eye:
-            child.CreateRelationship("eye", custom=False).SetTargets([Sdf.Path(b.eye)])
-    for smile in rig.smiles.values():
-        write_smile_set(prim, smile)
-    return prim
-
-
-def write_smile_set(rig, smile: SmileSet):
-    """Apply SmileSetAPI:<name> to the rig prim and author every attribute of the set."""
-    from pxr import Gf, Sdf, Vt
-
-    if not Sdf.Path.IsValidIdentifier(smile.name):
-        raise AssetError(f"smile set name {smile.name!r} is not a USD identifier", prim=str(rig.GetPath()))
-    rig.ApplyAPI(SET_API, smile.name)
-    u = Sdf.VariabilityUniform
-    T = Sdf.ValueTypeNames
-
-    def put(name, type_name, value):
-        rig.CreateAttribute(set_attr(name, smile.name), type_name, custom=False, variability=u).Set(value)
-
-    put("mode", T.Token, smile.mode)
-    put("keyPoints", T.TokenArray, Vt.TokenArray(list(smile.labels)))
-    put("parameters", T.Double3Array, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.parameters, dtype=np.float64)))
-    put("paperFallbacks", T.TokenArray, Vt.TokenArray(list(smile.paper_fallbacks)))
-    put("rotation", T.Double3, Gf.Vec3d(*map(float, smile.rotation)))
-    put("rotationOrder", T.Token, smile.rotation_order)
-    if smile.smiling is not None:
-        put("smilingPositions", T.Point3dArray, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.smiling, dtype=np.float64)))
-    p = smile.provenance
-    put("provenance:method", T.Token, p.method)
-    put("provenance:source", T.String, p.source)
-    put("provenance:created", T.String, p.created)
-    put("provenance:tool", T.String, p.tool or f"usdsmile {__version__}")
-    put("provenance:notes", T.String, p.notes)
-
-
-def remove_smile_set(rig, name: str) -> None:
-    rig.RemoveAPI(SET_API, name)
-    for prop in list(rig.GetAuthoredPropertyNames()):
-        if prop.startswith(f"smileSet:{name}:"):
-            rig.RemoveProperty(prop)
-
+                raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute=K.VERTEX_INDICES)

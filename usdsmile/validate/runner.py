@@ -26,7 +26,7 @@ from typing import Callable, Iterable, Sequence
 
 from usdsmile.core.tolerances import TOLERANCES, Tolerances
 from usdsmile.usd.usdio import USD_SUFFIXES
-from usdsmile.validate.assetview import Asset
+from usdsmile.validate.asset import Asset
 from usdsmile.validate.findings import (  # noqa: F401  (re-exported)
     CATEGORIES,
     SEVERITIES,

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from typing import ClassVar, Iterator
 
-from usdsmile.validate.assetview import Asset, RigView, SetView
+from usdsmile.core.model import SmileSet
+from usdsmile.validate.asset import Asset, RigFacts
 from usdsmile.validate.findings import Finding
 
 
@@ -16,6 +17,15 @@ class Rule:
     category: ClassVar[str] = ""
     severity: ClassVar[str] = "error"
     description: ClassVar[str] = ""
+
+    def __init_subclass__(cls, name: str = "", category: str = "", severity: str = "",
+                          description: str = "", **kw) -> None:
+        """``class X(Rule, name=..., category=..., description=...)``: the rule's stable metadata."""
+        super().__init_subclass__(**kw)
+        for key, value in (("name", name), ("category", category), ("severity", severity),
+                           ("description", description)):
+            if value:
+                setattr(cls, key, value)
 
     def check(self, asset: Asset) -> Iterator[Finding]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -36,7 +46,7 @@ class RigRule(Rule):
         for rig in asset.rigs:
             yield from self.check_rig(asset, rig)
 
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:  # pragma: no cover
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -46,5 +56,5 @@ class SetRule(Rule):
             for s in rig.sets:
                 yield from self.check_set(asset, rig, s)
 
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:  # pragma: no cover
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:  # pragma: no cover
         raise NotImplementedError

@@ -6,28 +6,27 @@ from __future__ import annotations
 from typing import Iterator
 
 from usdsmile.core.model import ORIGIN, PAPER_LABELS
+from usdsmile.usd import usdio
 from usdsmile.usd.plugin import SCHEMA_TYPES
-from usdsmile.validate.assetview import Asset, RigView
+from usdsmile.usd.tokens import KeyPoint as K
+from usdsmile.usd.tokens import Rig as R
+from usdsmile.validate.asset import Asset, RigFacts
 from usdsmile.validate.findings import Finding
 from usdsmile.validate.rules.base import RigRule, Rule
 
 # ---- file
 
 
-class Readable(Rule):
-    name = "readable"
-    category = "file"
-    description = "the path is a USD file (.usd/.usda/.usdc/.usdz) that opens as a stage"
-
+class Readable(Rule, name="readable",
+               category="file",
+               description="the path is a USD file (.usd/.usda/.usdc/.usdz) that opens as a stage"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         return iter(())  # the runner reports unreadable files itself (there is no stage to check)
 
 
-class Composition(Rule):
-    name = "composition"
-    category = "file"
-    description = "every sublayer, reference and payload resolves (no composition errors)"
-
+class Composition(Rule, name="composition",
+                  category="file",
+                  description="every sublayer, reference and payload resolves (no composition errors)"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         for err in asset.stage.GetCompositionErrors():
             site = getattr(err, "rootSite", None)
@@ -54,11 +53,9 @@ def _type_known(name: str) -> bool:
     return known
 
 
-class SchemaRegistered(Rule):
-    name = "schema-registered"
-    category = "schema"
-    description = "the usdSmile schema plugin is registered: SmileRig, SmileKeyPoint and SmileSetAPI are known types"
-
+class SchemaRegistered(Rule, name="schema-registered",
+                       category="schema",
+                       description="the usdSmile schema plugin is registered: SmileRig, SmileKeyPoint and SmileSetAPI are known types"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         missing = [t for t in SCHEMA_TYPES if not _type_known(t)]
         if missing:
@@ -68,11 +65,9 @@ class SchemaRegistered(Rule):
                      "before anything opens a stage")
 
 
-class KnownTypes(Rule):
-    name = "known-types"
-    category = "schema"
-    description = "every typed prim has a type some registered schema defines (no missing plugin)"
-
+class KnownTypes(Rule, name="known-types",
+                 category="schema",
+                 description="every typed prim has a type some registered schema defines (no missing plugin)"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         for type_name, prims in asset.by_type.items():
             if type_name in SCHEMA_TYPES or _type_known(type_name):
@@ -84,11 +79,10 @@ class KnownTypes(Rule):
                                                    "or fix the type name")
 
 
-class RigPresent(Rule):
-    name = "rig-present"
-    category = "schema"
-    description = "the asset has a SmileRig prim, and every SmileKeyPoint is a child of one"
-
+class RigPresent(Rule, name="rig-present",
+                 category="schema",
+                 description=("the asset has one SmileRig prim, outside any instance, and every SmileKeyPoint is a child "
+                              "of one")):
     def check(self, asset: Asset) -> Iterator[Finding]:
         rigs = asset.rigs
         strays = asset.strays
@@ -101,17 +95,22 @@ class RigPresent(Rule):
         if not rigs and not strays:
             yield self.finding(asset, "no SmileRig prim: the asset has no smile rig",
                                hint="usdsmile author adds one")
+        if len(rigs) > 1:  # every command refuses it (without --rig), with this message
+            problem = usdio.rigs_problem([r.prim for r in rigs], asset.file)
+            yield self.finding(asset, problem.message, hint=problem.hint)
+        for rig in rigs:  # the commands that edit it refuse it, with this message
+            problem = usdio.instance_problem(rig.prim, asset.file)
+            if problem is not None:
+                yield self.finding(asset, problem.message, prim=rig.path, hint=problem.hint)
 
 
-class KeypointsComplete(RigRule):
-    name = "keypoints-complete"
-    category = "schema"
-    description = "the profile's key points are present once each as SmileKeyPoint children, with authored neutral positions"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class KeypointsComplete(RigRule, name="keypoints-complete",
+                        category="schema",
+                        description="the profile's key points are present once each as SmileKeyPoint children, with authored neutral positions"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         if rig.profile not in ("paper", "custom"):
             yield self.finding(asset, f"profile {rig.profile!r} is neither 'paper' nor 'custom'",
-                               prim=rig.path, attribute="profile")
+                               prim=rig.path, attribute=R.PROFILE)
         if rig.profile == "paper":
             missing, mistyped = [], []
             for label in PAPER_LABELS:
@@ -131,21 +130,19 @@ class KeypointsComplete(RigRule):
             extra = [l for l in rig.keypoints if l not in PAPER_LABELS and l != ORIGIN]
             if extra:
                 yield self.finding(asset, f"key points {', '.join(sorted(extra))} are not in the paper profile",
-                                   prim=rig.path, attribute="profile", severity="warning",
+                                   prim=rig.path, attribute=R.PROFILE, severity="warning",
                                    hint="set profile = \"custom\" for a studio key-point set")
         for label in rig.unauthored:
             if label == ORIGIN:
                 continue  # origin-present reports O
             yield self.finding(asset, f"{label} has no authored neutralPosition (the fallback (0, 0, 0) would "
-                                      "be read)", prim=rig.kp_path(label), attribute="neutralPosition")
+                                      "be read)", prim=rig.kp_path(label), attribute=K.NEUTRAL)
 
 
-class OriginPresent(RigRule):
-    name = "origin-present"
-    category = "schema"
-    description = "the origin key point O (midpoint of the inner eye corners) is present with a neutral position"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class OriginPresent(RigRule, name="origin-present",
+                    category="schema",
+                    description="the origin key point O (midpoint of the inner eye corners) is present with a neutral position"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         if ORIGIN not in rig.keypoints:
             child = rig.children.get(ORIGIN)
             what = f" (there is a {child.GetTypeName() or 'typeless prim'} named O)" if child is not None else ""
@@ -153,4 +150,4 @@ class OriginPresent(RigRule):
                                hint="O is the midpoint of the inner eye corners LD and RD (binding 'weights')")
         elif ORIGIN in rig.unauthored:
             yield self.finding(asset, "O has no authored neutralPosition", prim=rig.kp_path(ORIGIN),
-                               attribute="neutralPosition")
+                               attribute=K.NEUTRAL)

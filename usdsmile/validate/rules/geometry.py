@@ -9,31 +9,33 @@ from typing import Iterator
 import numpy as np
 
 from usdsmile.core.model import BINDINGS, MIRROR_PAIRS, ORIGIN, REGIONS
-from usdsmile.validate.assetview import Asset, RigView, _f
+from usdsmile.usd.tokens import KeyPoint as K
+from usdsmile.usd.tokens import Rig as R
+from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.findings import Finding
 from usdsmile.validate.rules.base import RigRule
 
 # ---- geometry
 
 
-class KeypointsFinite(RigRule):
-    name = "keypoints-finite"
-    category = "geometry"
-    description = "every key point's neutral position is finite (no NaN or inf)"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class KeypointsFinite(RigRule, name="keypoints-finite",
+                      category="geometry",
+                      description="every key point's neutral position is finite (no NaN or inf)"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
+        unreadable = {p.prim.rsplit("/", 1)[-1]: p for p in rig.problems(K.NEUTRAL) if p not in rig.unauthored_problems}
         for label, kp in rig.keypoints.items():
-            if label not in rig.unauthored and label not in rig.good:
+            if label in unreadable:
+                yield self.finding(asset, f"{label}'s neutral position is {unreadable[label].message}",
+                                   prim=rig.kp_path(label), attribute=K.NEUTRAL)
+            elif label not in rig.unauthored and label not in rig.good:
                 yield self.finding(asset, f"{label}'s neutral position {tuple(kp.neutral.tolist())} is not finite",
-                                   prim=rig.kp_path(label), attribute="neutralPosition")
+                                   prim=rig.kp_path(label), attribute=K.NEUTRAL)
 
 
-class OriginAtEyeCorners(RigRule):
-    name = "origin-at-eye-corners"
-    category = "geometry"
-    description = "O is at the face frame's origin and within tolerance of the midpoint of LD and RD"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class OriginAtEyeCorners(RigRule, name="origin-at-eye-corners",
+                         category="geometry",
+                         description="O is at the face frame's origin and within tolerance of the midpoint of LD and RD"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         o, ld, rd = rig.get(ORIGIN), rig.get("LD"), rig.get("RD")
         if o is None or ORIGIN in rig.unauthored:
             return
@@ -42,13 +44,13 @@ class OriginAtEyeCorners(RigRule):
         if d0 > tol:
             yield self.finding(asset, f"O is {_f(d0)} ES from the face frame's origin (tolerance {tol:g} ES): "
                                       "positions are stored relative to O", prim=rig.kp_path(ORIGIN),
-                               attribute="neutralPosition", hint="re-fit the face frame (usdsmile author)")
+                               attribute=K.NEUTRAL, hint="re-fit the face frame (usdsmile author)")
         if ld is not None and rd is not None:
             d = float(np.linalg.norm(o - (ld + rd) / 2)) / size
             if d > tol:
                 yield self.finding(asset, f"O is {_f(d)} ES from the midpoint of the inner eye corners LD and RD "
                                           f"(tolerance {tol:g} ES)", prim=rig.kp_path(ORIGIN),
-                                   attribute="neutralPosition",
+                                   attribute=K.NEUTRAL,
                                    hint="bind O with weights 0.5/0.5 to LD's and RD's vertices")
 
 
@@ -56,30 +58,31 @@ _LEFT = tuple(l for l, _ in MIRROR_PAIRS)
 _RIGHT = tuple(r for _, r in MIRROR_PAIRS)
 
 
-class FaceFrame(RigRule):
-    name = "face-frame"
-    category = "geometry"
-    description = ("the face frame is rigid and consistent: left key points on +X, brows above eyes above "
-                   "lips, lips in front of the outer eye corners")
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class FaceFrame(RigRule, name="face-frame",
+                category="geometry",
+                description=("the face frame is rigid and consistent: left key points on +X, brows above eyes above "
+                             "lips, lips in front of the outer eye corners")):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         from usdsmile.core.frame import orthonormality_error
 
+        for problem in rig.problems(R.FACE_FRAME):  # unreadable: the reader fell back to identity
+            yield self.finding(asset, problem.message, prim=rig.path, attribute=R.FACE_FRAME)
+            return
         f = rig.frame
         if not np.isfinite(f).all():
-            yield self.finding(asset, "faceFrame is not finite", prim=rig.path, attribute="faceFrame")
+            yield self.finding(asset, "faceFrame is not finite", prim=rig.path, attribute=R.FACE_FRAME)
             return
         err = orthonormality_error(f)
         if err > rig.tol.orthonormal:
             yield self.finding(asset, f"faceFrame's rotation is not orthonormal (error {_f(err)})",
-                               prim=rig.path, attribute="faceFrame",
+                               prim=rig.path, attribute=R.FACE_FRAME,
                                hint="the frame must be rigid: scale belongs to the mesh, not the frame")
         elif np.linalg.det(f[:3, :3]) < 0:
             yield self.finding(asset, "faceFrame is a reflection (left-handed)", prim=rig.path,
-                               attribute="faceFrame")
+                               attribute=R.FACE_FRAME)
         if np.abs(f[:3, 3]).max() > rig.tol.orthonormal or abs(f[3, 3] - 1) > rig.tol.orthonormal:
             yield self.finding(asset, "faceFrame is not an affine transform (last column must be 0, 0, 0, 1)",
-                               prim=rig.path, attribute="faceFrame")
+                               prim=rig.path, attribute=R.FACE_FRAME)
         if not rig.finite:
             return  # keypoints-finite / keypoints-complete report those
         g = rig.good_xyz.get  # plain floats: these checks compare single coordinates
@@ -88,7 +91,7 @@ class FaceFrame(RigRule):
         if wrong_side:
             yield self.finding(asset, f"key points on the wrong side of the face: {', '.join(wrong_side)} "
                                       "(left points must have x > 0, right points x < 0)", prim=rig.path,
-                               attribute="faceFrame", hint="+X is the subject's left: check the frame's X axis")
+                               attribute=R.FACE_FRAME, hint="+X is the subject's left: check the frame's X axis")
         order: list[str] = []
         mean_y = {}
         for region in ("brows", "eyelids", "lips"):
@@ -110,7 +113,7 @@ class FaceFrame(RigRule):
             order.append("the lips are not in front of the outer eye corners (+Z must point out of the face)")
         if order:
             yield self.finding(asset, "the face frame does not fit the face: " + "; ".join(order),
-                               prim=rig.path, attribute="faceFrame",
+                               prim=rig.path, attribute=R.FACE_FRAME,
                                hint="+Y is up and +Z out of the face: upside down? a Z-up asset read as Y-up? "
                                     "re-fit the frame (usdsmile author)")
         found_order = bool(order)
@@ -133,13 +136,11 @@ def _mirror_rows(labels: tuple, index: dict) -> tuple[list, list, list]:
     return found
 
 
-class MirrorSymmetry(RigRule):
-    name = "mirror-symmetry"
-    category = "geometry"
-    severity = "warning"
-    description = "left/right key-point pairs mirror each other about the face's YZ plane within tolerance"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class MirrorSymmetry(RigRule, name="mirror-symmetry",
+                     category="geometry",
+                     severity="warning",
+                     description="left/right key-point pairs mirror each other about the face's YZ plane within tolerance"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         if not rig.finite:
             return
         size, tol = rig.size, rig.tol.mirror
@@ -151,39 +152,37 @@ class MirrorSymmetry(RigRule):
             l, r = pairs[k]
             yield self.finding(asset, f"{l} and {r} do not mirror each other: {_f(d[k])} ES apart after "
                                       f"reflection (tolerance {tol:g} ES)", prim=rig.kp_path(l),
-                               attribute="neutralPosition")
+                               attribute=K.NEUTRAL)
 
 
-class BindingIndices(RigRule):
-    name = "binding-indices"
-    category = "geometry"
-    description = "every binding is well formed and its vertex indices exist on the rig's mesh"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class BindingIndices(RigRule, name="binding-indices",
+                     category="geometry",
+                     description="every binding is well formed and its vertex indices exist on the rig's mesh"):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         on_mesh = rig.on_mesh
+        for problem in rig.problems(K.VERTEX_INDICES):
+            yield self.finding(asset, f"{problem.prim.rsplit('/', 1)[-1]}: vertexIndices or weights are "
+                                      f"{problem.message}", prim=problem.prim, attribute=K.VERTEX_INDICES)
         for label, kp in rig.keypoints.items():
             b = kp.binding
             if b.kind not in BINDINGS:
                 yield self.finding(asset, f"{label}: unknown binding {b.kind!r} (one of {', '.join(BINDINGS)})",
-                                   prim=rig.kp_path(label), attribute="binding")
+                                   prim=rig.kp_path(label), attribute=K.BINDING)
             elif b.kind == "eye":
                 if not b.eye or not asset.stage.GetPrimAtPath(b.eye):
                     yield self.finding(asset, f"{label}: binding 'eye' but the eye relationship targets "
                                               f"{'nothing' if not b.eye else 'a missing prim ' + b.eye}",
-                                       prim=rig.kp_path(label), attribute="eye")
+                                       prim=rig.kp_path(label), attribute=K.EYE)
         if not on_mesh:
             return
         mesh = rig.mesh
-        if mesh.points is None:
-            if mesh.attribute is None:  # no mesh at all; mesh-finite reports an empty one
-                yield self.finding(asset, f"{mesh.problem}, yet {len(on_mesh)} key points are bound to it",
-                                   prim=rig.path, attribute="mesh")
+        if mesh is None:  # mesh-finite reports why there is none
             return
         n = len(mesh.points)
-        nfaces = len(mesh.counts) if mesh.counts is not None else 0
+        nfaces = len(mesh.face_vertex_counts)
         for label in on_mesh:
             b = rig.keypoints[label].binding
-            p, a = rig.kp_path(label), "vertexIndices"
+            p, a = rig.kp_path(label), K.VERTEX_INDICES
             idx = b.vertex_indices
             if not idx:
                 yield self.finding(asset, f"{label}: binding '{b.kind}' with no vertexIndices", prim=p, attribute=a)
@@ -199,22 +198,20 @@ class BindingIndices(RigRule):
                                    prim=p, attribute=a)
             if len(b.weights) != len(idx):
                 yield self.finding(asset, f"{label}: {len(b.weights)} weights for {len(idx)} vertexIndices",
-                                   prim=p, attribute="weights")
+                                   prim=p, attribute=K.WEIGHTS)
             elif not all(map(math.isfinite, b.weights)) or abs(sum(b.weights) - 1.0) > 1e-6:
                 yield self.finding(asset, f"{label}: weights sum to {_f(sum(b.weights))}, not 1", prim=p,
-                                   attribute="weights")
+                                   attribute=K.WEIGHTS)
             if b.kind == "barycentric" and not 0 <= b.face_index < max(nfaces, 0):
                 yield self.finding(asset, f"{label}: faceIndex {b.face_index} is not a face of the mesh "
-                                          f"({nfaces} faces)", prim=p, attribute="faceIndex")
+                                          f"({nfaces} faces)", prim=p, attribute=K.FACE_INDEX)
 
 
-class BindingDrift(RigRule):
-    name = "binding-drift"
-    category = "geometry"
-    description = ("every bound key point still sits on its mesh position (a re-sculpted mesh must not leave "
-                   "its key points behind)")
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
+class BindingDrift(RigRule, name="binding-drift",
+                   category="geometry",
+                   description=("every bound key point still sits on its mesh position (a re-sculpted mesh must not leave "
+                                "its key points behind)")):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
         if not rig.on_mesh:
             return
         bound = rig.bound_positions()
@@ -235,35 +232,16 @@ class BindingDrift(RigRule):
             yield self.finding(asset, f"{label} has drifted off its bound {on}: the mesh position is "
                                       f"{_f(dist[i] / size)} ES ({_f(dist[i])} mesh units) from its neutral "
                                       f"position (tolerance {tol:g} ES); the mesh was re-sculpted under the rig",
-                               prim=rig.kp_path(label), attribute="neutralPosition",
+                               prim=rig.kp_path(label), attribute=K.NEUTRAL,
                                hint="re-author the rig on the new mesh (usdsmile author), or restore the mesh")
 
 
-class MeshFinite(RigRule):
-    name = "mesh-finite"
-    category = "geometry"
-    description = "the rig's mesh has points, all finite, and faces that index them"
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator[Finding]:
-        if not rig.mesh_path:
-            return
-        mesh = rig.mesh
-        if mesh.points is None:
-            if mesh.attribute:
-                yield self.finding(asset, mesh.problem, prim=mesh.path, attribute=mesh.attribute)
-            return
-        ok = np.isfinite(mesh.points).all(axis=1)
-        if not ok.all():
-            bad = np.nonzero(~ok)[0]
-            yield self.finding(asset, f"{len(bad)} mesh points are not finite (first: point {int(bad[0])})",
-                               prim=mesh.path, attribute="points")
-        counts, idx = mesh.counts, mesh.indices
-        if counts is not None and idx is not None:
-            if int(counts.sum()) != len(idx):
-                yield self.finding(asset, f"faceVertexCounts add up to {int(counts.sum())}, but there are "
-                                          f"{len(idx)} faceVertexIndices", prim=mesh.path,
-                                   attribute="faceVertexCounts")
-            elif len(idx) and (idx.min() < 0 or idx.max() >= len(mesh.points)):
-                yield self.finding(asset, f"faceVertexIndices reach {int(idx.max())}, past the "
-                                          f"{len(mesh.points)} points", prim=mesh.path,
-                                   attribute="faceVertexIndices")
+class MeshFinite(RigRule, name="mesh-finite",
+                 category="geometry",
+                 description=("the rig names a Mesh that reads as every command reads it: points, all finite, and faces "
+                              "of 3 or more vertices that index them")):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator[Finding]:
+        rig.mesh  # read (tolerantly) by usdio, as the commands read it: its problems are theirs
+        for problem in rig.mesh_problems:
+            yield self.finding(asset, problem.message, prim=problem.prim or rig.path,
+                               attribute=problem.attribute, hint=problem.hint)

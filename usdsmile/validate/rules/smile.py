@@ -9,8 +9,10 @@ from typing import Iterator
 import numpy as np
 
 from usdsmile.core import catalogue
-from usdsmile.core.model import METHODS, MODES, ROTATION_ORDERS
-from usdsmile.validate.assetview import Asset, RigView, SetView, _f
+from usdsmile.core.model import METHODS, MODES, ROTATION_ORDERS, SmileSet
+from usdsmile.usd.tokens import SET_PREFIX
+from usdsmile.usd.tokens import Set as S
+from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.findings import Finding
 from usdsmile.validate.rules.base import SetRule
 
@@ -27,24 +29,20 @@ def _known_smile(name: str) -> bool:
     return name in _KNOWN_TYPES
 
 
-class SmileTypeKnown(SetRule):
-    name = "smile-type-known"
-    category = "smile"
-    severity = "warning"
-    description = "each smile set is named for one of the 32 types of Li et al.'s Table 1 (custom types warn)"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+class SmileTypeKnown(SetRule, name="smile-type-known",
+                     category="smile",
+                     severity="warning",
+                     description="each smile set is named for one of the 32 types of Li et al.'s Table 1 (custom types warn)"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         if not _known_smile(s.name):
             yield self.finding(asset, f"smile set {s.name!r} is a custom type, not one of Table 1's 32",
-                               prim=rig.path, attribute=f"smileSet:{s.name}",
+                               prim=rig.path, attribute=f"{SET_PREFIX}:{s.name}",
                                hint="usdsmile catalogue lists the known type ids")
 
 
-class SmileComplete(SetRule):
-    name = "smile-complete"
-    category = "smile"
-    description = "each smile set has exactly one parameter row for every key point of the rig, and a valid mode"
-
+class SmileComplete(SetRule, name="smile-complete",
+                    category="smile",
+                    description="each smile set has exactly one parameter row for every key point of the rig, and a valid mode"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         yield from super().check(asset)
         for rig in asset.rigs:  # attributes of a set whose API schema is not applied
@@ -59,70 +57,71 @@ class SmileComplete(SetRule):
                                           "not applied", prim=rig.path,
                                    hint=f'add "SmileSetAPI:{name}" to the prim\'s apiSchemas, or remove them')
 
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         p = rig.path
+        for attr in (S.PARAMETERS, S.SMILING):
+            for problem in rig.problems(rig.set_attr(s, attr)):
+                if problem.message == "not numeric":
+                    yield self.finding(asset, f"set {s.name}: {attr} is not numeric", prim=p,
+                                       attribute=rig.set_attr(s, attr))
         if s.mode not in MODES:
             yield self.finding(asset, f"mode {s.mode!r} is not one of {', '.join(MODES)}", prim=p,
-                               attribute=s.attr("mode"))
+                               attribute=rig.set_attr(s, S.MODE))
         if not s.labels:
-            yield self.finding(asset, f"set {s.name} lists no keyPoints", prim=p, attribute=s.attr("keyPoints"))
+            yield self.finding(asset, f"set {s.name} lists no keyPoints", prim=p, attribute=rig.set_attr(s, S.KEY_POINTS))
             return
         seen, dup = set(), []
         for l in s.labels:
             (dup if l in seen else seen).append(l) if l in seen else seen.add(l)
         if dup:
             yield self.finding(asset, f"set {s.name} lists {', '.join(sorted(set(dup)))} more than once",
-                               prim=p, attribute=s.attr("keyPoints"))
+                               prim=p, attribute=rig.set_attr(s, S.KEY_POINTS))
         foreign = [l for l in s.labels if l not in rig.keypoints]
         if foreign:
             yield self.finding(asset, f"set {s.name} has parameters for {', '.join(foreign)}, which the rig lacks",
-                               prim=p, attribute=s.attr("keyPoints"))
+                               prim=p, attribute=rig.set_attr(s, S.KEY_POINTS))
         missing = [l for l in rig.labels if l not in seen]
         if missing:
             yield self.finding(asset, f"set {s.name} has no parameters for {', '.join(missing)}", prim=p,
-                               attribute=s.attr("keyPoints"),
+                               attribute=rig.set_attr(s, S.KEY_POINTS),
                                hint="re-measure or re-transfer the set onto this rig")
         if len(s.parameters) != len(s.labels):
             yield self.finding(asset, f"set {s.name} has {len(s.parameters)} parameter rows for "
-                                      f"{len(s.labels)} keyPoints", prim=p, attribute=s.attr("parameters"))
+                                      f"{len(s.labels)} keyPoints", prim=p, attribute=rig.set_attr(s, S.PARAMETERS))
         if s.smiling is not None and len(s.smiling) != len(s.labels):
             yield self.finding(asset, f"set {s.name} has {len(s.smiling)} smilingPositions for "
-                                      f"{len(s.labels)} keyPoints", prim=p, attribute=s.attr("smilingPositions"))
+                                      f"{len(s.labels)} keyPoints", prim=p, attribute=rig.set_attr(s, S.SMILING))
 
 
-class SmileFinite(SetRule):
-    name = "smile-finite"
-    category = "smile"
-    description = "parameters, rotation and smiling positions are finite"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
-        for attr, arr in (("parameters", s.parameters), ("smilingPositions", s.smiling)):
+class SmileFinite(SetRule, name="smile-finite",
+                  category="smile",
+                  description="parameters, rotation and smiling positions are finite"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
+        for attr, arr in ((S.PARAMETERS, s.parameters), (S.SMILING, s.smiling)):
             if arr is None or np.isfinite(arr).all():
                 continue
             bad = [f"{s.labels[i] if i < len(s.labels) else i}.{'xyz'[a]}" for i, a in np.argwhere(~np.isfinite(arr))]
             yield self.finding(asset, f"set {s.name}: {attr} not finite at {', '.join(bad[:6])}",
-                               prim=rig.path, attribute=s.attr(attr))
+                               prim=rig.path, attribute=rig.set_attr(s, attr))
         if not np.isfinite(s.rotation).all():
             yield self.finding(asset, f"set {s.name}: rotation {tuple(s.rotation.tolist())} is not finite",
-                               prim=rig.path, attribute=s.attr("rotation"))
+                               prim=rig.path, attribute=rig.set_attr(s, S.ROTATION))
 
 
-class PaperDenominators(SetRule):
-    name = "paper-denominators"
-    category = "smile"
-    description = ("paper-mode sets never divide by a neutral coordinate near zero: such components are listed "
-                   "in paperFallbacks")
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+class PaperDenominators(SetRule, name="paper-denominators",
+                        category="smile",
+                        description=("paper-mode sets never divide by a neutral coordinate near zero: such components are listed "
+                                     "in paperFallbacks")):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         if s.mode != "paper":
             return
         pos = {l: i for i, l in enumerate(rig.labels)}
         fallbacks = set()
-        for item in s.fallbacks:
+        for item in s.paper_fallbacks:
             label, _, axis = item.rpartition(".")
             if label not in pos or axis not in "xyz" or len(axis) != 1:
                 yield self.finding(asset, f"set {s.name}: paper fallback {item!r} names no key-point axis",
-                                   prim=rig.path, attribute=s.attr("paperFallbacks"))
+                                   prim=rig.path, attribute=rig.set_attr(s, S.PAPER_FALLBACKS))
             else:
                 fallbacks.add(item)
         units = rig.unit_rows
@@ -138,17 +137,15 @@ class PaperDenominators(SetRule):
             yield self.finding(asset, f"set {s.name} (mode 'paper') divides by neutral coordinates within "
                                       f"{rig.tol.paper_near_zero:g} face units of zero: {', '.join(near)}; "
                                       "(Xi - X0) / X0 is undefined or amplifies noise there",
-                               prim=rig.path, attribute=s.attr("paperFallbacks"),
+                               prim=rig.path, attribute=rig.set_attr(s, S.PAPER_FALLBACKS),
                                hint="re-measure (usdsmile measure records fallbacks), or use mode 'fapu'")
 
 
-class SmileMagnitude(SetRule):
-    name = "smile-magnitude"
-    category = "smile"
-    severity = "warning"
-    description = "no parameter is implausibly large (the paper's printed LD.y = 5.64 is one)"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+class SmileMagnitude(SetRule, name="smile-magnitude",
+                     category="smile",
+                     severity="warning",
+                     description="no parameter is implausibly large (the paper's printed LD.y = 5.64 is one)"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         p = s.parameters
         limit = rig.tol.implausible_parameter
         with np.errstate(invalid="ignore"):
@@ -156,29 +153,27 @@ class SmileMagnitude(SetRule):
         if len(big):
             items = [f"{s.labels[i] if i < len(s.labels) else i}.{'xyz'[a]} = {_f(p[i, a])}" for i, a in big]
             yield self.finding(asset, f"set {s.name}: implausibly large parameters (|p| > {limit:g}): "
-                                      f"{', '.join(items[:6])}", prim=rig.path, attribute=s.attr("parameters"),
+                                      f"{', '.join(items[:6])}", prim=rig.path, attribute=rig.set_attr(s, S.PARAMETERS),
                                hint="a misprint or a unit slip? a smile moves key points by a fraction of "
                                     "the face")
 
 
-class SmileRotation(SetRule):
-    name = "smile-rotation"
-    category = "smile"
-    description = "the head rotation is within a plausible range and its order is valid"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+class SmileRotation(SetRule, name="smile-rotation",
+                    category="smile",
+                    description="the head rotation is within a plausible range and its order is valid"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         limit = rig.tol.max_rotation_deg
         if len(s.rotation) != 3:
             yield self.finding(asset, f"set {s.name}: rotation has {len(s.rotation)} components",
-                               prim=rig.path, attribute=s.attr("rotation"))
+                               prim=rig.path, attribute=rig.set_attr(s, S.ROTATION))
         elif np.isfinite(s.rotation).all() and np.abs(s.rotation).max() > limit:
             yield self.finding(asset, f"set {s.name}: head rotation {tuple(s.rotation.tolist())} degrees exceeds "
-                                      f"{limit:g} degrees", prim=rig.path, attribute=s.attr("rotation"),
+                                      f"{limit:g} degrees", prim=rig.path, attribute=rig.set_attr(s, S.ROTATION),
                                hint="rotation is in degrees (radians stored as degrees look tiny, not huge)")
         if s.rotation_order not in ROTATION_ORDERS:
             yield self.finding(asset, f"set {s.name}: rotationOrder {s.rotation_order!r} is not one of "
                                       f"{', '.join(ROTATION_ORDERS)}", prim=rig.path,
-                               attribute=s.attr("rotationOrder"))
+                               attribute=rig.set_attr(s, S.ROTATION_ORDER))
 
 
 def _iso8601(text: str) -> bool:
@@ -189,40 +184,37 @@ def _iso8601(text: str) -> bool:
         return False
 
 
-class SmileProvenance(SetRule):
-    name = "smile-provenance"
-    category = "smile"
-    description = "each set says how it was made: provenance method, tool, ISO 8601 creation time (and source)"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
-        prov, authored = s.provenance, s.authored
-        missing = [n for n in ("method", "tool", "created") if f"provenance:{n}" not in authored
-                   or not str(s.attrs.get(f"provenance:{n}") or "").strip()]
+class SmileProvenance(SetRule, name="smile-provenance",
+                      category="smile",
+                      description="each set says how it was made: provenance method, tool, ISO 8601 creation time (and source)"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
+        prov = s.provenance
+        stored = {"method": prov.method, "tool": prov.tool, "created": prov.created}
+        missing = [n for n in stored if not stored[n].strip()
+                   or not rig.prim.GetAttribute(rig.set_attr(s, f"provenance:{n}")).HasAuthoredValue()]
         if prov.method in ("measured", "transferred") and not prov.source.strip():
             missing.append("source")
         if missing:
             yield self.finding(asset, f"set {s.name}: provenance incomplete, missing "
                                       f"{', '.join('provenance:' + m for m in missing)}", prim=rig.path,
-                               attribute=s.attr(f"provenance:{missing[0]}"),
+                               attribute=rig.set_attr(s, f"provenance:{missing[0]}"),
                                hint="sets written by usdsmile measure/transfer carry it; authored by hand, "
                                     "fill in tool, created and source")
         if prov.method not in METHODS:
             yield self.finding(asset, f"set {s.name}: provenance:method {prov.method!r} is not one of "
-                                      f"{', '.join(METHODS)}", prim=rig.path, attribute=s.attr("provenance:method"))
+                                      f"{', '.join(METHODS)}", prim=rig.path, attribute=rig.set_attr(s, S.METHOD))
         if prov.created and not _iso8601(prov.created):
             yield self.finding(asset, f"set {s.name}: provenance:created {prov.created!r} is not an ISO 8601 time",
-                               prim=rig.path, attribute=s.attr("provenance:created"))
+                               prim=rig.path, attribute=rig.set_attr(s, S.CREATED))
 
 
-class SmileConsistent(SetRule):
-    name = "smile-consistent"
-    category = "smile"
-    description = "stored smilingPositions equal the parameters applied to the rig's neutral face"
-
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+class SmileConsistent(SetRule, name="smile-consistent",
+                      category="smile",
+                      description="stored smilingPositions equal the parameters applied to the rig's neutral face"):
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         if s.smiling is None or not np.isfinite(s.smiling).all():
             return
-        expected = s.expected_smiling()
+        expected = rig.expected_smiling(s)
         if expected is None:
             return
         size, tol = rig.size, rig.tol.consistency
@@ -232,6 +224,6 @@ class SmileConsistent(SetRule):
             items = [f"{s.labels[i]} by {_f(dist[i] / size)} ES" for i in bad]
             yield self.finding(asset, f"set {s.name}: smilingPositions differ from the parameters applied to the "
                                       f"neutral face: {', '.join(items[:6])} (tolerance {tol:g} ES)",
-                               prim=rig.path, attribute=s.attr("smilingPositions"),
+                               prim=rig.path, attribute=rig.set_attr(s, S.SMILING),
                                hint="the neutral face or the parameters changed after the set was written: "
                                     "re-fit the set")

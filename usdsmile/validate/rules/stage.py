@@ -7,19 +7,18 @@ from typing import Iterator
 
 import numpy as np
 
+from usdsmile.core.model import SmileSet
 from usdsmile.usd.usdio import RIG_TYPE
-from usdsmile.validate.assetview import Asset, RigView, SetView, _f
+from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.findings import Finding
 from usdsmile.validate.rules.base import Rule, SetRule
 
 # ---- stage
 
 
-class StageMetadata(Rule):
-    name = "stage-metadata"
-    category = "stage"
-    description = "the stage authors upAxis and metersPerUnit"
-
+class StageMetadata(Rule, name="stage-metadata",
+                    category="stage",
+                    description="the stage authors upAxis and metersPerUnit"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         stage = asset.stage
         missing = [k for k in ("upAxis", "metersPerUnit") if not stage.HasAuthoredMetadata(k)]
@@ -28,11 +27,9 @@ class StageMetadata(Rule):
                                attribute=missing[0], hint="UsdGeom.SetStageUpAxis / SetStageMetersPerUnit")
 
 
-class DefaultPrim(Rule):
-    name = "default-prim"
-    category = "stage"
-    description = "the stage has a default prim, and every rig lives under it (so references carry the rig)"
-
+class DefaultPrim(Rule, name="default-prim",
+                  category="stage",
+                  description="the stage has a default prim, and every rig lives under it (so references carry the rig)"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         stage = asset.stage
         layer = stage.GetRootLayer()
@@ -51,18 +48,16 @@ class DefaultPrim(Rule):
                                           "drops it", prim=str(rig.GetPath()))
 
 
-class BakeConsistent(SetRule):
-    name = "bake-consistent"
-    category = "stage"
-    description = ("the BlendShape transfer/bake write for a smile set (<mesh>/Smile_<set>) moves the key "
-                   "points' vertices as the set says (skipped when there is none)")
-
+class BakeConsistent(SetRule, name="bake-consistent",
+                     category="stage",
+                     description=("the BlendShape transfer/bake write for a smile set (<mesh>/Smile_<set>) moves the key "
+                                  "points' vertices as the set says (skipped when there is none)")):
     def check(self, asset: Asset) -> Iterator[Finding]:
         if not asset.prims("BlendShape"):
             return iter(())
         return super().check(asset)
 
-    def check_set(self, asset: Asset, rig: RigView, s: SetView) -> Iterator[Finding]:
+    def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         from usdsmile.usd.skel import shape_path
 
         mine = shape_path(rig.mesh_path, s.name) if rig.mesh_path else None
@@ -70,8 +65,8 @@ class BakeConsistent(SetRule):
                   if str(p.GetPath()) == mine or p.GetCustomDataByKey("usdsmile:smileSet") == s.name]
         if not shapes:
             return
-        smiling = s.smiling if s.smiling is not None else s.expected_smiling()
-        if smiling is None or not s.shaped or not rig.finite or not rig.frame_ok:
+        smiling = s.smiling if s.smiling is not None else rig.expected_smiling(s)
+        if smiling is None or not rig.shaped(s) or not rig.finite or not rig.frame_ok:
             return
         pos = {l: i for i, l in enumerate(s.labels)}
         r = rig.frame[:3, :3]
