@@ -15,6 +15,7 @@ from usdsmile.core.errors import AssetError
 from usdsmile.core.model import FaceRig
 from usdsmile.core.rotation import gaze_rotations, quat_from_matrix
 from usdsmile.mesh import shapes
+from usdsmile.usd import attachments
 from usdsmile.usd import skel as skelio
 
 PIVOT_OP, HEAD_OP, GAZE_OP = "smilePivot", "smileHead", "smileGaze"
@@ -111,17 +112,17 @@ def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resul
     skelio.write_animation(stage, anim_path, [skelio.HEAD_JOINT], list(tl.smiles), tl.frames,
                            tl.weights, quats, [pivot_skel], [(1.0, 1.0, 1.0)])
     skelio.bind_rigidly(stage, mesh.path, skel_path, geom_bind)
+    attachments.bake_skel(stage, rig, list(tl.smiles), offsets, size, skel_path, root, result)
     skelio.set_animation_source(stage, skel_path, anim_path)
     result.prims.update(skel_root=root_path, skeleton=skel_path, animation=anim_path, mesh=mesh.path,
                         **{f"blend_shape:{n}": skelio.shape_path(mesh.path, n) for n in tl.smiles})
 
 
-def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result) -> None:
-    from pxr import Gf, UsdGeom, Vt
+def sample_points(geom, base: np.ndarray, dense: np.ndarray, tl) -> None:
+    """Time samples of ``points`` and ``extent`` on ``geom``: ``base`` (n, 3) plus the smiles'
+    offsets ``dense`` (s, n, 3) weighted by the timeline, one sample per frame (float32)."""
+    from pxr import Gf, Vt
 
-    geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
-    base = mesh.points.astype(np.float32)
-    dense = np.stack([offsets[n] for n in tl.smiles]).astype(np.float32)  # (s, n, 3)
     points_attr, extent_attr = geom.GetPointsAttr(), geom.CreateExtentAttr()
     for i, frame in enumerate(tl.frames):
         w = tl.weights[i].astype(np.float32)
@@ -129,11 +130,21 @@ def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, res
         points_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)), float(frame))
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
+
+
+def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result) -> None:
+    from pxr import UsdGeom
+
+    geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
+    base = mesh.points.astype(np.float32)
+    dense = np.stack([offsets[n] for n in tl.smiles]).astype(np.float32)  # (s, n, 3)
+    sample_points(geom, base, dense, tl)
     for name in tl.smiles:
         result.moving_points[name] = int(len(shapes.moving_points(offsets[name], size)))
     prim = geom.GetPrim()
     _set_order(prim, [], _head_ops(prim, pivot_mesh, _quats_wxyz(head_mesh), tl.frames))
     result.prims.update(mesh=mesh.path, head=mesh.path)
+    attachments.bake_points(stage, rig, tl, offsets, head_mesh, pivot_mesh, result)
 
 
 def _op(prim, kind: str, suffix: str, inverse: bool = False):

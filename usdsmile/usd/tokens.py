@@ -13,6 +13,7 @@ from functools import lru_cache
 RIG_TYPE = "SmileRig"
 KEYPOINT_TYPE = "SmileKeyPoint"
 SET_API = "SmileSetAPI"
+ATTACHMENT_TYPE = "SmileAttachment"
 #: the multiple-apply SmileSetAPI's property namespace (``smileSet:<instance>:<name>``)
 SET_PREFIX = "smileSet"
 
