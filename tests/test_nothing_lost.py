@@ -283,3 +283,57 @@ def test_one_unreadable_file_does_not_end_a_validate_run(tmp_path, samples):
     assert set(by_file) == {"villain.usda", "latin1.usda", "corrupt.usdc"}
     assert by_file["villain.usda"]["errors"] == 0
     assert "UTF-8" in str(by_file["latin1.usda"]) and by_file["corrupt.usdc"]["errors"] >= 1
+
+
+# --------------------------------------------------------------------------- composition studios have
+
+
+def _skel_binding_errors(path) -> list[str]:
+    from usdsmile.usd import usdio
+    from pxr import UsdValidation
+
+    validator = UsdValidation.ValidationRegistry().GetOrLoadValidatorByName(
+        "usdSkelValidators:SkelBindingApiValidator")
+    stage = usdio.open_stage(path)
+    return [e.GetMessage() for prim in stage.Traverse() for e in validator.Validate(prim)]
+
+
+def test_transfer_output_passes_openusds_skel_binding_validator(tmp_path, hero, villain):
+    out = tmp_path / "out.usda"
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "-o", out).returncode == 0
+    assert _skel_binding_errors(out) == []
+    from usdsmile.usd import usdio
+
+    assert usdio.open_stage(out).GetPrimAtPath("/Villain").GetTypeName() == "SkelRoot"
+
+
+def test_bake_in_a_shot_makes_the_characters_model_root_the_skel_root(tmp_path, hero, villain):
+    assert run_cli("transfer", hero, villain, "--smile", "knowing").returncode == 0
+    shot = tmp_path / "shot.usda"
+    shot.write_text('''#usda 1.0
+(
+    defaultPrim = "World"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+def Xform "World" (
+    kind = "assembly"
+)
+{
+    def "Villain" (
+        kind = "component"
+        references = @./villain.usda@</Villain>
+    )
+    {
+    }
+}
+''')
+    out = tmp_path / "shot.bake.usda"
+    proc = run_cli("bake", shot, "--smile", "knowing", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    from usdsmile.usd import usdio
+
+    stage = usdio.open_stage(out)
+    assert stage.GetPrimAtPath("/World/Villain").GetTypeName() == "SkelRoot"
+    assert stage.GetPrimAtPath("/World").GetTypeName() == "Xform"
+    assert _skel_binding_errors(out) == []

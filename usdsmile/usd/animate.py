@@ -70,26 +70,9 @@ def _l2w(cache, prim) -> np.ndarray:
     return np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
 
 
-def skel_root_of(stage, mesh_path: str):
-    """The prim that will be the SkelRoot: an existing SkelRoot above the mesh, else the
-    mesh's top-level ancestor."""
-    from pxr import Sdf
-
-    path = Sdf.Path(mesh_path)
-    ancestors = [p for p in path.GetPrefixes() if p != path]
-    for p in reversed(ancestors):
-        prim = stage.GetPrimAtPath(p)
-        if prim and prim.GetTypeName() == "SkelRoot":
-            return prim
-    if not ancestors:
-        raise AssetError("the mesh is a root prim; UsdSkel needs a SkelRoot above it "
-                         "(bake --as points does not)", prim=mesh_path)
-    return stage.GetPrimAtPath(ancestors[0])
-
-
 def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result) -> None:
     mesh_prim = stage.GetPrimAtPath(mesh.path)
-    root = skel_root_of(stage, mesh.path)
+    root = skelio.skel_root_of(stage, mesh.path)
     root_path = str(root.GetPath())
     cache = _xform_cache()
     geom_bind = _l2w(cache, mesh_prim) @ np.linalg.inv(_l2w(cache, root))  # mesh -> skel space
@@ -99,8 +82,7 @@ def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resul
         existing = stage.GetPrimAtPath(path)
         if existing and existing.GetTypeName() not in ("", kind):
             raise AssetError(f"a {existing.GetTypeName()} is in the way of the bake's {kind}", prim=path)
-    if root.GetTypeName() != "SkelRoot":
-        stage.DefinePrim(root.GetPath(), "SkelRoot")
+    skelio.ensure_skel_root(stage, mesh.path)
     pivot_skel = _point_into(geom_bind, pivot_mesh)[:3]
     rest = np.eye(4)
     rest[3, :3] = pivot_skel

@@ -18,6 +18,43 @@ def shape_path(mesh_path: str, smile: str) -> str:
     return f"{mesh_path}/{SHAPE_PREFIX}{smile}"
 
 
+def skel_root_of(stage, mesh_path: str):
+    """The prim that is (or will be) the mesh's SkelRoot.
+
+    An existing SkelRoot above the mesh; else the mesh's model root (its nearest ancestor
+    of kind ``component``: the character, so two characters in one shot get a SkelRoot
+    each, never a shared ``/World``); else its top-level ancestor.
+    """
+    from pxr import Sdf, Usd
+
+    path = Sdf.Path(mesh_path)
+    ancestors = [stage.GetPrimAtPath(p) for p in path.GetPrefixes() if p != path]
+    if not ancestors:
+        raise AssetError("the mesh is a root prim; UsdSkel needs a SkelRoot above it "
+                         "(bake --as points does not)", prim=mesh_path)
+    for prim in reversed(ancestors):
+        if prim.GetTypeName() == "SkelRoot":
+            return prim
+    for prim in reversed(ancestors):
+        if Usd.ModelAPI(prim).GetKind() == "component":
+            return prim
+    return ancestors[0]
+
+
+def ensure_skel_root(stage, mesh_path: str):
+    """Make :func:`skel_root_of` a SkelRoot (UsdSkel reads bindings only below one); return it.
+
+    A root-level mesh has no ancestor to retype and is left as it is.
+    """
+    try:
+        root = skel_root_of(stage, mesh_path)
+    except AssetError:
+        return None
+    if root.GetTypeName() != "SkelRoot":
+        root.SetTypeName("SkelRoot")  # a SkelRoot is Xformable: the root's transform is kept
+    return root
+
+
 def write_blend_shape(stage, mesh_path: str, smile: str, offsets, face_size: float) -> tuple[str, int]:
     """Define the BlendShape of ``smile`` under the mesh and register it on the mesh's binding.
 
@@ -45,6 +82,7 @@ def write_blend_shape(stage, mesh_path: str, smile: str, offsets, face_size: flo
         shape.CreateOffsetsAttr().Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(offsets, dtype=np.float32)))
         shape.CreatePointIndicesAttr().Set(Vt.IntArray())
     binding = UsdSkel.BindingAPI.Apply(mesh)
+    ensure_skel_root(stage, mesh_path)
     names = list(binding.GetBlendShapesAttr().Get() or [])
     targets = list(binding.GetBlendShapeTargetsRel().GetTargets())
     if smile in names:
