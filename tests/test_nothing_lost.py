@@ -337,3 +337,22 @@ def Xform "World" (
     assert stage.GetPrimAtPath("/World/Villain").GetTypeName() == "SkelRoot"
     assert stage.GetPrimAtPath("/World").GetTypeName() == "Xform"
     assert _skel_binding_errors(out) == []
+
+
+def test_sigterm_mid_transfer_leaves_no_temporary_copy(tmp_path, hero, villain):
+    import signal
+
+    out = tmp_path / "out.usda"
+    env = dict(os.environ, USDSMILE_CACHE_DIR=str(tmp_path / "cold-cache"),  # the basis is built: slow
+               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.Popen([sys.executable, "-m", "usdsmile", "transfer", str(hero), str(villain),
+                             "--smile", "knowing", "-o", str(out)], stderr=subprocess.PIPE, text=True, env=env)
+    deadline = time.monotonic() + 120
+    while not list(tmp_path.glob(".out.usda.usdsmile-tmp-*")) and proc.poll() is None:
+        assert time.monotonic() < deadline
+        time.sleep(0.005)
+    assert proc.poll() is None, "the transfer ended before its temporary file could be seen"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and "terminated" in err, err
+    assert not out.exists() and not list(tmp_path.glob(".*usdsmile-tmp-*"))

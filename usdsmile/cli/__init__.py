@@ -17,6 +17,7 @@ from usdsmile.core.errors import (
     EXIT_FAILURE,
     EXIT_INTERRUPTED,
     EXIT_OK,
+    EXIT_TERMINATED,
     EXIT_USAGE,
     UsdSmileError,
 )
@@ -65,6 +66,24 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (what CI timeouts and farm schedulers send), raised like Ctrl-C so that every
+    ``finally`` runs and no temporary copy of a target stays behind."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
+def _install_sigterm() -> None:
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _on_sigterm)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit code (never raises SystemExit)."""
     parser = build_parser()
@@ -75,6 +94,7 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)
         return EXIT_USAGE
+    _install_sigterm()
     try:
         return int(args.func(args) or EXIT_OK)
     except UsdSmileError as exc:
@@ -82,6 +102,9 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"usdsmile {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Terminated:
+        print(f"usdsmile {args.command}: terminated (SIGTERM); nothing was written", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"usdsmile {args.command}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
