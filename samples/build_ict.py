@@ -135,7 +135,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     from usdsmile.core.keypoints_io import KeyPointTable
     from usdsmile.core.model import Binding, KeyPoint
     from usdsmile.mesh import attach, shapes
-    from usdsmile.usd import attachments, usdio
+    from usdsmile.usd import attachments, rigwrite, usdio
 
     path = Path(path)
     stage = Usd.Stage.CreateInMemory()
@@ -191,7 +191,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
         keypoints[label] = KeyPoint(label, to_face(iris[None], rig.frame)[0],
                                     Binding("eye", eye=f"/{ROOT}/{EYES[label][0]}"))
     rig = rig.with_(keypoints=keypoints, file=str(path), path=f"/{ROOT}/SmileRig")
-    usdio.define_rig(stage, rig, rig.path)
+    rigwrite.define_rig(stage, rig, rig.path)
     # attachments, as author proposes them
     size = shapes.face_size(rig)
     lip_y = float(np.mean([rig.keypoints[l].neutral[1] for l in ("J", "K")]))
@@ -216,7 +216,7 @@ def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: s
 
     from usdsmile.core.model import Provenance
     from usdsmile.measure import fit_to, load_poses, measure_set
-    from usdsmile.usd import usdio
+    from usdsmile.usd import rigwrite, usdio
     from usdsmile.usd.edit import editing
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -237,7 +237,7 @@ def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: s
         smile.provenance.created, smile.provenance.tool, smile.provenance.notes))
     with editing(path) as edit:
         rig = usdio.read_rig(edit.stage)
-        usdio.write_smile_set(edit.stage.GetPrimAtPath(rig.path), fit_to(rig, smile))
+        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(rig.path), fit_to(rig, smile))
 
 
 def build(out: Path, npz: Path = NPZ) -> Path:

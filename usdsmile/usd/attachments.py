@@ -213,7 +213,7 @@ def bake_skel(stage, rig, smiles, skin_offsets: dict, face_size: float, skel_pat
 def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, result) -> None:
     """Point-sample bake of the attached meshes: time-sampled points on surface-attached ones,
     the head rotation (about the pivot) on every one that moves with the head."""
-    from pxr import Gf, UsdGeom, Vt
+    from pxr import UsdGeom
 
     from usdsmile.usd import animate as bake
 
@@ -227,13 +227,7 @@ def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, resul
         if att.moves_with_skin:
             base = usdio.read_mesh(stage, att.mesh, topology=False).points.astype(np.float32)
             dense = np.stack([offsets[n][att.mesh] for n in tl.smiles]).astype(np.float32)
-            points_attr, extent_attr = geom.GetPointsAttr(), geom.CreateExtentAttr()
-            for i, frame in enumerate(tl.frames):
-                w = tl.weights[i].astype(np.float32)
-                pts = base + np.tensordot(w, dense, axes=1) if np.any(w) else base
-                points_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)), float(frame))
-                lo, hi = pts.min(axis=0), pts.max(axis=0)
-                extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
+            bake.sample_points(geom, base, dense, tl)
         into = np.linalg.inv(to_skin(stage, rig.mesh, att.mesh, cache))  # skin-local -> this mesh's
         head = bake._rotation_into(into, head_mesh, what="attached mesh", prim=att.mesh)
         prim = geom.GetPrim()
