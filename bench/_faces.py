@@ -92,6 +92,7 @@ def write(kind: str, folder: Path) -> tuple[Path, int]:
 
     from usdsmile.author import build_rig
     from usdsmile.usd import usdio
+    from usdsmile.usd.rigwrite import define_rig
     from usdsmile.usd.usdio import MeshData
 
     pts, tris, table = mesh(kind)
@@ -101,6 +102,6 @@ def write(kind: str, folder: Path) -> tuple[Path, int]:
     data = MeshData("/Face/Face", np.asarray(pts, dtype=np.float32).astype(np.float64),
                     np.full(len(tris), 3), np.asarray(tris).ravel())
     rig = build_rig(data, table)
-    usdio.define_rig(stage, rig, "/Face/SmileRig")
+    define_rig(stage, rig, "/Face/SmileRig")
     stage.GetRootLayer().Save()
     return path, len(pts)
