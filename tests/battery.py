@@ -473,5 +473,45 @@ def flag_cases() -> list[Case]:
     return [(f"flags-{name}", _with(*files, argv=argv)) for name, (files, argv) in FLAG_CASES.items()]
 
 
+def _fifo(folder: Path, name: str) -> str:
+    import os
+
+    os.mkfifo(folder / name)
+    return name
+
+
+def _sublayering(folder: Path, name: str, target: str) -> str:
+    (folder / name).write_text(f"#usda 1.0\n(\n    subLayers = [@./{target}@]\n)\n")
+    return name
+
+
+# file safety (issue 11's other half): a command must never block, overwrite an input, or remove a mesh
+SAFETY: dict[str, Callable[[Path], list[str]]] = {
+    "fifo_asset": lambda d: ["validate", _fifo(d, "p.usda")],
+    "fifo_transfer": lambda d: (_copy(d, H), ["transfer", H, _fifo(d, "p.usda"), "--smile", "knowing", "-o", "o.usda"])[1],
+    "fifo_sublayer_validate": lambda d: (_fifo(d, "p.usda"), ["validate", _sublayering(d, "s.usda", "p.usda")])[1],
+    "fifo_sublayer_transfer": lambda d: (_copy(d, H), _fifo(d, "p.usda"),
+                                         ["transfer", H, _sublayering(d, "s.usda", "p.usda"), "--smile", "knowing",
+                                          "-o", "o.usda"])[-1],
+    "fifo_keypoints": lambda d: (_copy(d, V), ["author", V, "--mesh", "/Villain/Face", "--keypoints",
+                                               _fifo(d, "k.json"), "-o", "o.usda"])[1],
+    "dev_zero_keypoints": lambda d: (_copy(d, V), ["author", V, "--mesh", "/Villain/Face", "--keypoints",
+                                                   "/dev/zero", "-o", "o.usda"])[1],
+    "transfer_out_is_src": lambda d: (_copy(d, H, V), ["transfer", H, V, "--smile", "knowing", "-o", H])[1],
+    "measure_out_is_neutral": lambda d: (_copy(d, H, V), ["measure", H, V, "--smile", "warm", "--into", V,
+                                                          "-o", H])[1],
+    "junit_over_asset": lambda d: (_copy(d, V), ["validate", V, "--junit", V])[1],
+    "rig_on_mesh": lambda d: (_copy(d, V), ["author", V, "--mesh", "/Villain/Face", "--profile", "mediapipe468",
+                                            "--rig", "/Villain/Face"])[1],
+    "rig_on_root": lambda d: (_copy(d, V), ["author", V, "--mesh", "/Villain/Face", "--profile", "mediapipe468",
+                                            "--rig", "/Villain"])[1],
+    "bake_out_is_face": lambda d: (_copy(d, H), ["bake", H, "--smile", "knowing", "-o", f"./{H}"])[1],
+}
+
+
+def safety_cases() -> list[Case]:
+    return [(f"safety-{name}", setup) for name, setup in SAFETY.items()]
+
+
 def all_cases() -> list[Case]:
-    return asset_cases() + keypoint_cases() + flag_cases()
+    return asset_cases() + keypoint_cases() + flag_cases() + safety_cases()

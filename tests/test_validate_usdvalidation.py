@@ -84,7 +84,7 @@ import sys
 from pxr import Usd, UsdValidation
 reg = UsdValidation.ValidationRegistry()
 meta = [m for m in reg.GetAllValidatorMetadata() if "usdsmile" in m.GetKeywords()]
-assert len(meta) == 24, len(meta)
+assert len(meta) == 26, len(meta)
 assert "usdsmile" not in sys.modules
 stage = Usd.Stage.Open({os.fspath(DATA / 'invalid' / 'resculpted_mesh.usda')!r})
 validators = reg.GetOrLoadValidatorsByName([m.name for m in meta])  # what UsdValidationContext(metadata) does

@@ -48,14 +48,18 @@ def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
     return Binding("weights", tuple(acc), tuple(acc.values()))
 
 
-def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
-    """Mesh-local position and binding of every key point of ``table``."""
+def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
+         eyes: dict | None = None) -> dict[str, tuple[np.ndarray, Binding]]:
+    """Mesh-local position and binding of every key point of ``table``; ``eyes`` (pupil label ->
+    (eye prim path, mesh-local position)) binds pupils to eye prims at those positions."""
     from usdsmile.mesh.surface import snap
 
     n = len(mesh.points)
     out: dict[str, tuple[np.ndarray, Binding]] = {}
+    for label, (eye, pos) in (eyes or {}).items():
+        out[label] = (np.asarray(pos, dtype=np.float64).reshape(3).copy(), Binding("eye", eye=eye))
     for label, v in table.vertices.items():
-        if v is None:
+        if v is None or label in out:
             continue
         if not 0 <= v < n:
             raise KeyPointError(f"key point {label}: vertex {v} is past the mesh's {n} points",
@@ -82,9 +86,16 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> di
 
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
-              smiles: dict[str, SmileSet] | None = None) -> FaceRig:
-    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted."""
-    bound = bind(mesh, table)
+              smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None,
+              bound: dict[str, tuple[np.ndarray, Binding]] | None = None) -> FaceRig:
+    """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
+    ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted;
+    ``eyes`` as for :func:`bind`."""
+    if bound is None:
+        bound = bind(mesh, table, eyes=eyes)
+    elif eyes:  # pupils found elsewhere, bound to eye prims
+        bound = {**bound, **{l: (np.asarray(p, dtype=np.float64).reshape(3).copy(), Binding("eye", eye=e))
+                             for l, (e, p) in eyes.items()}}
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]
     if missing:  # a studio may add key points, never leave the paper's out
@@ -130,3 +141,27 @@ def default_rig_path(stage, mesh_path: str) -> str:
         return str(mesh.AppendChild("SmileRig"))
     parent = mesh.GetParentPath()
     return str(parent.AppendChild("SmileRig")) if parent != Sdf.Path.absoluteRootPath else "/SmileRig"
+
+
+def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = None) -> None:
+    """Refuse a ``--rig`` path whose authoring would remove something that is not a rig.
+
+    ``author`` replaces an existing SmileRig there (its sets are refitted); any other
+    prim -- the mesh, a parent of it, a Scope of other data -- is never removed.
+    """
+    from pxr import Sdf
+
+    from usdsmile.usd.usdio import RIG_TYPE
+
+    if not Sdf.Path.IsValidPathString(rig_path) or not Sdf.Path(rig_path).IsAbsoluteRootOrPrimPath() \
+            or Sdf.Path(rig_path) == Sdf.Path.absoluteRootPath:
+        raise UsageError(f"--rig {rig_path!r} is not an absolute prim path", file=file)
+    rig, mesh = Sdf.Path(rig_path).MakeAbsolutePath(Sdf.Path.absoluteRootPath), Sdf.Path(mesh_path)
+    if mesh.HasPrefix(rig):
+        raise UsageError(f"--rig {rig_path} is the mesh or one of its ancestors; a rig is a prim of its own",
+                         file=file, prim=rig_path)
+    existing = stage.GetPrimAtPath(rig)
+    if existing and existing.GetTypeName() != RIG_TYPE:
+        kind = existing.GetTypeName() or "typeless prim"
+        raise UsageError(f"--rig {rig_path} is an existing {kind}, not a SmileRig; author never removes it",
+                         file=file, prim=rig_path, hint="name a new prim path, or an existing SmileRig to replace")

@@ -44,7 +44,7 @@ from usdsmile.core.errors import AssetError, UsageError
 from usdsmile.core.model import ORIGIN, FaceRig
 from usdsmile.core.rotation import euler_angles, per_segment_rotations, rotvec
 from usdsmile.mesh import shapes
-from usdsmile.usd import usdio
+from usdsmile.usd import rigchecks, usdio
 from usdsmile.usd.animate import (
     mesh_rotations,
     write_eyes,
@@ -52,7 +52,8 @@ from usdsmile.usd.animate import (
     write_skel,
     write_time_metadata,
 )
-from usdsmile.usd.edit import editing, same_file
+from usdsmile.usd.edit import check_not_input, editing, same_file
+from usdsmile.usd.tokens import Set, set_attr
 
 MODES = ("skel", "points", "keypoints")
 DEFAULT_FPS = 24.0
@@ -130,7 +131,7 @@ def motion(rig: FaceRig, tl: timing.Timeline) -> Motion:
             head_vecs[name] = rotvec(euler.matrix(s.rotation, s.rotation_order))
         except ValueError as exc:
             raise AssetError(f"smile set {name}: {exc}", file=rig.file, prim=rig.path,
-                             attribute=usdio.set_attr("rotation", name)) from exc
+                             attribute=set_attr(Set.ROTATION, name)) from exc
     labels = rig.labels
     neutral = rig.neutral(labels)
     smiling = {name: shapes.smiling_positions(rig, rig.smiles[name]) for name in tl.smiles}
@@ -184,13 +185,13 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
     target = Path(out) if out is not None else default_output(asset)
     with editing(asset, target) as edit:
         stage = edit.stage
-        rig = usdio.read_rig(stage).with_(file=str(asset))
+        rig = usdio.read_rig(stage, editable=True).with_(file=str(asset))
         tl = _timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
         pivot_face = parse_pivot(pivot, rig)
         mo = motion(rig, tl)
         mesh = usdio.read_mesh(stage, rig.mesh)
         usdio.check_bindings(rig, mesh)
-        usdio.check_rest_pose(rig, mesh)
+        rigchecks.check_rest_pose(rig, mesh)
         if not shapes.handle_labels(rig):
             raise AssetError("no key point is bound to the mesh: nothing steers it", file=str(asset),
                              prim=rig.path, hint="usdsmile author binds them")
@@ -254,11 +255,12 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
     from pxr import UsdGeom
 
     json_path, csv_path = keypoint_outputs(out, asset)
+    stage = usdio.open_stage(asset)
     for p in (json_path, csv_path):
         if same_file(p, asset):
             raise UsageError("output is the asset itself", file=str(p))
+        check_not_input(p, (stage,))
         atomic.check_writable(p)
-    stage = usdio.open_stage(asset)
     rig = usdio.read_rig(stage).with_(file=str(asset))
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)

@@ -52,7 +52,8 @@ def pose_from_table(path: str | Path) -> Pose:
 
 def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple[Pose, FaceRig]:
     """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own)."""
-    from usdsmile.usd.usdio import check_bindings, check_rest_pose, open_stage, read_mesh, read_rig
+    from usdsmile.usd.rigchecks import check_rest_pose
+    from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
 
     stage = open_stage(path)
     rig = read_rig(stage)

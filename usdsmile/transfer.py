@@ -21,9 +21,10 @@ from usdsmile.core.errors import AssetError, UsageError
 from usdsmile.core.model import FaceRig, Provenance, SmileSet
 from usdsmile.measure import now_iso
 from usdsmile.mesh import shapes
-from usdsmile.usd import basis, usdio
+from usdsmile.usd import basis, rigwrite, usdio
 from usdsmile.usd import skel as skelio
 from usdsmile.usd.edit import editing, same_file
+from usdsmile.usd.attachments import AttachedShapes
 
 
 @dataclass
@@ -33,6 +34,7 @@ class TransferResult:
     written: str | None
     sets: list[SmileSet] = field(default_factory=list)
     shapes: dict[str, int] = field(default_factory=dict)  # smile -> moving points
+    attached: dict[str, dict[str, int]] = field(default_factory=dict)  # smile -> attached mesh -> moving
     diff: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict:
@@ -41,7 +43,8 @@ class TransferResult:
             "smiles": [{"name": s.name, "mode": s.mode, "keypoints": len(s.labels),
                         "rotation": [float(x) for x in s.rotation],
                         "paper_fallbacks": list(s.paper_fallbacks),
-                        "moving_points": self.shapes.get(s.name)} for s in self.sets],
+                        "moving_points": self.shapes.get(s.name),
+                        "attached_moving_points": self.attached.get(s.name, {})} for s in self.sets],
         }
 
 
@@ -75,26 +78,29 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
     src_path, dst_path = Path(src_path), Path(dst_path)
     if same_file(src_path, dst_path):
         raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path))
-    src = usdio.read_rig(usdio.open_stage(src_path))
+    src_stage = usdio.open_stage(src_path)
+    src = usdio.read_rig(src_stage)
     if not src.smiles:
         raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
     names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
     result = TransferResult(str(src_path), str(dst_path), None)
-    with editing(dst_path, out, dry_run=dry_run, compact=compact) as edit:
-        dst = usdio.read_rig(edit.stage)
+    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,)) as edit:
+        dst = usdio.read_rig(edit.stage, editable=True)
         dst = dst.with_(file=str(dst_path))
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
         face_basis = None
         if mesh:
             face_basis, _ = basis.asset_basis(edit.stage, dst, cache_dir=cache_dir)
             size = shapes.face_size(dst)
+            attached = AttachedShapes(edit.stage, dst)
         for name in names:
             moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
-            usdio.write_smile_set(rig_prim, moved)
+            rigwrite.write_smile_set(rig_prim, moved)
             result.sets.append(moved)
             if mesh:
                 offsets = shapes.mesh_offsets(dst, moved, face_basis)
                 _, result.shapes[name] = skelio.write_blend_shape(edit.stage, dst.mesh, name, offsets, size)
+                result.attached[name] = attached.write(name, offsets, size)
         if dry_run:
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)

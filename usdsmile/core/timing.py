@@ -27,8 +27,7 @@ from usdsmile.core.errors import UsageError
 # ----------------------------------------------------------------- easing curves
 
 
-#: documented maxima (docs/bake.md): frames on a timeline, seconds of an onset or offset, fps
-MAX_FRAMES = 100_000
+#: documented maxima (docs/bake.md): seconds of an onset or offset, fps (frames: MAX_FRAMES below)
 MAX_SECONDS = 3600.0
 MIN_FPS, MAX_FPS = 0.01, 1000.0
 
@@ -238,9 +237,10 @@ def type_timing(smile: str) -> TypeTiming:
 # ----------------------------------------------------------------- parsing
 
 
-# frame numbers are ASCII digits, at most 9 of them (int() of 4,300 digits raises ValueError)
-_FRAMES = re.compile(r"^\s*(-?\d{1,9})\s*:\s*(-?\d{1,9})\s*$", re.ASCII)
-_SEGMENT = re.compile(r"^(?P<name>[^:]+?)\s*(?::\s*(?P<a>\d{1,9})\s*-\s*(?P<b>\d{1,9}))?\s*$", re.ASCII)
+# frame numbers are ASCII digits, at most 12 of them (int() of 4,300 digits raises ValueError;
+# 12 digits parse, and MAX_FRAMES then refuses the range with a clear line)
+_FRAMES = re.compile(r"^\s*(-?\d{1,12})\s*:\s*(-?\d{1,12})\s*$", re.ASCII)
+_SEGMENT = re.compile(r"^(?P<name>[^:]+?)\s*(?::\s*(?P<a>\d{1,12})\s*-\s*(?P<b>\d{1,12}))?\s*$", re.ASCII)
 
 
 def parse_frames(text: str) -> tuple[int, int]:
@@ -251,14 +251,18 @@ def parse_frames(text: str) -> tuple[int, int]:
     return check_range(int(m.group(1)), int(m.group(2)), what="--frames")
 
 
+#: the longest bake, in frames (about 69 minutes at 24 fps): a documented bound, so a typo
+#: such as ``knowing:1-1000000000`` is refused instead of filling memory
+MAX_FRAMES = 100_000
+
+
 def check_range(start: int, end: int, *, what: str = "frame range") -> tuple[int, int]:
+    if end - start + 1 > MAX_FRAMES:
+        raise UsageError(f"{what} {start}:{end} spans {end - start + 1:,} frames; at most {MAX_FRAMES:,}")
     if end < start:
         raise UsageError(f"{what} {start}:{end} is reversed (END before START)")
     if end == start:
         raise UsageError(f"{what} {start}:{end} is empty: a smile needs at least two frames")
-    if end - start + 1 > MAX_FRAMES:
-        raise UsageError(f"{what} {start}:{end} has {end - start + 1} frames; at most 100000 (about 70 "
-                         "minutes at 24 fps) are baked")
     return start, end
 
 

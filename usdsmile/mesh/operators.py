@@ -135,6 +135,22 @@ def _edge_graph(points: np.ndarray, triangles: np.ndarray) -> sparse.csr_matrix:
     return sparse.csr_matrix((np.concatenate([length, length]), (rows, cols)), shape=(n, n))
 
 
+def _spatial_order(pts: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``idx`` sorted along a Morton (Z-order) curve of the points' positions, ties by index.
+
+    The factorisation's fill-reducing ordering (MMD) breaks ties by the order it is given:
+    ordering the unknowns by position first makes its cost a property of the shape, not of
+    how the mesh was numbered."""
+    p = pts[idx]
+    lo, span = p.min(axis=0), np.ptp(p, axis=0)
+    cells = np.floor((p - lo) / np.where(span > 0, span, 1.0) * 1023.0).astype(np.int64)
+    code = np.zeros(len(idx), dtype=np.int64)
+    for bit in range(10):
+        for axis in range(3):
+            code |= ((cells[:, axis] >> bit) & 1) << (3 * bit + axis)
+    return idx[np.lexsort((idx, code))]
+
+
 def _biharmonic_system(pts: np.ndarray, tris: np.ndarray, free: np.ndarray
                        ) -> tuple[sparse.csc_matrix, np.ndarray]:
     """``Q + alpha R`` on the free vertices (csc) and their indices: the direct solve's matrix."""
@@ -145,7 +161,7 @@ def _biharmonic_system(pts: np.ndarray, tris: np.ndarray, free: np.ndarray
     mass_floor = 1e-12 * float(mass[used].mean())
     inv_mass = 1.0 / np.maximum(mass, mass_floor)
     half = sparse.diags(np.sqrt(inv_mass)) @ stiffness  # Q = half^T half
-    idx = np.nonzero(free)[0]
+    idx = _spatial_order(pts, np.nonzero(free)[0])
     g = half.tocsc()[:, idx]
     q = (g.T @ g).tocsc()
     reg = mass[idx]
