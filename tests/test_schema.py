@@ -102,6 +102,9 @@ def test_save_and_reopen_in_a_fresh_process_round_trips_the_rig(tmp_path):
     out = tmp_path / "copy.usdc"
     new = Usd.Stage.CreateNew(str(out))
     UsdGeom.Mesh.Define(new, rig.mesh)
+    for kp in rig.keypoints.values():  # the pupils' eyes: a rig whose eye targets are missing is refused
+        if kp.binding.eye:
+            UsdGeom.Xform.Define(new, kp.binding.eye)
     rigwrite.define_rig(new, rig, rig.path)
     new.Save()
     code = textwrap.dedent(f"""

@@ -3,7 +3,8 @@
 ``usdsmile validate`` reports these as findings (rules smile-finite, smile-rotation,
 smile-magnitude, smile-complete, face-frame); the commands refuse with one line,
 so that nothing they copy or measure can produce an asset that fails validate:
-``usdio.read_rig`` checks what it reads and ``usdio.write_smile_set`` what it writes.
+``usdio.read_rig`` checks what it reads (through ``usd/rigchecks.py``) and
+``rigwrite.write_smile_set`` what it writes.
 """
 
 from __future__ import annotations
@@ -29,37 +30,40 @@ def check_smile_set(s, *, file: str | None = None, prim: str | None = None,
     def at(attr: str, hint: str | None = None) -> dict:
         return {"file": file, "prim": prim, "attribute": f"smileSet:{s.name}:{attr}", "hint": hint}
 
+    name = f"smile set {s.name}"
     if s.mode not in MODES:
-        raise AssetError(f"smile set {s.name}: mode {s.mode!r} is not one of {', '.join(MODES)}", **at("mode"))
+        raise AssetError(f"{name}: mode {s.mode!r} is not one of {', '.join(MODES)}", **at("mode"))
     if s.rotation_order not in ROTATION_ORDERS:
-        raise AssetError(f"smile set {s.name}: rotationOrder {s.rotation_order!r} is not one of {', '.join(ROTATION_ORDERS)}", **at("rotationOrder"))
+        raise AssetError(f"{name}: rotationOrder {s.rotation_order!r} is not one of {', '.join(ROTATION_ORDERS)}",
+                         **at("rotationOrder"))
     labels = tuple(s.labels)
     if len(set(labels)) != len(labels):
         twice = sorted({l for l in labels if labels.count(l) > 1})
-        raise AssetError(f"smile set {s.name}: key points {', '.join(twice)} are listed twice", **at("keyPoints"))
+        raise AssetError(f"{name}: key points {', '.join(twice)} are listed twice", **at("keyPoints"))
     if keypoints is not None:
-        lacks = [l for l in keypoints if l not in labels]
         unknown = [l for l in labels if l not in keypoints]
         if unknown:
-            raise AssetError(f"smile set {s.name}: names key points the rig does not have: {', '.join(unknown)}", **at("keyPoints"))
+            raise AssetError(f"{name}: names key points the rig does not have: {', '.join(unknown)}",
+                             **at("keyPoints"))
+        lacks = [l for l in keypoints if l not in labels]
         if lacks:
-            raise AssetError(f"smile set {s.name}: lacks key points of the rig: {', '.join(lacks)}", **at("keyPoints",
-                 "re-measure or re-transfer the set"))
+            raise AssetError(f"{name}: lacks key points of the rig: {', '.join(lacks)}",
+                             **at("keyPoints", "re-measure or re-transfer the set"))
     p = np.asarray(s.parameters, dtype=np.float64)
     if not np.isfinite(p).all():
-        raise AssetError(f"smile set {s.name}: parameters not finite at {_items(labels, ~np.isfinite(p))}", **at("parameters"))
+        raise AssetError(f"{name}: parameters not finite at {_items(labels, ~np.isfinite(p))}", **at("parameters"))
     big = np.abs(p) > tol.max_parameter
     if big.any():
-        raise AssetError(f"smile set {s.name}: parameters beyond {tol.max_parameter:g} at {_items(labels, big)}", **at("parameters",
-             "a smile moves key points by a fraction of the face"))
+        raise AssetError(f"{name}: parameters beyond {tol.max_parameter:g} at {_items(labels, big)}",
+                         **at("parameters", "a smile moves key points by a fraction of the face"))
     r = np.asarray(s.rotation, dtype=np.float64).reshape(-1)
     if len(r) != 3 or not np.isfinite(r).all():
-        raise AssetError(f"smile set {s.name}: rotation {tuple(r.tolist())} is not finite", **at("rotation"))
+        raise AssetError(f"{name}: rotation {tuple(r.tolist())} is not finite", **at("rotation"))
     if np.abs(r).max() > tol.max_rotation_deg:
-        raise AssetError(f"smile set {s.name}: head rotation {tuple(r.tolist())} degrees exceeds {tol.max_rotation_deg:g} degrees", **at("rotation",
-             "rotation is in degrees"))
+        raise AssetError(f"{name}: head rotation {tuple(r.tolist())} degrees exceeds {tol.max_rotation_deg:g} "
+                         "degrees", **at("rotation", "rotation is in degrees"))
     if s.smiling is not None and not np.isfinite(np.asarray(s.smiling, dtype=np.float64)).all():
-        raise AssetError(f"smile set {s.name}: smiling positions are not finite", **at("smilingPositions"))
+        raise AssetError(f"{name}: smiling positions are not finite", **at("smilingPositions"))
 
 
 def check_frame(frame, *, file: str | None = None, prim: str | None = None,
