@@ -65,7 +65,10 @@ def test_parser_builds_without_heavy_imports():
 
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert build_parser() is not None
+    import argparse
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert list(sub.choices) == [m.replace("_", "-") for m, _ in COMMANDS]  # every command, in order
 
 
 def test_debug_shows_the_traceback_that_the_one_line_error_hides(tmp_path):

@@ -150,17 +150,29 @@ def test_when_output_folder_is_missing_then_exit_code_is_1(tmp_path):
     assert "folder of the image does not exist" in proc.stderr and str(out) in proc.stderr
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write a read-only folder")
+def _read_only_folder(tmp_path):
+    """A folder the test's user cannot create files in, root included: a chmod 555 folder for
+    other users; for root (who ignores mode bits) a /proc/<pid> folder, where nobody can."""
+    if not (hasattr(os, "geteuid") and os.geteuid() == 0):
+        folder = tmp_path / "ro"
+        folder.mkdir()
+        folder.chmod(0o555)
+        return folder
+    folder = Path("/proc/self")
+    assert folder.is_dir() and not os.access(folder, os.W_OK), "no folder root cannot write on this system"
+    return folder
+
+
 def test_when_output_folder_is_read_only_then_exit_code_is_1(tmp_path):
-    folder = tmp_path / "ro"
-    folder.mkdir()
-    folder.chmod(0o555)
+    folder = _read_only_folder(tmp_path)
     try:
         proc = run_cli("inspect", SAMPLES / "hero.usda", "-o", folder / "face.png")
     finally:
-        folder.chmod(0o755)
+        if folder.is_relative_to(tmp_path):
+            folder.chmod(0o755)
     assert proc.returncode == 1
-    assert "not writable" in proc.stderr
+    assert "not writable" in proc.stderr and str(folder / "face.png") in proc.stderr
+    assert not (folder / "face.png").exists()
 
 
 def test_when_there_is_no_display_and_no_output_then_exit_code_is_2():

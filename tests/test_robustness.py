@@ -24,31 +24,57 @@ def _transfer_cmd(src, dst, smile="knowing", *extra):
     return [sys.executable, "-m", "usdsmile", "transfer", str(src), str(dst), "--smile", smile, *extra]
 
 
+def _working_copies(target) -> list:
+    return [p for p in target.parent.iterdir() if p.name.startswith(f".{target.stem}.")]
+
+
+def _kill_when(proc, ready, timeout=120.0) -> bool:
+    """SIGKILL ``proc`` as soon as ``ready()`` holds; False if it exited first."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            proc.wait()
+            return False
+        time.sleep(0.001)
+    alive = proc.poll() is None
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    return alive
+
+
 def test_sigkill_during_an_in_place_transfer_never_leaves_a_partial_file(hero, villain):
+    """Kills scheduled by what the process has done, not by a timed run: at once, as soon as
+    its working copy beside the asset exists, once the copy is whole; then an unkilled run."""
     original = villain.read_bytes()
-    # time one full run, then kill runs at spread-out moments across it
-    t0 = time.perf_counter()
-    subprocess.run(_transfer_cmd(hero, villain), env=ENV, check=True, capture_output=True)
-    full = time.perf_counter() - t0
-    villain.write_bytes(original)
-    rng = random.Random(7)
-    outcomes = {"original": 0, "complete": 0}
-    for i in range(12):
+    size = len(original)
+    moments = {
+        "at once": lambda: True,
+        "working copy made": lambda: bool(_working_copies(villain)),
+        "copy whole": lambda: any(p.stat().st_size >= size for p in _working_copies(villain)
+                                  if p.exists()),
+    }
+    mid_edit_originals = 0
+    for name, ready in list(moments.items()) * 3:
+        for stale in _working_copies(villain):  # a killed process cannot clean up after itself
+            stale.unlink()
         proc = subprocess.Popen(_transfer_cmd(hero, villain), env=ENV, stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)
-        time.sleep(full * (0.35 + 0.7 * rng.random()))
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
+        killed_mid_run = _kill_when(proc, ready)
         data = villain.read_bytes()
         if data == original:
-            outcomes["original"] += 1
-        else:  # the rename happened: the new file must be whole
-            rig = usdio.read_rig(usdio.open_stage(villain))
-            assert "knowing" in rig.smiles
-            outcomes["complete"] += 1
-            villain.write_bytes(original)
-    assert outcomes["original"] + outcomes["complete"] == 12
-    assert outcomes["original"] > 0  # some kills did land mid-run
+            mid_edit_originals += killed_mid_run and name != "at once"
+            continue
+        # the rename happened before the kill: the new file must be whole, with the smile
+        assert "knowing" in usdio.read_rig(usdio.open_stage(villain)).smiles, name
+        villain.write_bytes(original)
+    assert mid_edit_originals >= 3  # kills did land mid-edit, and left the asset as it was
+    for stale in _working_copies(villain):
+        stale.unlink()
+    proc = subprocess.run(_transfer_cmd(hero, villain), env=ENV, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert villain.read_bytes() != original and "knowing" in usdio.read_rig(usdio.open_stage(villain)).smiles
+    assert _working_copies(villain) == []  # a run that finishes leaves nothing beside the asset
 
 
 def test_two_transfers_into_one_target_at_once_leave_one_complete(hero, villain):
@@ -81,7 +107,7 @@ FUZZ_COUNT = {"readers": 0, "assets": 0}
             st.sampled_from(["keypoints", "LA", "LH", "vertex", "position", "rotation", "rotation_order", "K"]),
             kids, max_size=5), max_leaves=20)),
 ), st.sampled_from(["json", "csv"]))
-def test_fuzzed_keypoint_files_give_a_table_or_a_clear_error(text, kind):
+def _fuzz_keypoint_file(text, kind):
     FUZZ_COUNT["readers"] += 1
     parse = keypoints_io.parse_json if kind == "json" else keypoints_io.parse_csv
     try:
@@ -93,16 +119,22 @@ def test_fuzzed_keypoint_files_give_a_table_or_a_clear_error(text, kind):
         assert table.labels
 
 
+def test_fuzzed_keypoint_files_give_a_table_or_a_clear_error():
+    before = FUZZ_COUNT["readers"]
+    _fuzz_keypoint_file()
+    assert FUZZ_COUNT["readers"] - before >= 400  # the cases really ran (counted here, not by another test)
+
+
 _HERO_LINES = (SAMPLES / "hero.usda").read_text().splitlines()
 _MUTABLE = [i for i, l in enumerate(_HERO_LINES) if len(l) < 400]
 
 
 @settings(max_examples=60, deadline=10000, suppress_health_check=[HealthCheck.too_slow,
                                                                    HealthCheck.function_scoped_fixture])
-@given(st.lists(st.tuples(st.sampled_from(_MUTABLE), st.sampled_from(
+@given(mutations=st.lists(st.tuples(st.sampled_from(_MUTABLE), st.sampled_from(
     ["delete", "nan", "huge", "garbage", "truncate", "dup", "type"])), min_size=1, max_size=4),
-    st.integers(0, 10_000))
-def test_mutated_samples_never_crash_never_write(tmp_path_factory, mutations, seed):
+    seed=st.integers(0, 10_000))
+def _mutated_sample(tmp_path_factory, mutations, seed):
     FUZZ_COUNT["assets"] += 1
     lines = list(_HERO_LINES)
     rng = random.Random(seed)
@@ -133,19 +165,24 @@ def test_mutated_samples_never_crash_never_write(tmp_path_factory, mutations, se
     from usdsmile.validate import runner as validation
 
     report = validation.validate_paths([str(asset)])
-    assert report is not None
+    findings = [f for r in report.assets for f in r.findings]
+    crashed = [str(f) for f in findings if "internal error" in f.message]
+    assert not crashed  # a rule that crashes on the mutant is a bug (the runner would hide it)
     try:
         transfer(SAMPLES / "hero.usda", asset, "knowing", out=folder / "out.usda", mesh=False)
     except UsdSmileError as exc:
         assert "\n" not in str(exc)
+    assert digest(asset) == before  # never written
     assert digest(asset) == before
 
 
-def test_report_fuzz_case_counts(capsys):
-    # runs last in this module: says how many fuzz cases ran
+def test_mutated_samples_never_crash_never_write(tmp_path_factory, capsys):
+    before = FUZZ_COUNT["assets"]
+    _mutated_sample(tmp_path_factory)
+    ran = FUZZ_COUNT["assets"] - before
     with capsys.disabled():
-        print(f"\nfuzz cases: {FUZZ_COUNT['readers']} key-point files, {FUZZ_COUNT['assets']} mutated assets")
-    assert FUZZ_COUNT["readers"] >= 400 and FUZZ_COUNT["assets"] >= 60
+        print(f"\nfuzz cases: {FUZZ_COUNT['readers']} key-point files, {ran} mutated assets")
+    assert ran >= 60
 
 
 def test_a_full_disk_is_a_clear_error_and_the_original_stays(hero, villain, monkeypatch, capsys):
