@@ -28,6 +28,8 @@ STEP = 1.0 / 400.0
 GROOVE = 0.008
 #: re-find the inner eye corners on the mesh (else the template's)
 INNER_CORNERS = True
+#: how far (eye widths) up and down the mouth's middle to look for its opening
+MOUTH_SEEK = 0.2
 
 
 @dataclass
@@ -110,34 +112,50 @@ def _crease(dm: DepthMap, plane, col: int, row: int, reach: int):
     return lo + k
 
 
-def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew):
-    """Upper and lower margin points in the column midway between ``corners``."""
+def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, seek_ew=0.0):
+    """Upper and lower margin points in the column midway between ``corners``.
+
+    ``seek_ew`` > 0 (the mouth): look for the opening that far up and down the column (a
+    jaw may hang open well below the template's lips), in a window as wide as the corners,
+    keeping only an opening that ends before the window's sides (between the corners).
+    """
     tris = target.triangles
     a, b = guess_face[corners[0]], guess_face[corners[1]]
     # a quarter pixel off the middle: a symmetric mesh has edges on the midline, and a
     # pixel on an edge could go to either triangle when the asset is turned
     xm = (a[0] + b[0]) / 2 + 0.25 * STEP * ew
     yc = (guess_face[upper][1] + guess_face[lower][1]) / 2
-    half = reach_ew * ew
-    dm = render(face_pts, tris, xm - 0.02 * ew, xm + 0.02 * ew, yc - half, yc + half, STEP * ew,
+    half = max(reach_ew, seek_ew + 0.05) * ew
+    side = (abs(a[0] - b[0]) / 2 + 0.1 * ew) if seek_ew else 0.02 * ew
+    dm = render(face_pts, tris, xm - side, xm + side, yc - half, yc + half, STEP * ew,
                 z_min=min(g[2] for g in guess_face.values()) - 0.5 * ew)
     col = dm.cell(xm, yc)[1]
     pts4 = np.array([guess_face[l] for l in (corners[0], upper, corners[1], lower)])
     plane = _plane(pts4)
     open_mask = _opening(dm, plane, ew)
     reach = int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3
+    if seek_ew:
+        reach = max(reach, int(round(seek_ew * ew / dm.step)))
+    if seek_ew:  # between the corners only: the cheeks beyond them fall away behind the lips
+        c0, c1 = dm.cell(min(a[0], b[0]) + 0.03 * ew, yc)[1], dm.cell(max(a[0], b[0]) - 0.03 * ew, yc)[1]
+        open_mask[:, :max(c0, 0)] = False
+        open_mask[:, c1 + 1:] = False
     seed = _seed(open_mask, dm, xm, yc, max(reach, 3))
     if seed is not None:
         comp_lab, _ = ndimage.label(open_mask)
         comp = comp_lab == comp_lab[seed]
-        edges = _column_edges(open_mask, comp, seed[1], seed[0])
+        enclosed = not seek_ew or not (comp[:, max(c0, 0)].any() or comp[:, min(c1, comp.shape[1] - 1)].any())
+        edges = _column_edges(open_mask, comp, seed[1], seed[0]) if enclosed else None
         if edges is not None:
             top, bottom = edges
             up = _pixel_point(dm, tris, target.points, top, seed[1])
             lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
             if up is not None and lo is not None:
                 return up, lo, "margin above/below the opening"
-    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], max(reach, 3))
+    if seek_ew:  # no opening between the corners: look where the template's lips are
+        return _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew)
+    near = max(int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3, 3)
+    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], near)
     if row is not None:
         up = _pixel_point(dm, tris, target.points, row + 1, col)
         lo = _pixel_point(dm, tris, target.points, row - 1, col)
@@ -197,7 +215,7 @@ def _lip_corners(target, face_pts, guess_face, ew):
     j, k = guess_face["J"], guess_face["K"]
     li, ri = guess_face["LI"], guess_face["RI"]
     yc = (j[1] + k[1]) / 2
-    half = 0.15 * ew
+    half = 0.22 * ew
     step = STEP * ew * 1.5
     dm = render(face_pts, target.triangles, ri[0] - half, li[0] + half, yc - half, yc + half, step,
                 z_min=min(li[2], ri[2]) - 0.5 * ew)
@@ -210,26 +228,29 @@ def _lip_corners(target, face_pts, guess_face, ew):
     found = {}
     for side, sign in (("LI", 1), ("RI", -1)):
         row, last = row0, None
-        miss = 0
+        miss, seen_open, crease = 0, False, 0
         for col in range(col0, w if sign > 0 else -1, sign):
             lo, hi = max(row - 1, gap), min(row + 1, h - 1 - gap)
             window = depth[lo:hi + 1, col]
-            r = lo + int(np.argmin(window))
+            rows = lo + np.nonzero(window == window.min())[0]
+            r = int(rows[np.argmin(np.abs(rows - row))])  # ties (inside an opening): stay level
+            if not np.isfinite(depth[r, col]):  # in the opening
+                row, last, miss, seen_open, crease = r, (r, col), 0, True, 0
+                continue
             around = (depth[r - gap, col] + depth[r + gap, col]) / 2
-            if not np.isfinite(around):
-                break  # off the surface beside the lips
-            groove = around - depth[r, col] if np.isfinite(depth[r, col]) else np.inf
+            groove = around - depth[r, col] if np.isfinite(around) else np.inf  # inf: the opening's edge
             if groove > GROOVE * ew:
                 row, last, miss = r, (r, col), 0
+                crease += int(np.isfinite(around))
             else:
                 miss += 1
                 if miss > gap:
                     break
-        if last is None:
-            continue
+        if last is None or (seen_open and crease * step < 0.03 * ew):
+            continue  # the line ends at (or just past) a hole's rim: keep the template's corner
         x, y = dm.xy(*last)
         guess = guess_face[side]
-        if np.hypot(x - guess[0], y - guess[1]) > 0.12 * ew:
+        if np.hypot(x - guess[0], y - guess[1]) > 0.2 * ew:
             continue
         hit = _pixel_point(dm, target.triangles, target.points, *last)
         if hit is not None:
@@ -246,9 +267,10 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
     origin = (out["LD"].position + out["RD"].position) / 2
     face_pts = (target.points - origin) @ axes.T
     guess_face = {l: (out[l].position - origin) @ axes.T for l in labels}
-    jobs = [("LE", "LG", ("LD", "LF"), 0.15), ("RE", "RG", ("RD", "RF"), 0.15), ("J", "K", ("LI", "RI"), 0.12)]
-    for upper, lower, corners, reach in jobs:
-        found = _pair(target, face_pts, guess_face, upper, lower, corners, eye_width, reach)
+    jobs = [("LE", "LG", ("LD", "LF"), 0.15, 0.0), ("RE", "RG", ("RD", "RF"), 0.15, 0.0),
+            ("J", "K", ("LI", "RI"), 0.12, MOUTH_SEEK)]
+    for upper, lower, corners, reach, seek in jobs:
+        found = _pair(target, face_pts, guess_face, upper, lower, corners, eye_width, reach, seek)
         if found is None:
             continue
         (tu, bu, pu), (tl, bl, pl), how = found
