@@ -40,7 +40,7 @@ def run(args) -> int:
     from usdsmile.core import keypoints_io
     from usdsmile.core.errors import UsageError
     from usdsmile.mesh.shapes import face_size
-    from usdsmile.usd import parts, usdio
+    from usdsmile.usd import parts, rigwrite, usdio
     from usdsmile.usd.edit import editing
 
     from . import report
@@ -68,10 +68,11 @@ def run(args) -> int:
         stage = edit.stage
         mesh = usdio.read_mesh(stage, args.mesh)
         rig_path = args.rig or author.default_rig_path(stage, args.mesh)
+        author.check_rig_path(stage, rig_path, args.mesh, file=str(args.face))
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
         if existing and existing.GetTypeName() == usdio.RIG_TYPE:
-            old = dict(usdio.read_rig(stage, rig_path).smiles)
+            old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
         bound = None
         if args.auto:
             bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
@@ -85,7 +86,7 @@ def run(args) -> int:
         proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
-        usdio.define_rig(stage, rig, rig_path)
+        rigwrite.define_rig(stage, rig, rig_path)
         parts.write(stage, rig, rig_path, proposals)
     bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
