@@ -15,7 +15,7 @@ import numpy as np
 
 from . import frame as face_frame
 from . import params
-from .errors import KeyPointError, UsageError
+from .errors import AssetError, KeyPointError, UsageError
 from .keypoints_io import KeyPointTable
 from .model import ORIGIN, PAPER_LABELS, Binding, FaceRig, KeyPoint, SmileSet
 from .usdio import MeshData
@@ -31,6 +31,23 @@ def topology_profile(name: str) -> KeyPointTable:
     doc = json.loads(resources.files("usdsmile.data").joinpath(f"{name}.json").read_text("utf-8"))
     vertices = {label: entry.get("vertex") for label, entry in doc["keypoints"].items()}
     return KeyPointTable(file=f"<profile {name}>", vertices=vertices)
+
+
+def check_topology(mesh: MeshData, name: str, *, file: str | None = None) -> None:
+    """Raise :class:`AssetError` unless ``mesh`` has the topology profile ``name`` was made for
+    (point count and triangle hash, through any Loop subdivision: see
+    :mod:`usdsmile.mesh.profile_topology`)."""
+    from usdsmile.mesh import profile_topology
+
+    if name not in TOPOLOGIES:
+        raise UsageError(f"unknown profile {name!r} (known: {', '.join(TOPOLOGIES)})")
+    doc = json.loads(resources.files("usdsmile.data").joinpath(f"{name}.json").read_text("utf-8"))
+    spec = doc["topology_check"]
+    why = profile_topology.check(mesh.triangles, len(mesh.points), int(spec["points"]),
+                                 spec["triangles_sha256"].values())
+    if why:
+        raise AssetError(f"is not the {name} topology: the mesh {why}", file=file, prim=mesh.path,
+                         attribute="faceVertexIndices", hint="bind the key points with --keypoints instead")
 
 
 def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
@@ -75,8 +92,13 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None) -> di
 
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
-              smiles: dict[str, SmileSet] | None = None) -> FaceRig:
-    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted."""
+              smiles: dict[str, SmileSet] | None = None, file: str | None = None) -> FaceRig:
+    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted.
+
+    ``topology`` (a built-in profile's name) is verified on the mesh first (:func:`check_topology`).
+    """
+    if topology:
+        check_topology(mesh, topology, file=file)
     bound = bind(mesh, table)
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]

@@ -36,7 +36,7 @@ def run(args) -> int:
         existing = stage.GetPrimAtPath(rig_path)
         if existing and existing.GetTypeName() == usdio.RIG_TYPE:
             old = dict(usdio.read_rig(stage, rig_path).smiles)
-        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old)
+        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, file=str(args.face))
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         usdio.define_rig(stage, rig, rig_path)
