@@ -85,9 +85,13 @@ def test_measure_paper_mode_on_table4_reproduces_every_consistent_table5_entry(t
     rig = usdio.read_rig(usdio.open_stage(out))
     stored = rig.smiles["paper_table4"]
     assert stored.mode == "paper"
-    assert set(stored.paper_fallbacks) == {"J.x", "K.x", "LD.y"}
+    # the paper's own fallbacks, and the hero's: its O is exactly the midpoint of LD and RD
+    assert set(stored.paper_fallbacks) == {"J.x", "K.x", "LD.y"} | {"LD.z", "RD.y", "RD.z"}
     assert np.allclose(stored.rotation, t.rotation)
-    assert np.allclose(stored.parameters, m.parameters)
+    target_only = np.zeros(m.parameters.shape, bool)
+    for item in ("LD.z", "RD.y", "RD.z"):
+        target_only[L.index(item[:2]), "xyz".index(item[-1])] = True
+    assert np.allclose(stored.parameters[~target_only], m.parameters[~target_only])
     assert stored.provenance.method == "measured"
 
 

@@ -108,13 +108,22 @@ def measure_set(name: str, neutral: Pose, smiling: Pose, *, mode: str = "fapu", 
                     provenance=Provenance("measured", source, now_iso(), f"usdsmile {__version__}", notes))
 
 
-def fit_to(rig: FaceRig, smile: SmileSet) -> SmileSet:
-    """``smile`` re-expressed on ``rig``: only its key points, smiling positions computed."""
+def fit_to(rig: FaceRig, smile: SmileSet, source: Pose | None = None) -> SmileSet:
+    """``smile`` re-expressed on ``rig``: only its key points, smiling positions computed.
+
+    ``source`` is the neutral pose the set was measured on: a paper-mode set then also falls
+    back where ``rig``'s own neutral coordinates are near zero (``params.with_target_fallbacks``).
+    """
     missing = [l for l in smile.labels if l not in rig.keypoints]
     if missing:
         raise KeyPointError(f"the face lacks key points {', '.join(missing)} of set {smile.name}",
                             file=rig.file, prim=rig.path)
     from .author import refit
 
+    if smile.mode == "paper" and source is not None:
+        at = [source.labels.index(l) for l in smile.labels]
+        parameters, fallbacks = params.with_target_fallbacks(
+            smile.labels, source.positions[at], smile.parameters, smile.paper_fallbacks, rig.neutral(smile.labels))
+        smile = smile.with_(parameters=parameters, paper_fallbacks=fallbacks)
     return refit(rig, smile)
 

@@ -195,6 +195,43 @@ def measure(labels: Sequence[str], neutral, smiling, *, mode: str = "fapu",
     return Measurement(delta / safe, fallbacks)
 
 
+def near_zero(labels: Sequence[str], neutral, tol: Tolerances = TOLERANCES) -> np.ndarray:
+    """(n, 3) bool: the components paper mode cannot divide by on this neutral face
+    (``|X0| < paper_near_zero`` x the axis's ``fapu`` unit)."""
+    neutral = as_points(neutral, len(labels), name="neutral key points")
+    return _near_zero(labels, neutral, unit_table(labels, neutral, tol), tol)
+
+
+def with_target_fallbacks(labels: Sequence[str], source_neutral, parameters, paper_fallbacks: Sequence[str],
+                          target_neutral, tol: Tolerances = TOLERANCES) -> tuple[np.ndarray, tuple[str, ...]]:
+    """A paper-mode set made safe for a target face: ``(parameters, paper_fallbacks)``.
+
+    A component whose neutral coordinate is near zero on the *target* (LD.z, RD.y on a rig
+    whose O is exactly the inner corners' midpoint) would keep ``X0 * (1 + p) = 0`` there and
+    lose its motion.  Each such component that is not yet a fallback is re-expressed as one:
+    the source's displacement ``p * X0_src`` over the source's ``fapu`` unit of that axis, so
+    it moves on the target as it does in ``fapu`` mode.  Other components are unchanged.
+    labels : n; source_neutral, parameters, target_neutral : (n, 3).
+    """
+    n = len(labels)
+    src = as_points(source_neutral, n, name="source neutral key points")
+    out = as_points(parameters, n, name="smile parameters").copy()
+    near = near_zero(labels, target_neutral, tol)
+    have = set(paper_fallbacks)
+    units = unit_table(labels, src, tol)
+    added = []
+    for i, a in np.argwhere(near):
+        item = f"{labels[i]}.{AXES[a]}"
+        if item not in have:
+            out[i, a] = out[i, a] * src[i, a] / units[i, a]
+            added.append(item)
+    if not added:
+        return out, tuple(paper_fallbacks)
+    keep = set(have) | set(added)
+    order = tuple(f"{l}.{x}" for l in labels for x in AXES if f"{l}.{x}" in keep)
+    return out, order + tuple(f for f in paper_fallbacks if f not in order)
+
+
 def apply(labels: Sequence[str], neutral, parameters, *, mode: str = "fapu",
           paper_fallbacks: Sequence[str] = (), tol: Tolerances = TOLERANCES) -> np.ndarray:
     """The smiling key points (n, 3), head rotation not applied, of ``neutral`` under ``parameters``."""

@@ -53,6 +53,9 @@ def transfer_set(src: FaceRig, dst: FaceRig, name: str, *, mode: str | None = No
         m = params.measure(labels, src.neutral(labels), np.array([src_smiling[l] for l in labels]), mode=mode)
         parameters, fallbacks, use_mode = m.parameters, m.paper_fallbacks, mode
     fallbacks = tuple(f for f in fallbacks if f.rpartition(".")[0] in labels)
+    if use_mode == "paper":  # DST's own near-zero coordinates fall back too
+        parameters, fallbacks = params.with_target_fallbacks(labels, src.neutral(labels), parameters,
+                                                             fallbacks, dst.neutral(labels))
     smiling = params.apply(labels, dst.neutral(labels), parameters, mode=use_mode, paper_fallbacks=fallbacks)
     src_where = source_label or f"{src.file}:{src.path}"
     return SmileSet(

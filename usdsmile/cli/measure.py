@@ -54,7 +54,7 @@ def run(args) -> int:
                         strict_paper=args.strict_paper, notes=args.notes)
     with editing(args.into, args.output, dry_run=args.dry_run) as edit:
         rig = usdio.read_rig(edit.stage)
-        stored = fit_to(rig, smile)
+        stored = fit_to(rig, smile, neutral)
         usdio.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)
     summary = {"asset": str(args.into), "written": None if args.dry_run else str(edit.target),
                "rig": rig.path, "smile": name, "mode": stored.mode, "keypoints": len(stored.labels),
