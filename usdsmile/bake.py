@@ -308,7 +308,10 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
         if not shapes.handle_labels(rig):
             raise AssetError("no key point is bound to the mesh: nothing steers it", file=str(asset),
                              prim=rig.path, hint="usdsmile author binds them")
-        face_basis = shapes.basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir)
+        from .usd.anatomy import eyeballs
+
+        face_basis = shapes.basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir,
+                                  eyeballs=eyeballs(stage, rig))
         size = shapes.face_size(rig)
         offsets = {name: shapes.mesh_offsets(rig, rig.smiles[name], face_basis) for name in tl.smiles}
         result = BakeResult(str(asset), as_, fps, (tl.start, tl.end),

@@ -143,6 +143,7 @@ class FaceRig:
     topology: str = ""
     smiles: Mapping[str, SmileSet] = field(default_factory=dict)
     file: str | None = None  # the asset it was read from
+    jaw_pivot: np.ndarray | None = None  # (3,) face frame: the jaw's hinge (authored), or None
 
     @property
     def labels(self) -> tuple[str, ...]:

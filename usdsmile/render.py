@@ -77,6 +77,7 @@ class Face:
     frame: np.ndarray  # (4, 4) face -> mesh local (the rig's, or guessed from upAxis)
     units: str
     eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre mesh-local, radius)
+    eyeballs: tuple = ()  # usdsmile.mesh.eyeball.Eyeball (face frame) the lids slide over
     _basis: object = None
 
     @property
@@ -98,7 +99,7 @@ class Face:
     def basis(self):
         if self._basis is None:
             usdio.check_bindings(self.rig, self.mesh)
-            self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles)
+            self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles, eyeballs=self.eyeballs)
         return self._basis
 
     def to_drawing(self, mesh_points) -> np.ndarray:
@@ -166,7 +167,12 @@ def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
         mesh = usdio.read_mesh(stage, mesh_path)
         frame = _guessed_frame(stage, mesh.points)
     units = unit_name(UsdGeom.GetStageMetersPerUnit(stage))
-    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path))
+    balls = ()
+    if rig is not None:
+        from .usd.anatomy import eyeballs
+
+        balls = tuple(eyeballs(stage, rig))
+    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), balls)
 
 
 @dataclass

@@ -56,15 +56,48 @@ def handle_displacements(rig: FaceRig, smile: SmileSet, labels: Sequence[str] | 
     return out
 
 
-def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
-    """The face's cached deformation basis (face-frame geometry, one column per handle)."""
+def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
+    """The face's deformation (face-frame geometry, one column per handle): the cached
+    residual basis with the face's anatomy on top (jaw, lids over ``eyeballs``, folds; see
+    :mod:`usdsmile.mesh.anatomy`).  ``apply`` gives the face-frame vertex displacements."""
     from .deform import cached_basis
+    from .mesh import anatomy
+    from .usd.anatomy import jaw_pivot
+
+    from .mesh import anatomy_cache
+    from .deform import cache_directory
 
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
+    labels = handle_labels(rig)
+    pivot = jaw_pivot(rig)
     try:
-        return cached_basis(pts, triangles, handles(rig), cache_dir=cache_dir)
+        face = anatomy.build(pts, triangles, handles(rig, labels), labels,
+                             {l: rig.keypoints[l].neutral for l in rig.labels}, pivot=pivot, eyeballs=eyeballs)
+        residual = cached_basis(pts, triangles, handles(rig, labels), face.static, cache_dir=cache_dir)
     except ValueError as exc:
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
+    if residual.key:
+        try:
+            anatomy_cache.store(cache_directory(cache_dir), anatomy_cache.key(residual.key, eyeballs, pivot), face)
+        except OSError:
+            pass  # a cache only saves time
+    return anatomy.AnatomicalBasis(residual, face, pts)
+
+
+def _warm_anatomy(rig: FaceRig, residual, points, eyeballs, cache_dir):
+    """The stored anatomy of a warm basis (``asset_basis``'s fast path), or None."""
+    from .deform import cache_directory
+    from .mesh import anatomy, anatomy_cache
+    from .usd.anatomy import jaw_pivot
+
+    pivot = jaw_pivot(rig)
+    labels = handle_labels(rig)
+    face = anatomy_cache.load(cache_directory(cache_dir), anatomy_cache.key(residual.key, eyeballs, pivot),
+                              labels, {l: rig.keypoints[l].neutral for l in rig.labels}, handles(rig, labels),
+                              eyeballs, len(points))
+    if face is None:
+        return None
+    return anatomy.AnatomicalBasis(residual, face, to_face(np.asarray(points, dtype=np.float64), rig.frame))
 
 
 def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
@@ -79,8 +112,11 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
     """
     from . import deform, usdio
 
+    from .usd.anatomy import eyeballs
+
     points_only = usdio.read_mesh(stage, rig.mesh, topology=False)
     usdio.check_bindings(rig, points_only)
+    balls = eyeballs(stage, rig)
     alias = _alias_path(stage, rig, points_only, cache_dir)
     if alias is not None and alias.is_file():
         try:
@@ -88,10 +124,11 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
                                      len(handle_labels(rig)), cache_dir=cache_dir)
         except OSError:
             hit = None
-        if hit is not None:
-            return hit, points_only
+        warm = None if hit is None else _warm_anatomy(rig, hit, points_only.points, balls, cache_dir)
+        if warm is not None:
+            return warm, points_only
     mesh = usdio.read_mesh(stage, rig.mesh)
-    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir)
+    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir, eyeballs=balls)
     if alias is not None and face_basis.key:
         try:
             from .atomic import write_text
@@ -127,8 +164,10 @@ def _alias_path(stage, rig: FaceRig, mesh, cache_dir):
     from . import usdio
     from .deform import METHOD_VERSION, cache_directory
 
+    from .mesh.anatomy_cache import VERSION as ANATOMY_VERSION
+
     prim = stage.GetPrimAtPath(rig.mesh)
-    parts = [METHOD_VERSION, rig.mesh, str(len(mesh.points))]
+    parts = [METHOD_VERSION, ANATOMY_VERSION, rig.mesh, str(len(mesh.points))]
     for name in ("points", "faceVertexCounts", "faceVertexIndices"):
         stack = prim.GetAttribute(name).GetPropertyStack(Usd.TimeCode.Default())
         if not stack:

@@ -247,9 +247,15 @@ def read_rig(stage, rig_path: str | None = None) -> FaceRig:
         if child.GetTypeName() == KEYPOINT_TYPE:
             keypoints[child.GetName()] = read_keypoint(child, file)
     smiles = {n: read_smile_set(prim, n, file) for n in smile_set_names(prim)}
+    pivot_attr = prim.GetAttribute("jawPivot")
+    pivot = None
+    if pivot_attr and pivot_attr.HasAuthoredValue():
+        pivot = _array(prim, "jawPivot", file).reshape(-1)
+        if pivot.shape != (3,):
+            raise AssetError("is not a 3-vector", file=file, prim=path, attribute="jawPivot")
     return FaceRig(keypoints=keypoints, frame=frame, mesh=str(targets[0]) if targets else None,
                    path=path, profile=str(_get(prim, "profile", "paper")),
-                   topology=str(_get(prim, "topology", "")), smiles=smiles, file=file)
+                   topology=str(_get(prim, "topology", "")), smiles=smiles, file=file, jaw_pivot=pivot)
 
 
 def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True) -> MeshData:
@@ -321,6 +327,9 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
     prim.CreateAttribute("topology", Sdf.ValueTypeNames.String, custom=False, variability=Sdf.VariabilityUniform).Set(rig.topology)
     prim.CreateAttribute("faceFrame", Sdf.ValueTypeNames.Matrix4d, custom=False, variability=Sdf.VariabilityUniform).Set(
         Gf.Matrix4d(*np.asarray(rig.frame, dtype=float).reshape(16).tolist()))
+    if rig.jaw_pivot is not None:
+        prim.CreateAttribute("jawPivot", Sdf.ValueTypeNames.Point3d, custom=False,
+                             variability=Sdf.VariabilityUniform).Set(Gf.Vec3d(*map(float, rig.jaw_pivot)))
     order = [ORIGIN] + list(rig.labels) if ORIGIN in rig.keypoints else list(rig.labels)
     for label in order:
         kp = rig.keypoints[label]

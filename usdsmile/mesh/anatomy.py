@@ -1,0 +1,244 @@
+"""Anatomy on top of the biharmonic deformation: a jaw, lids that slide over the eyeballs,
+and no more folded triangles than the smile needs.
+
+The deformation of :mod:`usdsmile.deform` is one linear map from key-point (handle)
+displacements to vertex displacements.  A face is not that simple:
+
+1. **Jaw** (:mod:`usdsmile.mesh.jaw`).  The lower face turns about a hinge by the angle the
+   J-K opening asks for; that turn moves every point by its jaw weight.  The handles' targets
+   less what the jaw already gives them is the *residual*, carried by the biharmonic basis
+   built with the jaw line and the chin static (:func:`static_mask`): they move with the jaw
+   and nothing else.  A closed-mouth smile turns no jaw, so the chin and the jaw line stay
+   where they were; an open-mouth smile drops them together.
+2. **Lids** (:mod:`usdsmile.mesh.eyeball`).  Skin points resting on an eyeball on the neutral
+   face are pushed back out along the eyeball's radius to their neutral thickness.
+3. **Folds** (:func:`unfold`).  Where triangles turn over relative to the neutral (the
+   commissure's slivers between the upper and the lower lip, as a lip corner is pulled), the
+   displacement around them is replaced by one affine map fitted to its surroundings and the
+   handles there, blended in smoothly: an affine map folds nothing.
+
+After 2 and 3 the handles are put back exactly by the basis itself (``W (d - C u)``, with
+``C W = I``), so every key point still lands exactly on its target.  Pure numpy/scipy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from usdsmile.mesh import eyeball as eyes
+from usdsmile.mesh import jaw
+
+#: lid layer: skin points within this fraction of the eyeball's mean radius of its surface
+LID_BAND = 0.2
+#: fold repair: patch margin beyond a cluster of flipped triangles (x mouth width), and the
+#: weight of the handles in the patch's affine fit (relative to all shell points together)
+UNFOLD_MARGIN = 0.05
+UNFOLD_HANDLE_WEIGHT = 100.0
+#: rounds of (lids, folds, handles exact)
+ROUNDS = 3
+
+
+@dataclass(frozen=True)
+class Anatomy:
+    """What the anatomical deformation of one face needs (all face frame).
+
+    labels : the handles' labels, in basis column order; keypoints : label -> neutral (3,);
+    pivot : (3,) or None (no jaw); weights : (n,) float32 jaw weights; static : (n,) bool, the
+    residual basis's static mask; lids : one LidLayer per eyeball; c : (k, n) csr handle matrix;
+    triangles : the triangles that can turn over (a corner not static), used : their points.
+    """
+
+    labels: tuple[str, ...]
+    keypoints: dict
+    pivot: np.ndarray | None
+    weights: np.ndarray | None
+    static: np.ndarray
+    lids: tuple = ()
+    c: object = None
+    triangles: np.ndarray | None = None
+    used: np.ndarray | None = None
+
+
+def handle_matrix(handles: Sequence, n: int):
+    from scipy.sparse import csr_matrix
+
+    rows, cols, vals = [], [], []
+    for j, (idx, w) in enumerate(handles):
+        idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
+        rows.append(np.full(len(idx), j))
+        cols.append(idx)
+        vals.append(np.atleast_1d(np.asarray(w, dtype=np.float64)))
+    return csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(handles), n))
+
+
+def static_mask(points, triangles, handles, labels, keypoints) -> np.ndarray:
+    """The residual basis's static mask: ``deform.default_static_mask`` and the jaw line and
+    chin (``jaw.jaw_static``) when the face has lips."""
+    from usdsmile.deform import default_static_mask
+
+    static = default_static_mask(points, triangles, handles)
+    if jaw.has_jaw(keypoints):
+        hv = {l: np.asarray(h[0]) for l, h in zip(labels, handles)}
+        static = static | jaw.jaw_static(points, triangles, keypoints, hv)
+        for idx, _ in handles:
+            static[np.asarray(idx, dtype=np.int64)] = False
+    return static
+
+
+def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs=()) -> Anatomy:
+    """The face's :class:`Anatomy`.  points (n, 3) and key points in the face frame; handles as
+    ``deform.build_basis`` takes them, ``labels`` naming each; ``pivot`` the rig's jaw pivot
+    (None: fitted, :func:`jaw.fit_pivot`); ``eyeballs`` a sequence of :class:`eyeball.Eyeball`."""
+    pts = np.asarray(points, dtype=np.float64)
+    tris = np.asarray(triangles, dtype=np.int64)
+    labels = tuple(labels)
+    kp = {l: np.asarray(v, dtype=np.float64) for l, v in keypoints.items()}
+    static = static_mask(pts, tris, handles, labels, kp)
+    weights = None
+    if jaw.has_jaw(kp):
+        pivot = jaw.fit_pivot(pts, kp) if pivot is None else np.asarray(pivot, dtype=np.float64)
+        hv = {l: np.asarray(h[0]) for l, h in zip(labels, handles)}
+        weights = jaw.jaw_weights(pts, tris, kp, hv)
+    else:
+        pivot = None
+    used = np.zeros(len(pts), bool)
+    used[tris.reshape(-1)] = True
+    lids = []
+    for ball in eyeballs:
+        layer = eyes.lid_layer(np.where(used[:, None], pts, np.inf), ball, LID_BAND * ball.mean_radius())
+        lids.append(layer)
+    if weights is not None:  # what the cache stores: a warm run computes the same numbers
+        weights = weights.astype(np.float32)
+    return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, tris[~static[tris].all(axis=1)], len(pts))
+
+
+def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n) -> Anatomy:
+    """An :class:`Anatomy` from its stored parts (``watch``: the triangles that can turn over)."""
+    watch = np.ascontiguousarray(watch, dtype=np.int64).reshape(-1, 3)
+    used = np.zeros(n, bool)
+    used[watch.reshape(-1)] = True
+    return Anatomy(tuple(labels), keypoints, pivot, weights, np.asarray(static, dtype=bool), tuple(lids),
+                   handle_matrix(handles, n), watch, used)
+
+
+def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
+    """(n, 3) face-frame displacement of every point for the handles' (k, 3) displacements;
+    ``basis`` is the residual basis (built with ``anatomy.static``)."""
+    pts = np.asarray(points, dtype=np.float64)
+    hd = np.asarray(handle_displacements, dtype=np.float64)
+    c = anatomy.c
+    disp = np.zeros_like(pts)
+    if anatomy.weights is not None:
+        by_label = dict(zip(anatomy.labels, hd))
+        angle, glide = jaw.opening(anatomy.keypoints, by_label, anatomy.pivot)
+        disp = jaw.jaw_motion(pts, anatomy.weights, anatomy.pivot, angle, glide)
+    disp = disp + basis.apply(hd - c @ disp)
+    for _ in range(ROUNDS):
+        before = disp
+        disp = disp + lid_push(anatomy, pts, disp)
+        if anatomy.triangles is not None:
+            disp = unfold(anatomy, basis, pts, disp, hd)
+        disp = disp + basis.apply(hd - c @ disp)  # the key points back on their targets
+        if np.array_equal(before, disp):
+            break
+    return disp
+
+
+def lid_push(anatomy: Anatomy, pts, disp) -> np.ndarray:
+    """(n, 3): what keeps every lid layer outside its eyeball (zero where nothing is inside)."""
+    push = np.zeros_like(disp)
+    for layer in anatomy.lids:
+        push += eyes.keep_outside(layer, pts + disp)
+    return push
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _clusters(tris: np.ndarray, bad: np.ndarray) -> list[np.ndarray]:
+    """The flipped triangles ``bad`` grouped into pieces that share corners."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    corners = tris[bad]
+    n = int(corners.max()) + 1
+    rows = np.repeat(np.arange(len(bad)), 3)
+    inc = csr_matrix((np.ones(rows.size), (rows, corners.reshape(-1))), shape=(len(bad), n))
+    count, label = connected_components(inc @ inc.T, directed=False)
+    return [bad[label == i] for i in range(count)]
+
+
+def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
+    """Replace the displacement around each cluster of flipped triangles by one affine map.
+
+    For a cluster with centroid ``c0`` and radius ``r0``: the patch is the ball of radius
+    ``rho = r0 + UNFOLD_MARGIN x scale`` (scale: the key points' mouth width, else their extent),
+    the map ``u(p) = M (p - c0) + t`` is fitted (least squares) to the displacement on the shell
+    ``rho <= |p - c0| < 1.5 rho`` and to the handles in the shell's reach (weighted so they
+    dominate), and blended in with a smoothstep from 1 inside the ball to 0 at 1.5 rho.  An
+    affine map turns no triangle over (a smile's maps are far from singular), so the folds go;
+    the caller puts the key points back exactly.
+    """
+    from usdsmile.meshops import flipped_triangles
+
+    tris = anatomy.triangles
+    bad = flipped_triangles(pts, pts + disp, tris)
+    if len(bad) == 0:
+        return disp
+    c = anatomy.c
+    handle_pos = np.asarray(c @ pts) / np.asarray(c.sum(axis=1)).reshape(-1, 1)
+    scale = _scale(anatomy)
+    out = disp.copy()
+    for cluster in _clusters(tris, bad):
+        cen = pts[tris[cluster]].mean(axis=1)
+        c0 = cen.mean(axis=0)
+        rho = float(np.linalg.norm(cen - c0, axis=1).max()) + UNFOLD_MARGIN * scale
+        dist = np.linalg.norm(pts - c0, axis=1)
+        shell = np.nonzero((dist >= rho) & (dist < 1.5 * rho) & anatomy.used)[0]
+        near = np.nonzero(np.linalg.norm(handle_pos - c0, axis=1) < 1.5 * rho)[0]
+        if len(shell) + len(near) < 4:
+            continue
+        x = np.c_[np.r_[pts[shell], handle_pos[near]] - c0, np.ones(len(shell) + len(near))]
+        y = np.r_[out[shell], hd[near]]
+        wt = np.r_[np.ones(len(shell)), np.full(len(near), UNFOLD_HANDLE_WEIGHT * max(len(shell), 1))]
+        sw = np.sqrt(wt)[:, None]
+        m = np.linalg.lstsq(x * sw, y * sw, rcond=None)[0]
+        w = (1.0 - _smoothstep((dist - rho) / (0.5 * rho)))[:, None]
+        w[~anatomy.used] = 0.0
+        live = np.nonzero(w[:, 0] > 0)[0]
+        out[live] = out[live] * (1.0 - w[live]) + (np.c_[pts[live] - c0, np.ones(len(live))] @ m) * w[live]
+    return out
+
+
+def _scale(anatomy: Anatomy) -> float:
+    kp = anatomy.keypoints
+    if "LI" in kp and "RI" in kp:
+        return float(kp["LI"][0] - kp["RI"][0])
+    pos = np.array(list(kp.values()))
+    return float(np.ptp(pos, axis=0).max())
+
+
+class AnatomicalBasis:
+    """A residual :class:`usdsmile.deform.DeformationBasis` with the face's :class:`Anatomy`:
+    ``apply(handle_displacements)`` is :func:`deform`, so every caller of a basis (transfer,
+    bake, inspect) gets the anatomical deformation.  ``key``, ``static``, ``weights``,
+    ``method`` are the residual basis's."""
+
+    def __init__(self, basis, anatomy: Anatomy, points):
+        self.basis = basis
+        self.anatomy = anatomy
+        self.points = np.asarray(points, dtype=np.float64)
+
+    def __getattr__(self, name):
+        return getattr(self.basis, name)
+
+    def apply(self, handle_displacements) -> np.ndarray:
+        hd = np.asarray(handle_displacements, dtype=np.float64)
+        if hd.ndim != 2 or hd.shape[0] != self.basis.n_handles:
+            raise ValueError(f"handle_displacements must have shape ({self.basis.n_handles}, 3), got {hd.shape}")
+        return deform(self.anatomy, self.basis, self.points, hd)
