@@ -118,8 +118,12 @@ def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
     for label, pos in zip(labels, neutral):
         keypoints[label] = KeyPoint(label, pos, bound[label][1])
     params.face_units(labels, neutral)  # degenerate faces fail here, not later
+    from usdsmile.mesh import jaw
+
+    kp = dict(zip(labels, neutral))
+    pivot = jaw.fit_pivot(face_frame.to_face(mesh.points, frame), kp) if jaw.has_jaw(kp) else None
     rig = FaceRig(keypoints=keypoints, frame=frame, mesh=mesh.path,
-                  profile="custom" if custom else "paper", topology=topology)
+                  profile="custom" if custom else "paper", topology=topology, jaw_pivot=pivot)
     if smiles:
         rig = rig.with_(smiles={n: refit(rig, s) for n, s in smiles.items()})
     return rig

@@ -18,7 +18,7 @@ import numpy as np
 from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/3"
+VERSION = "usdsmile.anatomy/4"
 
 
 def key(basis_key: str, eyeballs, pivot) -> str:
