@@ -62,7 +62,9 @@ def expected_world(asset: Path, smile: str, weight: float, pivot_face=(0.0, 0.0,
     rig = usdio.read_rig(stage)
     mesh = usdio.read_mesh(stage, rig.mesh)
     s = rig.smiles[smile]
-    off = shapes.mesh_offsets(rig, s, shapes.basis(rig, mesh.points, mesh.triangles))
+    from usdsmile.usd.anatomy import eyeballs
+
+    off = shapes.mesh_offsets(rig, s, shapes.basis(rig, mesh.points, mesh.triangles, eyeballs=eyeballs(stage, rig)))
     r_face = Rotation.from_rotvec(weight * Rotation.from_matrix(
         rotation.matrix(s.rotation, s.rotation_order)).as_rotvec()).as_matrix()
     a = rig.frame[:3, :3]

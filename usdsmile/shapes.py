@@ -70,18 +70,32 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
     labels = handle_labels(rig)
     pivot = jaw_pivot(rig)
+    hs = handles(rig, labels)
+    kp = {l: rig.keypoints[l].neutral for l in rig.labels}
+    folder = cache_directory(cache_dir)
     try:
-        face = anatomy.build(pts, triangles, handles(rig, labels), labels,
-                             {l: rig.keypoints[l].neutral for l in rig.labels}, pivot=pivot, eyeballs=eyeballs)
-        residual = cached_basis(pts, triangles, handles(rig, labels), face.static, cache_dir=cache_dir)
+        ikey = anatomy_cache.input_key(pts, triangles, hs, eyeballs, pivot)
+        face = anatomy_cache.load(folder, ikey, labels, kp, hs, eyeballs, len(pts))
+        if face is None:
+            face = anatomy.build(pts, triangles, hs, labels, kp, pivot=pivot, eyeballs=eyeballs)
+            _store_anatomy(folder, ikey, face)
+        residual = cached_basis(pts, triangles, hs, face.static, cache_dir=cache_dir)
     except ValueError as exc:
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
     if residual.key:
-        try:
-            anatomy_cache.store(cache_directory(cache_dir), anatomy_cache.key(residual.key, eyeballs, pivot), face)
-        except OSError:
-            pass  # a cache only saves time
+        bkey = anatomy_cache.key(residual.key, eyeballs, pivot)
+        if not (folder / f"anatomy-{bkey}.npz").is_file():
+            _store_anatomy(folder, bkey, face)
     return anatomy.AnatomicalBasis(residual, face, pts)
+
+
+def _store_anatomy(folder, key, face) -> None:
+    from .mesh import anatomy_cache
+
+    try:
+        anatomy_cache.store(folder, key, face)
+    except OSError:
+        pass  # a cache only saves time
 
 
 def _warm_anatomy(rig: FaceRig, residual, points, eyeballs, cache_dir):

@@ -17,6 +17,8 @@ displacements to vertex displacements.  A face is not that simple:
    displacement around them is replaced by one affine map fitted to its surroundings and the
    handles there, blended in smoothly: an affine map folds nothing.
 
+Building an :class:`Anatomy` needs scipy (geodesics, a harmonic solve); applying one does not.
+
 After 2 and 3 the handles are put back exactly by the basis itself (``W (d - C u)``, with
 ``C W = I``), so every key point still lands exactly on its target.  Pure numpy/scipy.
 """
@@ -62,16 +64,34 @@ class Anatomy:
     used: np.ndarray | None = None
 
 
-def handle_matrix(handles: Sequence, n: int):
-    from scipy.sparse import csr_matrix
+class HandleMatrix:
+    """The (k, n) handle matrix C as index/weight arrays: ``C @ x`` and its row sums in numpy
+    (a warm deformation loads no scipy)."""
 
-    rows, cols, vals = [], [], []
-    for j, (idx, w) in enumerate(handles):
-        idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
-        rows.append(np.full(len(idx), j))
-        cols.append(idx)
-        vals.append(np.atleast_1d(np.asarray(w, dtype=np.float64)))
-    return csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(len(handles), n))
+    def __init__(self, handles: Sequence, n: int):
+        rows, cols, vals = [], [], []
+        for j, (idx, w) in enumerate(handles):
+            idx = np.atleast_1d(np.asarray(idx, dtype=np.int64))
+            rows.append(np.full(len(idx), j))
+            cols.append(idx)
+            vals.append(np.atleast_1d(np.asarray(w, dtype=np.float64)))
+        self.rows, self.cols, self.vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        self.shape = (len(handles), n)
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, dtype=np.float64)
+        out = np.zeros((self.shape[0],) + x.shape[1:])
+        np.add.at(out, self.rows, self.vals.reshape((-1,) + (1,) * (x.ndim - 1)) * x[self.cols])
+        return out
+
+    def positions(self, points: np.ndarray) -> np.ndarray:
+        """Each handle's position: the weighted mean of its points, (k, 3)."""
+        total = np.bincount(self.rows, weights=self.vals, minlength=self.shape[0])
+        return (self @ points) / total[:, None]
+
+
+def handle_matrix(handles: Sequence, n: int) -> HandleMatrix:
+    return HandleMatrix(handles, n)
 
 
 def static_mask(points, triangles, handles, labels, keypoints) -> np.ndarray:
@@ -161,16 +181,20 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 def _clusters(tris: np.ndarray, bad: np.ndarray) -> list[np.ndarray]:
-    """The flipped triangles ``bad`` grouped into pieces that share corners."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
-
+    """The flipped triangles ``bad`` grouped into pieces that share corners (label propagation
+    over the few flipped triangles; numpy only)."""
     corners = tris[bad]
-    n = int(corners.max()) + 1
-    rows = np.repeat(np.arange(len(bad)), 3)
-    inc = csr_matrix((np.ones(rows.size), (rows, corners.reshape(-1))), shape=(len(bad), n))
-    count, label = connected_components(inc @ inc.T, directed=False)
-    return [bad[label == i] for i in range(count)]
+    label = np.arange(len(bad))
+    while True:
+        best = {}
+        for t, row in enumerate(corners):
+            for v in row:
+                best[v] = min(best.get(v, label[t]), label[t])
+        new = np.array([min(best[v] for v in row) for row in corners])
+        if np.array_equal(new, label):
+            break
+        label = new
+    return [bad[label == i] for i in np.unique(label)]
 
 
 def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
@@ -190,8 +214,7 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
     bad = flipped_triangles(pts, pts + disp, tris)
     if len(bad) == 0:
         return disp
-    c = anatomy.c
-    handle_pos = np.asarray(c @ pts) / np.asarray(c.sum(axis=1)).reshape(-1, 1)
+    handle_pos = anatomy.c.positions(pts)
     scale = _scale(anatomy)
     out = disp.copy()
     for cluster in _clusters(tris, bad):

@@ -1,9 +1,10 @@
 """The per-face arrays of :class:`usdsmile.mesh.anatomy.Anatomy` on disk, beside the basis cache.
 
-Keyed by the residual basis's key (a hash of the mesh, the bindings and the static mask),
-the eyeballs' geometry and the pivot, so that a warm transfer that skips reading the mesh's
-topology (``shapes.asset_basis``) still gets the same anatomy a cold one computes: the jaw
-weights (float32, as built), the lid layers and the triangles that can turn over.
+Stored twice: keyed by what it is built from (points, triangles, handles, eyeballs, pivot:
+a warm ``shapes.basis`` loads it without scipy), and by the residual basis's key with the
+eyeballs and the pivot (a warm ``shapes.asset_basis`` that skips reading the topology).
+Either way a warm run gets exactly what a cold one computes: the jaw weights (float32, as
+built), the static mask, the lid layers and the triangles that can turn over.
 """
 
 from __future__ import annotations
@@ -18,10 +19,22 @@ import numpy as np
 from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/4"
+VERSION = "usdsmile.anatomy/5"
+
+
+def input_key(points, triangles, handles, eyeballs, pivot) -> str:
+    """The key of an anatomy by what it is built from (numpy hashing only: a warm run loads
+    no scipy): points (as float32, as USD stores them), triangles, handles, eyeballs, pivot."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(np.ascontiguousarray(points, dtype="<f4").tobytes())
+    h.update(np.ascontiguousarray(triangles, dtype="<i4").tobytes())
+    for idx, w in handles:
+        h.update(np.asarray(idx, dtype="<i8").tobytes() + b"|" + np.asarray(w, dtype="<f8").tobytes() + b";")
+    return key("inputs:" + h.hexdigest(), eyeballs, pivot)
 
 
 def key(basis_key: str, eyeballs, pivot) -> str:
+    """The key of an anatomy by its residual basis's key (``shapes.asset_basis``'s fast path)."""
     h = hashlib.blake2b(digest_size=20)
     h.update(f"{VERSION}|{basis_key}|{anat.LID_BAND}".encode())
     for name in ("PIVOT_DROP", "PIVOT_DEPTH", "LIP_SLACK", "STATIC_REACH"):

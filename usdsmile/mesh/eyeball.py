@@ -12,7 +12,7 @@ neutral face (outside it, within ``band`` of it, facing forward), with their thi
 :func:`keep_outside` moves each such point of a deformed face back out along the eyeball's
 radial direction until it is as thick as it was on the neutral, the push fading smoothly
 to zero over the outer half of the band (a point resting on the eye slides, a point far
-from it is untouched).  Pure numpy/scipy.
+from it is untouched).  Pure numpy.
 """
 
 from __future__ import annotations
@@ -50,16 +50,16 @@ class Eyeball:
         u = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
         if self.triangles is None or len(u) == 0:
             return np.full(len(u), self.radius)
-        from scipy.spatial import cKDTree
-
         p = self.points - self.centre
         tris = np.asarray(self.triangles, dtype=np.int64)
         a, b, c = p[tris[:, 0]], p[tris[:, 1]], p[tris[:, 2]]
         mid = (a + b + c) / 3.0
         mid /= np.maximum(np.linalg.norm(mid, axis=1, keepdims=True), 1e-300)
         k = min(RAY_CANDIDATES, len(tris))
-        _, cand = cKDTree(mid).query(u, k=k)
-        cand = cand.reshape(len(u), k)
+        cand = np.empty((len(u), k), dtype=np.int64)  # nearest directions (numpy: no scipy on apply)
+        for lo in range(0, len(u), 512):
+            cos = u[lo:lo + 512] @ mid.T
+            cand[lo:lo + 512] = np.argpartition(-cos, k - 1, axis=1)[:, :k]
         e1, e2 = (b - a)[cand], (c - a)[cand]
         d = u[:, None, :]
         h = np.cross(d, e2)
