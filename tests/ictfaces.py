@@ -58,7 +58,7 @@ def skin_topology() -> tuple[np.ndarray, np.ndarray]:
 
 
 def skin_triangles() -> np.ndarray:
-    from usdsmile.meshops import triangulate
+    from usdsmile.mesh.topology import triangulate
 
     counts, idx = skin_topology()
     return triangulate(counts, idx)[0]
@@ -100,12 +100,12 @@ def write_face(path, identity=(), *, name: str = "ICT") -> ICTFace:
     """A rigged ICT face asset (Y-up cm): /NAME/Skin, /NAME/LeftEye/Eyeball, /NAME/RightEye/Eyeball."""
     from pxr import Gf, Kind, Usd, UsdGeom, Vt
 
-    from usdsmile import usdio
     from usdsmile.author import build_rig
-    from usdsmile.frame import to_face
-    from usdsmile.keypoints_io import KeyPointTable
-    from usdsmile.model import Binding, KeyPoint
-    from usdsmile.usdio import MeshData
+    from usdsmile.core.frame import to_face
+    from usdsmile.core.keypoints_io import KeyPointTable
+    from usdsmile.usd import usdio
+    from usdsmile.core.model import Binding, KeyPoint
+    from usdsmile.usd.usdio import MeshData
 
     d = kit()
     p = points(identity)
@@ -155,9 +155,9 @@ def write_face(path, identity=(), *, name: str = "ICT") -> ICTFace:
 def measured_duchenne(face_path, name: str = "duchenne", weight: float = 1.0):
     """ICT's own AU6 + AU12, measured (fapu) on the face at ``face_path`` from its skin moved by
     the kit's expression deltas; returns the SmileSet (not written)."""
-    from usdsmile import usdio
-    from usdsmile.frame import to_face
+    from usdsmile.core.frame import to_face
     from usdsmile.measure import Pose, measure_set
+    from usdsmile.usd import usdio
 
     stage = usdio.open_stage(face_path)
     rig = usdio.read_rig(stage)

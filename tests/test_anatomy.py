@@ -14,8 +14,12 @@ import numpy as np
 import pytest
 
 import ictfaces
-from usdsmile import meshops, shapes, usdio
-from usdsmile.frame import to_face
+from usdsmile.mesh import shapes
+from usdsmile.mesh import topology as meshops
+from usdsmile.mesh.subdivision import loop_subdivide
+from usdsmile.usd import usdio
+from usdsmile.usd.basis import asset_basis
+from usdsmile.core.frame import to_face
 from usdsmile.mesh import jaw
 from usdsmile.mesh.eyeball import Eyeball, keep_outside, lid_layer
 from usdsmile.transfer import transfer
@@ -36,7 +40,7 @@ HERO_CORNERS = [291, 61]
 def _blend_shape(path, mesh_path, name):
     from pxr import UsdSkel
 
-    from usdsmile.skelio import shape_path
+    from usdsmile.usd.skel import shape_path
 
     stage = usdio.open_stage(path)
     n = len(usdio.read_mesh(stage, mesh_path, topology=False).points)
@@ -90,7 +94,7 @@ def ict(tmp_path_factory):
     faces = {name: ictfaces.write_face(root / f"{name}.usda", ids) for name, ids in IDENTITIES.items()}
     source = root / "generic_measured.usda"
     smile = ictfaces.measured_duchenne(faces["generic"].path)
-    from usdsmile.edit import editing
+    from usdsmile.usd.edit import editing
 
     with editing(faces["generic"].path, source) as edit:
         usdio.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path), smile)
@@ -157,7 +161,7 @@ def test_key_points_land_exactly_on_the_deformed_skin(ict, name):
 def test_the_heros_knowing_leaves_the_jaw_line_and_the_paper_smile_drops_the_chin(tmp_path):
     stage = usdio.open_stage(SAMPLES / "hero.usda")
     rig = usdio.read_rig(stage)
-    face_basis, mesh = shapes.asset_basis(stage, rig)
+    face_basis, mesh = asset_basis(stage, rig)
     knowing = shapes.mesh_offsets(rig, rig.smiles["knowing"], face_basis)
     corners = np.linalg.norm(knowing[HERO_CORNERS], axis=1).mean()
     assert corners > 0.3
@@ -213,7 +217,7 @@ def test_a_jaw_pivot_inside_out_is_refused_and_nothing_is_written(hero, villain,
 
 
 def test_eyeball_depth_and_keep_outside_on_a_sphere_mesh():
-    face = meshops.loop_subdivide(*_icosahedron(), 3)
+    face = loop_subdivide(*_icosahedron(), 3)
     pts, tris = face
     pts = pts / np.linalg.norm(pts, axis=1, keepdims=True) * 1.2 + [1.0, 2.0, 3.0]
     ball = Eyeball(np.array([1.0, 2.0, 3.0]), pts, tris)

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdsmile import params, usdio
+from usdsmile.core import params
+from usdsmile.usd import usdio
 from usdsmile.cli import main
-from usdsmile.model import PAPER_LABELS
-from usdsmile.validation import validate_file
+from usdsmile.core.model import PAPER_LABELS
+from usdsmile.validate.runner import validate_file
 
 from conftest import SAMPLES
 

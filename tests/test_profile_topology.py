@@ -5,11 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from usdsmile import meshops, samplefaces, usdio
+import samplefaces
+
+from usdsmile.mesh.subdivision import loop_subdivide
+from usdsmile.usd import usdio
 from usdsmile.author import check_topology
-from usdsmile.errors import AssetError
+from usdsmile.core.errors import AssetError
 from usdsmile.mesh import profile_topology
-from usdsmile.usdio import MeshData
+from usdsmile.usd.usdio import MeshData
 
 from conftest import SAMPLES, digest, run_cli
 
@@ -35,7 +38,7 @@ def _reordered_copy(src, dst, seed=0):
 def test_the_samples_and_every_subdivision_level_have_the_topology():
     face = samplefaces.canonical_face(0)
     for levels in (0, 1, 2):
-        pts, tris = meshops.loop_subdivide(face.points, face.triangles, levels) if levels else (face.points, face.triangles)
+        pts, tris = loop_subdivide(face.points, face.triangles, levels) if levels else (face.points, face.triangles)
         check_topology(MeshData("/F", pts, np.full(len(tris), 3), tris.ravel()), "mediapipe468")
     for name in ("hero.usda", "villain.usda"):
         stage = usdio.open_stage(SAMPLES / name)

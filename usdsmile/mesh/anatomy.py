@@ -1,7 +1,7 @@
 """Anatomy on top of the biharmonic deformation: a jaw, lids that slide over the eyeballs,
 and no more folded triangles than the smile needs.
 
-The deformation of :mod:`usdsmile.deform` is one linear map from key-point (handle)
+The deformation of :mod:`usdsmile.mesh.deform` is one linear map from key-point (handle)
 displacements to vertex displacements.  A face is not that simple:
 
 1. **Jaw** (:mod:`usdsmile.mesh.jaw`).  The lower face turns about a hinge by the angle the
@@ -64,6 +64,21 @@ class Anatomy:
     used: np.ndarray | None = None
 
 
+def rig_pivot(rig) -> np.ndarray | None:
+    """A rig's (``usdsmile.core.model.FaceRig``) authored jaw pivot, face frame, checked to be
+    no pivot inside out (:func:`jaw.pivot_problem`); None when unauthored (then fitted)."""
+    from usdsmile.core.errors import AssetError
+
+    if rig.jaw_pivot is None:
+        return None
+    kp = {l: rig.keypoints[l].neutral for l in rig.labels}
+    why = jaw.pivot_problem(rig.jaw_pivot, kp)
+    if why:
+        raise AssetError(f"jaw pivot {why}", file=rig.file, prim=rig.path, attribute="jawPivot",
+                         hint="re-author the rig (usdsmile author fits it) or remove the attribute")
+    return np.asarray(rig.jaw_pivot, dtype=np.float64)
+
+
 class HandleMatrix:
     """The (k, n) handle matrix C as index/weight arrays: ``C @ x`` and its row sums in numpy
     (a warm deformation loads no scipy)."""
@@ -97,7 +112,7 @@ def handle_matrix(handles: Sequence, n: int) -> HandleMatrix:
 def static_mask(points, triangles, handles, labels, keypoints) -> np.ndarray:
     """The residual basis's static mask: ``deform.default_static_mask`` and the jaw line and
     chin (``jaw.jaw_static``) when the face has lips."""
-    from usdsmile.deform import default_static_mask
+    from usdsmile.mesh.static import default_static_mask
 
     static = default_static_mask(points, triangles, handles)
     if jaw.has_jaw(keypoints):
@@ -208,7 +223,7 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
     affine map turns no triangle over (a smile's maps are far from singular), so the folds go;
     the caller puts the key points back exactly.
     """
-    from usdsmile.meshops import flipped_triangles
+    from usdsmile.mesh.topology import flipped_triangles
 
     tris = anatomy.triangles
     bad = flipped_triangles(pts, pts + disp, tris)
@@ -247,7 +262,7 @@ def _scale(anatomy: Anatomy) -> float:
 
 
 class AnatomicalBasis:
-    """A residual :class:`usdsmile.deform.DeformationBasis` with the face's :class:`Anatomy`:
+    """A residual :class:`usdsmile.mesh.deform.DeformationBasis` with the face's :class:`Anatomy`:
     ``apply(handle_displacements)`` is :func:`deform`, so every caller of a basis (transfer,
     bake, inspect) gets the anatomical deformation.  ``key``, ``static``, ``weights``,
     ``method`` are the residual basis's."""

@@ -159,7 +159,7 @@ def _geodesic(points, triangles, sources: np.ndarray, limit: float = np.inf) -> 
     from scipy.sparse import csr_matrix
     from scipy.sparse.csgraph import dijkstra
 
-    from usdsmile.meshops import unique_edges
+    from usdsmile.mesh.topology import unique_edges
 
     n = len(points)
     edges, _, _ = unique_edges(triangles)
@@ -185,7 +185,7 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
     """
     from scipy.sparse.linalg import splu
 
-    from usdsmile.deform import cotangent_laplacian
+    from usdsmile.mesh.operators import cotangent_laplacian
 
     pts = np.asarray(points, dtype=np.float64)
     n = len(pts)
@@ -224,7 +224,7 @@ def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handl
     """(n,) bool: the jaw line and the chin, held still (in the jaw-moved frame) by the lips'
     residual: below the lip corners and farther than ``STATIC_REACH`` mouth widths along the
     skin from every lip key point, and a mask's outline below the lip corners (with a band)."""
-    from usdsmile.meshops import boundary_loops
+    from usdsmile.mesh.topology import boundary_loops
 
     pts = np.asarray(points, dtype=np.float64)
     _, mouth_y, height, width = _frame(keypoints)
@@ -235,7 +235,7 @@ def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handl
     # as deform.STATIC_BAND of its distance to the lips (deform leaves it free for the jaw)
     loops = boundary_loops(np.asarray(triangles))
     if loops:
-        from usdsmile.deform import STATIC_BAND
+        from usdsmile.mesh.settings import STATIC_BAND
 
         perimeter = [np.linalg.norm(pts[lp] - pts[np.roll(lp, -1)], axis=1).sum() for lp in loops]
         outer = np.unique(loops[int(np.argmax(perimeter))])

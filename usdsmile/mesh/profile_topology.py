@@ -22,7 +22,7 @@ import hashlib
 
 import numpy as np
 
-from usdsmile.meshops import loop_parent
+from usdsmile.mesh.subdivision import loop_parent
 
 
 def canonical_triangles(triangles: np.ndarray) -> np.ndarray:

@@ -7,18 +7,18 @@ corneal bulge) or Sphere prims (the hero's) -- in the rig mesh's local space, th
 frame.  An eye prim with nothing under it has no surface to keep the lids off, and is left out.
 
 The jaw pivot is the rig's ``jawPivot`` (face frame) when authored, checked to lie behind the
-lips and below the eyes; unauthored it is fitted from the skin (``usdsmile.mesh.jaw``).
+lips and below the eyes (``usdsmile.mesh.anatomy.rig_pivot``); unauthored it is fitted from
+the skin (``usdsmile.mesh.jaw``).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from usdsmile.errors import AssetError
-from usdsmile.frame import to_face
-from usdsmile.mesh import jaw
+from usdsmile.core.errors import AssetError
+from usdsmile.core.frame import to_face
 from usdsmile.mesh.eyeball import Eyeball
-from usdsmile.model import FaceRig
+from usdsmile.core.model import FaceRig
 
 
 def _to_mesh(stage, rig: FaceRig):
@@ -34,7 +34,7 @@ def eyeballs(stage, rig: FaceRig) -> list[Eyeball]:
     """One :class:`Eyeball` (face frame) per pupil bound to an eye prim that has geometry."""
     from pxr import Usd, UsdGeom
 
-    from usdsmile.meshops import triangulate
+    from usdsmile.mesh.topology import triangulate
 
     out = []
     if rig.mesh is None or not stage.GetPrimAtPath(rig.mesh):
@@ -76,12 +76,7 @@ def eyeballs(stage, rig: FaceRig) -> list[Eyeball]:
 
 
 def jaw_pivot(rig: FaceRig) -> np.ndarray | None:
-    """The rig's authored jaw pivot (face frame), checked; None when unauthored."""
-    if rig.jaw_pivot is None:
-        return None
-    kp = {l: rig.keypoints[l].neutral for l in rig.labels}
-    why = jaw.pivot_problem(rig.jaw_pivot, kp)
-    if why:
-        raise AssetError(f"jaw pivot {why}", file=rig.file, prim=rig.path, attribute="jawPivot",
-                         hint="re-author the rig (usdsmile author fits it) or remove the attribute")
-    return np.asarray(rig.jaw_pivot, dtype=np.float64)
+    """The rig's authored jaw pivot, checked (:func:`usdsmile.mesh.anatomy.rig_pivot`)."""
+    from usdsmile.mesh.anatomy import rig_pivot
+
+    return rig_pivot(rig)
