@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "samples"), str(ROOT)]
 
-import ictfaces  # noqa: E402
+import ictskin as ictfaces  # noqa: E402
 from test_anatomy import HERO_CORNERS, HERO_JAW, IDENTITIES, _eyeballs  # noqa: E402
 
 from usdsmile.core.frame import to_face, vectors_to_mesh  # noqa: E402

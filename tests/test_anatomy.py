@@ -2,7 +2,7 @@
 
 ICT faces: the kit's generic identity and two others at +-3 standard deviations of several
 identity modes at once, each with its skin and its eyeball meshes under eye prims
-(tests/ictfaces.py).  The smile is ICT's own Duchenne (AU6 + AU12), measured on the generic
+(tests/ictskin.py).  The smile is ICT's own Duchenne (AU6 + AU12), measured on the generic
 face and transferred to every face by ``usdsmile transfer``; the BlendShape it writes is read
 back from disk.  The references are ICT's own shape on the same mesh (the kit's expression
 deltas added to that identity).
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ictfaces
+import ictskin as ictfaces
 from usdsmile.mesh import shapes
 from usdsmile.mesh import topology as meshops
 from usdsmile.mesh.subdivision import loop_subdivide

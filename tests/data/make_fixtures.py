@@ -285,6 +285,15 @@ def d_origin_off(a: Asset):
     return "O sits at 60/40 between the inner eye corners, not at their midpoint"
 
 
+def d_jaw_pivot(a: Asset):
+    from pxr import Gf
+
+    lips_z = max(a.rig.keypoints[l].neutral[2] for l in ("LI", "RI", "J", "K"))
+    pivot = (0.0, float(a.rig.keypoints["K"].neutral[1]), float(lips_z) + 3.0)
+    a.rig_prim.GetAttribute("jawPivot").Set(Gf.Vec3d(*pivot))
+    return "the jaw pivot is 3 cm in front of the lips (a hinge inside out)"
+
+
 def d_upside_down(a: Asset):
     from pxr import Gf
 
@@ -433,6 +442,50 @@ def d_missing_reference(a: Asset):
     return "a reference to a layer that does not exist"
 
 
+def _card(a: Asset, mode: str, *, bind: bool):
+    """A lash card: the skin triangles around LE, lifted off the lid by 0.01 ES, as its own mesh
+    with a SmileAttachment of ``mode`` (bound to the skin when ``bind``)."""
+    from pxr import Sdf, UsdGeom, Vt
+
+    from usdsmile.mesh import attach
+    from usdsmile.mesh.topology import triangulate
+    from usdsmile.usd import attachments
+
+    tris = triangulate(a.counts, a.indices)[0]
+    le = a.rig.keypoints["LE"].binding.vertex_indices[0]
+    ring = tris[(tris == le).any(axis=1)]
+    used, local = np.unique(ring, return_inverse=True)
+    skin = a.points.astype(np.float32).astype(np.float64)
+    normals = attach.vertex_normals(skin, tris)
+    pts = (skin[used] + 0.01 * _es(a) * normals[used]).astype(np.float32)
+    card = UsdGeom.Mesh.Define(a.stage, "/Face/Card")
+    card.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
+    card.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(ring)))
+    card.CreateFaceVertexIndicesAttr(Vt.IntArray(list(map(int, local.ravel()))))
+    binding = None
+    if bind:
+        binding = attach.bind_surface(skin, tris, pts.astype(np.float64), local.reshape(-1, 3),
+                                      root_distance=0.02 * _es(a), max_distance=0.1 * _es(a))
+    att = attach.Attachment("/Face/Card", "surface" if bind else "static", binding=binding)
+    prim = attachments.write_attachment(a.stage, a.rig_path, "Card", att)
+    prim.GetAttribute("mode").Set(mode)
+    return card
+
+
+def d_attachment_mode(a: Asset):
+    _card(a, "glued", bind=False)
+    return "a lash card's SmileAttachment has the unknown mode 'glued'"
+
+
+def d_attachment_left_behind(a: Asset):
+    from pxr import Vt
+
+    card = _card(a, "surface", bind=True)
+    pts = np.asarray(card.GetPointsAttr().Get()) + np.float32(0.05 * _es(a))
+    card.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(pts.astype(np.float32)))
+    return "a surface-attached lash card was moved 0.05 ES off the lid after it was bound"
+
+
 #: file -> (seeding function, rules validate must report, extra Asset options)
 DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_rig.usda": (d_no_rig, ["rig-present"], {}),
@@ -444,6 +497,7 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "nan_keypoint.usda": (d_nan_keypoint, ["keypoints-finite"], {}),
     "origin_off_eye_corners.usda": (d_origin_off, ["origin-at-eye-corners"], {}),
     "upside_down_frame.usda": (d_upside_down, ["face-frame"], {}),
+    "jaw_pivot_inside_out.usda": (d_jaw_pivot, ["jaw-pivot"], {}),
     "asymmetric_brow.usda": (d_asymmetric_brow, ["mirror-symmetry"], {"edit_points": e_asymmetric_brow}),
     "binding_index_out_of_range.usda": (d_index_out_of_range, ["binding-indices"], {}),
     "resculpted_mesh.usda": (d_resculpted, ["binding-drift"], {}),
@@ -461,6 +515,8 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_default_prim.usda": (d_no_default_prim, ["default-prim"], {}),
     "bake_mismatch.usda": (d_bake_mismatch, ["bake-consistent"], {}),
     "missing_reference.usda": (d_missing_reference, ["composition"], {}),
+    "attachment_unknown_mode.usda": (d_attachment_mode, ["attachment-valid"], {}),
+    "attachment_left_behind.usda": (d_attachment_left_behind, ["attachment-follows"], {}),
 }
 
 #: bad input that is not an asset at all, written as text

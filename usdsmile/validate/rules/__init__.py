@@ -45,6 +45,8 @@ from usdsmile.validate.rules.smile import (
     SmileTypeKnown,
 )
 from usdsmile.validate.rules.stage import BakeConsistent, DefaultPrim, StageMetadata
+from usdsmile.validate.rules.attached import AttachmentFollows, AttachmentValid
+from usdsmile.validate.rules.anatomy import JawPivot
 
 __all__ = ["Rule", "RigRule", "SetRule", "RULES", "RULES_BY_NAME", "select_rules"]
 
@@ -52,10 +54,12 @@ __all__ = ["Rule", "RigRule", "SetRule", "RULES", "RULES_BY_NAME", "select_rules
 RULES: tuple[type[Rule], ...] = (
     Readable, Composition,
     SchemaRegistered, KnownTypes, RigPresent, KeypointsComplete, OriginPresent,
-    KeypointsFinite, OriginAtEyeCorners, FaceFrame, MirrorSymmetry, BindingIndices, BindingDrift, MeshFinite,
+    KeypointsFinite, OriginAtEyeCorners, FaceFrame, JawPivot, MirrorSymmetry, BindingIndices, BindingDrift,
+    MeshFinite,
     SmileTypeKnown, SmileComplete, SmileFinite, PaperDenominators, SmileMagnitude, SmileRotation,
     SmileProvenance, SmileConsistent,
     StageMetadata, DefaultPrim, BakeConsistent,
+    AttachmentValid, AttachmentFollows,
 )
 RULES_BY_NAME: dict[str, type[Rule]] = {r.name: r for r in RULES}
 
