@@ -104,13 +104,19 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
               smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None,
+              bound: dict[str, tuple[np.ndarray, Binding]] | None = None,
               file: str | None = None) -> FaceRig:
-    """A :class:`FaceRig` for ``mesh`` from ``table``; existing ``smiles`` are re-fitted;
+    """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
+    ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted;
     ``eyes`` as for :func:`bind`.  ``topology`` (a built-in profile's name) is verified on the
     mesh first (:func:`check_topology`)."""
     if topology:
         check_topology(mesh, topology, file=file)
-    bound = bind(mesh, table, eyes=eyes)
+    if bound is None:
+        bound = bind(mesh, table, eyes=eyes)
+    elif eyes:  # pupils found elsewhere, bound to eye prims
+        bound = {**bound, **{l: (np.asarray(p, dtype=np.float64).reshape(3).copy(), Binding("eye", eye=e))
+                             for l, (e, p) in eyes.items()}}
     custom = [l for l in bound if l not in PAPER_LABELS]
     missing = [l for l in PAPER_LABELS if l not in bound]
     if missing:  # a studio may add key points, never leave the paper's out
