@@ -79,12 +79,13 @@ def _python(code: str, **env) -> subprocess.CompletedProcess:
 
 def test_a_plain_usd_process_with_only_the_plugin_path_runs_the_validators_like_usdchecker():
     # what usdchecker --useNewValidationFramework does: every validator of every plugin, no usdsmile import
+    expected = len(usdvalidators.FRAMEWORK_RULES)
     code = f"""
 import sys
 from pxr import Usd, UsdValidation
 reg = UsdValidation.ValidationRegistry()
 meta = [m for m in reg.GetAllValidatorMetadata() if "usdsmile" in m.GetKeywords()]
-assert len(meta) == 26, len(meta)
+assert len(meta) == {expected}, len(meta)
 assert "usdsmile" not in sys.modules
 stage = Usd.Stage.Open({os.fspath(DATA / 'invalid' / 'resculpted_mesh.usda')!r})
 validators = reg.GetOrLoadValidatorsByName([m.name for m in meta])  # what UsdValidationContext(metadata) does
