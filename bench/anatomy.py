@@ -28,7 +28,7 @@ from usdsmile.core.frame import to_face, vectors_to_mesh  # noqa: E402
 from usdsmile.mesh import shapes  # noqa: E402
 from usdsmile.mesh.cache import cached_basis  # noqa: E402
 from usdsmile.mesh.topology import flipped_triangles  # noqa: E402
-from usdsmile.usd import usdio  # noqa: E402
+from usdsmile.usd import rigwrite, usdio  # noqa: E402
 from usdsmile.usd.anatomy import eyeballs  # noqa: E402
 from usdsmile.usd.basis import asset_basis  # noqa: E402
 
@@ -62,7 +62,7 @@ def ict_rows(tmp: Path) -> list[str]:
     faces = {n: ictfaces.write_face(tmp / f"{n}.usda", ids) for n, ids in IDENTITIES.items()}
     source = tmp / "measured.usda"
     with editing(faces["generic"].path, source) as edit:
-        usdio.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path),
+        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path),
                               ictfaces.measured_duchenne(faces["generic"].path))
     tris = ictfaces.skin_triangles()
     chin = int(ictfaces.kit()["landmarks68"][8])

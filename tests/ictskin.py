@@ -147,7 +147,9 @@ def write_face(path, identity=(), *, name: str = "ICT") -> ICTFace:
         pupil = to_face(p[PUPIL_VERTEX[side]][None], rig.frame)[0]
         kps[f"{side}H"] = KeyPoint(f"{side}H", pupil, Binding("eye", eye=eyes[side][0]))
     rig = rig.with_(keypoints=kps)
-    usdio.define_rig(stage, rig, f"/{name}/SmileRig")
+    from usdsmile.usd import rigwrite
+
+    rigwrite.define_rig(stage, rig, f"/{name}/SmileRig")
     stage.GetRootLayer().Export(str(path))
     return ICTFace(Path(path), p, f"/{name}/Skin", eyes)
 

@@ -17,7 +17,7 @@ import ictskin as ictfaces
 from usdsmile.mesh import shapes
 from usdsmile.mesh import topology as meshops
 from usdsmile.mesh.subdivision import loop_subdivide
-from usdsmile.usd import usdio
+from usdsmile.usd import rigwrite, usdio
 from usdsmile.usd.basis import asset_basis
 from usdsmile.core.frame import to_face
 from usdsmile.mesh import jaw
@@ -97,7 +97,7 @@ def ict(tmp_path_factory):
     from usdsmile.usd.edit import editing
 
     with editing(faces["generic"].path, source) as edit:
-        usdio.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path), smile)
+        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path), smile)
     out = {}
     for name, face in faces.items():
         target = root / f"{name}_smiling.usda"

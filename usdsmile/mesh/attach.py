@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from usdsmile.mesh.topology import vertex_normals  # noqa: F401  (attach.vertex_normals)
+
 from usdsmile.mesh.surface import closest_on_triangles
 
 MODES = ("surface", "eye", "rigid", "jaw", "static")
@@ -42,18 +44,6 @@ class SurfaceBinding:
 
     def __len__(self) -> int:
         return len(self.vertices)
-
-
-def vertex_normals(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Area-weighted unit vertex normals (n, 3); zero where a point is in no triangle."""
-    pts = np.asarray(points, dtype=np.float64)
-    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-    cross = np.cross(pts[tris[:, 1]] - pts[tris[:, 0]], pts[tris[:, 2]] - pts[tris[:, 0]])
-    acc = np.zeros_like(pts)
-    for c in range(3):
-        np.add.at(acc, tris[:, c], cross)
-    norm = np.linalg.norm(acc, axis=1, keepdims=True)
-    return np.divide(acc, norm, out=np.zeros_like(acc), where=norm > 0)
 
 
 def closest_triangles(points, triangles, query, *, candidates: int = 16):

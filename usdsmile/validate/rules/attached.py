@@ -16,15 +16,15 @@ from typing import Iterator
 import numpy as np
 
 from usdsmile.mesh import attach
-from usdsmile.validate.assetview import Asset, RigView, _f
+from usdsmile.usd.tokens import ATTACHMENT_TYPE
+from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.rules.base import RigRule
 
-ATTACHMENT_TYPE = "SmileAttachment"
 #: an attached point may be this fraction of its bound skin point's motion off it.
 FOLLOW = 0.05
 
 
-def _attachments(asset: Asset, rig: RigView) -> list:
+def _attachments(asset: Asset, rig: RigFacts) -> list:
     return [c for c in rig.prim.GetChildren() if c.GetTypeName() == ATTACHMENT_TYPE]
 
 
@@ -41,13 +41,12 @@ def _surface_arrays(prim):
                  for x, t in ((v, np.int64), (b, np.float64), (o, np.float64)))
 
 
-class AttachmentValid(RigRule):
-    name = "attachment-valid"
-    category = "schema"
-    description = ("every SmileAttachment names an existing Mesh (not the skin) and a known mode; eyes turn "
-                   "through an Xformable eye prim; surface bindings fit the mesh and the skin")
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator:
+class AttachmentValid(RigRule, name="attachment-valid",
+                      category="schema",
+                      description=("every SmileAttachment names an existing Mesh (not the skin) and a known "
+                                   "mode; eyes turn through an Xformable eye prim; surface bindings fit the "
+                                   "mesh and the skin")):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator:
         from pxr import UsdGeom
 
         for prim in _attachments(asset, rig):
@@ -103,7 +102,7 @@ class AttachmentValid(RigRule):
                                       f"and {len(offs)} offsets for the mesh's {n} points", prim=path,
                                attribute="skinVertices", hint="re-author the rig (usdsmile author)")
             return
-        skin_n = len(rig.mesh.points) if rig.mesh.points is not None else None
+        skin_n = len(rig.mesh.points) if rig.mesh is not None else None
         if n and skin_n is not None and (verts.min() < 0 or verts.max() >= skin_n):
             yield self.finding(asset, f"skinVertices reach {int(verts.max())}, past the skin's {skin_n} points",
                                prim=path, attribute="skinVertices")
@@ -111,13 +110,11 @@ class AttachmentValid(RigRule):
             yield self.finding(asset, "barycentric weights do not sum to 1", prim=path, attribute="barycentric")
 
 
-class AttachmentFollows(RigRule):
-    name = "attachment-follows"
-    category = "geometry"
-    description = ("a surface-attached mesh sits where its binding puts it on the skin, and every smile shape "
-                   "of the skin has a shape on it that follows the skin")
-
-    def check_rig(self, asset: Asset, rig: RigView) -> Iterator:
+class AttachmentFollows(RigRule, name="attachment-follows",
+                        category="geometry",
+                        description=("a surface-attached mesh sits where its binding puts it on the skin, and "
+                                     "every smile shape of the skin has a shape on it that follows the skin")):
+    def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator:
         from usdsmile.mesh.topology import triangulate
         from usdsmile.usd import skel as skelio
         from usdsmile.usd.attachments import to_skin
@@ -125,10 +122,10 @@ class AttachmentFollows(RigRule):
         prims = [p for p in _attachments(asset, rig)
                  if (p.GetAttribute("mode").Get() if p.GetAttribute("mode") else None) == "surface"]
         skin = rig.mesh
-        if not prims or skin.points is None or not rig.frame_ok:
+        if not prims or skin is None or not rig.frame_ok:
             return
         try:
-            tris = triangulate(skin.counts, skin.indices)[0]
+            tris = triangulate(skin.face_vertex_counts, skin.face_vertex_indices)[0]
         except Exception:  # noqa: BLE001 - mesh-finite reports a broken skin
             return
         size, tol = rig.size, asset.tol.binding
