@@ -264,13 +264,16 @@ def _scale(anatomy: Anatomy) -> float:
 class AnatomicalBasis:
     """A residual :class:`usdsmile.mesh.deform.DeformationBasis` with the face's :class:`Anatomy`:
     ``apply(handle_displacements)`` is :func:`deform`, so every caller of a basis (transfer,
-    bake, inspect) gets the anatomical deformation.  ``key``, ``static``, ``weights``,
+    bake, inspect) gets the anatomical deformation.  ``points`` and the anatomy are in the
+    frame ``scale`` takes the face frame to (the normalised frame); ``apply`` takes and gives
+    face-frame displacements.  ``key``, ``static``, ``weights``,
     ``method`` are the residual basis's."""
 
-    def __init__(self, basis, anatomy: Anatomy, points):
+    def __init__(self, basis, anatomy: Anatomy, points, scale=(1.0, 1.0, 1.0)):
         self.basis = basis
         self.anatomy = anatomy
         self.points = np.asarray(points, dtype=np.float64)
+        self.scale = np.asarray(scale, dtype=np.float64).reshape(3)  # face frame -> the anatomy's frame
 
     def __getattr__(self, name):
         return getattr(self.basis, name)
@@ -279,4 +282,4 @@ class AnatomicalBasis:
         hd = np.asarray(handle_displacements, dtype=np.float64)
         if hd.ndim != 2 or hd.shape[0] != self.basis.n_handles:
             raise ValueError(f"handle_displacements must have shape ({self.basis.n_handles}, 3), got {hd.shape}")
-        return deform(self.anatomy, self.basis, self.points, hd)
+        return deform(self.anatomy, self.basis, self.points, hd * self.scale) / self.scale

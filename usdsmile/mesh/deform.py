@@ -46,8 +46,15 @@ fine vertex whose subdivision row touches only static ancestor vertices is exact
 On the 110k face this differs from the direct solve by at most 2.7 % of the largest
 displacement (0.3 % rms); 1.75M vertices build in ~3 s.  ``reduced=True`` minimises the
 fine mesh's own energy in that subspace instead (``S^T Q S`` formed level by level: closer
-to the direct solve, 0.6 % at 110k, but ~20 s at 1.75M).  Other large meshes take the
-direct solve (correct, slow).  ``bench/deform_scale.py`` prints the measured times.
+to the direct solve, 0.6 % at 110k, but ~20 s at 1.75M).  Every other large mesh (scans,
+sculpts, retopologised quads, renumbered copies) takes the same route through a proxy the
+solver builds itself (:mod:`usdsmile.mesh.proxy`: quadric decimation to about
+``REDUCED_TARGET`` vertices, barycentric prolongation; :mod:`usdsmile.mesh.proxysolve`):
+handle constraints exact on the fine mesh, static vertices exactly still, the same basis
+for any numbering of the mesh, 0.4 % of the largest displacement off the direct solve on
+the 110k face renumbered.  The direct solve orders its unknowns along a Morton curve
+first, so its cost does not depend on the numbering either.  ``bench/deform_scale.py``
+and ``bench/transfer.py`` print the measured times.
 
 Default static region (``default_static_mask``): the outer boundary loop of the mesh (the
 face outline on a mask, the neck on a head) and a band next to it, *except below the
@@ -167,14 +174,16 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     ``"coarse"`` solves on its ancestor of at most ``REDUCED_TARGET`` vertices and
     prolongates (the default above ``DIRECT_MAX_FREE`` free vertices), True the
     subdivision-Galerkin solve with the fine mesh's energy (slow at 1M vertices), False
-    the direct solve; None chooses.
+    the direct solve, ``"proxy"`` the decimated-proxy solve of any mesh
+    (:mod:`usdsmile.mesh.proxysolve`: the default above ``DIRECT_MAX_FREE`` free vertices
+    for a mesh that is not a Loop result); None chooses.
     Returns a DeformationBasis with weights (n, k) float64.  Raises ValueError on bad shapes,
     dependent handles, or a non-finite result.
     """
     if method not in settings.METHODS:
         raise ValueError(f"unknown method {method!r}; choose from {settings.METHODS}")
-    if reduced not in (None, True, False, "coarse", "galerkin"):
-        raise ValueError(f"reduced must be None, True, False or 'coarse', got {reduced!r}")
+    if reduced not in (None, True, False, "coarse", "galerkin", "proxy"):
+        raise ValueError(f"reduced must be None, True, False, 'coarse' or 'proxy', got {reduced!r}")
     if reduced == "galerkin":
         reduced = True
     pts = _as_points(points)
@@ -191,6 +200,14 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
         if reduced == "coarse" and hierarchy is None:
             raise ValueError("reduced='coarse' needs a mesh made by meshops.loop_subdivide "
                              f"from a mesh of at most {settings.REDUCED_TARGET} vertices")
+    big = int((used if mask is None else used & ~mask).sum()) > settings.DIRECT_MAX_FREE
+    if hierarchy is None and (reduced == "proxy" or (reduced is None and big)):
+        from usdsmile.mesh.proxysolve import proxy_solve  # any other large mesh: a proxy
+
+        weights, static, solver = proxy_solve(pts, tris, c, used, mask, settings.REDUCED_TARGET)
+        if not np.all(np.isfinite(weights)):
+            raise ValueError("the deformation basis is not finite (degenerate mesh?)")
+        return DeformationBasis(weights, static, f"{settings.METHOD_VERSION}/{solver}")
     static_c = None
     if mask is None:
         if hierarchy is not None:

@@ -39,6 +39,17 @@ class Eyeball:
     def sphere(cls, centre, radius: float) -> "Eyeball":
         return cls(np.asarray(centre, dtype=np.float64).reshape(3), None, None, float(radius))
 
+    def scaled(self, scale) -> "Eyeball":
+        """This eyeball with every coordinate multiplied by ``scale`` (3,) (a sphere scaled
+        unevenly becomes a tessellated ellipsoid)."""
+        s = np.asarray(scale, dtype=np.float64).reshape(3)
+        if self.triangles is None:
+            if np.allclose(s, s[0], rtol=1e-12, atol=0):
+                return Eyeball.sphere(self.centre * s, self.radius * float(s[0]))
+            pts, tris = _unit_sphere()
+            return Eyeball(self.centre * s, (self.centre + self.radius * pts) * s, tris)
+        return Eyeball(self.centre * s, self.points * s, self.triangles)
+
     def mean_radius(self) -> float:
         if self.triangles is None:
             return self.radius
@@ -129,3 +140,32 @@ def keep_outside(layer: LidLayer, deformed: np.ndarray) -> np.ndarray:
     push = np.maximum(need, 0.0) * layer.fade
     out[layer.indices] = u * push[:, None]
     return out
+
+
+def _unit_sphere(levels: int = 3) -> tuple[np.ndarray, np.ndarray]:
+    """An icosphere (points on the unit sphere, outward triangles): 642 points at 3 levels."""
+    t = (1 + 5 ** 0.5) / 2
+    p = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
+                  [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=np.float64)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    p /= np.linalg.norm(p, axis=1, keepdims=True)
+    for _ in range(levels):
+        edges = {}
+        pts = list(p)
+        out = []
+
+        def mid(a, b):
+            key = (min(a, b), max(a, b))
+            if key not in edges:
+                m = pts[a] + pts[b]
+                pts.append(m / np.linalg.norm(m))
+                edges[key] = len(pts) - 1
+            return edges[key]
+
+        for a, b, c in f:
+            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
+            out += [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+        p, f = np.array(pts), np.array(out)
+    return p, f

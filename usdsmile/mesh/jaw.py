@@ -51,7 +51,7 @@ MAX_OPEN_DEG = 40.0
 #: jaw weights are 0 above the lip corners by this fraction of their height below the eye corners
 ZERO_ABOVE = 0.5
 #: residual-static: farther than this (x mouth width) along the skin from every lip handle
-STATIC_REACH = 1.15
+STATIC_REACH = 1.0
 LIPS = ("LI", "RI", "J", "K")
 EYES = ("LD", "LE", "LF", "LG", "RD", "RE", "RF", "RG")
 

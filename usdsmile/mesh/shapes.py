@@ -61,18 +61,25 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
     residual basis with the face's anatomy on top (jaw, lids over ``eyeballs``, folds; see
     :mod:`usdsmile.mesh.anatomy`).  ``apply`` gives the face-frame vertex displacements.
 
-    The anatomy is cached too, keyed by what it is built from, so a warm call loads no scipy.
+    Both are computed in the face's normalised frame (:mod:`usdsmile.mesh.normalised`: per-axis
+    scale equivariant, the anatomy included).  The anatomy is cached too, keyed by what it is
+    built from, so a warm call loads no scipy.
     """
     from usdsmile.mesh import anatomy, anatomy_cache
     from usdsmile.mesh.cache import cache_directory, cached_basis
+    from usdsmile.mesh.normalised import axis_scale
 
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
     labels = handle_labels(rig)
     pivot = anatomy.rig_pivot(rig)
     hs = handles(rig, labels)
-    kp = {l: rig.keypoints[l].neutral for l in rig.labels}
     folder = cache_directory(cache_dir)
     try:
+        scale = axis_scale(pts, hs)
+        pts = pts * scale
+        kp = {l: rig.keypoints[l].neutral * scale for l in rig.labels}
+        pivot = None if pivot is None else pivot * scale
+        eyeballs = [ball.scaled(scale) for ball in eyeballs]
         ikey = anatomy_cache.input_key(pts, triangles, hs, eyeballs, pivot)
         face = anatomy_cache.load(folder, ikey, labels, kp, hs, eyeballs, len(pts))
         if face is None:

@@ -38,10 +38,14 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
     _as_handles(handles, n)  # validate
     if n > settings.DIRECT_MAX_FREE:
         hierarchy = _loop_hierarchy(tris, n, settings.REDUCED_TARGET)
+        used = np.zeros(n, dtype=bool)
+        used[tris.reshape(-1)] = True
         if hierarchy is not None:
-            used = np.zeros(n, dtype=bool)
-            used[tris.reshape(-1)] = True
             return _static_via_ancestor(pts, handles, hierarchy, used, _as_handles(handles, n))[0]
+        if int(used.sum()) > settings.DIRECT_MAX_FREE:  # any other large mesh: via its proxy
+            from usdsmile.mesh.proxysolve import proxy_static
+
+            return proxy_static(pts, tris, _as_handles(handles, n), used, settings.REDUCED_TARGET)
     return _default_static(pts, tris, handles)
 
 
