@@ -247,3 +247,20 @@ def _icosahedron():
                   [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
                   [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
     return p / np.linalg.norm(p, axis=1, keepdims=True), f
+
+
+def test_the_warm_path_gives_exactly_the_cold_anatomy(hero, tmp_path, monkeypatch):
+    from usdsmile.usd import usdio as io
+
+    stage = usdio.open_stage(hero)
+    rig = usdio.read_rig(stage)
+    cold, _ = asset_basis(stage, rig, cache_dir=tmp_path)
+    reads = []
+    real = io.read_mesh
+    monkeypatch.setattr(io, "read_mesh", lambda *a, **k: reads.append(k.get("topology", True)) or real(*a, **k))
+    warm, _ = asset_basis(usdio.open_stage(hero), rig, cache_dir=tmp_path)
+    assert reads == [False]  # points only: the anatomy came from the cache
+    for name in ("knowing", "paper_table4"):
+        a = shapes.mesh_offsets(rig, rig.smiles[name], cold)
+        b = shapes.mesh_offsets(rig, rig.smiles[name], warm)
+        assert np.array_equal(a, b)

@@ -19,7 +19,7 @@ import numpy as np
 from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/6"
+VERSION = "usdsmile.anatomy/7"
 
 
 def input_key(points, triangles, handles, eyeballs, pivot) -> str:

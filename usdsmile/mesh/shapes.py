@@ -92,7 +92,7 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
         bkey = anatomy_cache.key(residual.key, eyeballs, pivot)
         if not (folder / f"anatomy-{bkey}.npz").is_file():
             _store_anatomy(folder, bkey, face)
-    return anatomy.AnatomicalBasis(residual, face, pts)
+    return anatomy.AnatomicalBasis(residual, face, pts, scale)
 
 
 def warm_basis(rig: FaceRig, residual, points, eyeballs, cache_dir=None):
@@ -100,15 +100,24 @@ def warm_basis(rig: FaceRig, residual, points, eyeballs, cache_dir=None):
     the topology (``usdsmile.usd.basis.asset_basis``'s fast path); None when it is not stored."""
     from usdsmile.mesh import anatomy, anatomy_cache
     from usdsmile.mesh.cache import cache_directory
+    from usdsmile.mesh.normalised import axis_scale
 
     pivot = anatomy.rig_pivot(rig)
     labels = handle_labels(rig)
+    hs = handles(rig, labels)
+    pts = to_face(np.asarray(points, dtype=np.float64), rig.frame)
+    try:
+        scale = axis_scale(pts, hs)
+    except ValueError:
+        return None
+    pivot = None if pivot is None else pivot * scale
+    eyeballs = [ball.scaled(scale) for ball in eyeballs]
     face = anatomy_cache.load(cache_directory(cache_dir), anatomy_cache.key(residual.key, eyeballs, pivot),
-                              labels, {l: rig.keypoints[l].neutral for l in rig.labels}, handles(rig, labels),
-                              eyeballs, len(points))
+                              labels, {l: rig.keypoints[l].neutral * scale for l in rig.labels}, hs,
+                              eyeballs, len(pts))
     if face is None:
         return None
-    return anatomy.AnatomicalBasis(residual, face, to_face(np.asarray(points, dtype=np.float64), rig.frame))
+    return anatomy.AnatomicalBasis(residual, face, pts * scale, scale)
 
 
 def _store_anatomy(folder, key, face) -> None:
