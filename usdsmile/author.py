@@ -15,7 +15,7 @@ import numpy as np
 
 from usdsmile.core import frame as face_frame
 from usdsmile.core import params
-from usdsmile.core.errors import KeyPointError, UsageError
+from usdsmile.core.errors import AssetError, KeyPointError, UsageError
 from usdsmile.core.keypoints_io import KeyPointTable
 from usdsmile.core.model import (
     ORIGIN,
@@ -38,6 +38,23 @@ def topology_profile(name: str) -> KeyPointTable:
     doc = json.loads(resources.files("usdsmile.data").joinpath(f"{name}.json").read_text("utf-8"))
     vertices = {label: entry.get("vertex") for label, entry in doc["keypoints"].items()}
     return KeyPointTable(file=f"<profile {name}>", vertices=vertices)
+
+
+def check_topology(mesh: MeshData, name: str, *, file: str | None = None) -> None:
+    """Raise :class:`AssetError` unless ``mesh`` has the topology profile ``name`` was made for
+    (point count and triangle hash, through any Loop subdivision: see
+    :mod:`usdsmile.mesh.profile_topology`)."""
+    from usdsmile.mesh import profile_topology
+
+    if name not in TOPOLOGIES:
+        raise UsageError(f"unknown profile {name!r} (known: {', '.join(TOPOLOGIES)})")
+    doc = json.loads(resources.files("usdsmile.data").joinpath(f"{name}.json").read_text("utf-8"))
+    spec = doc["topology_check"]
+    why = profile_topology.check(mesh.triangles, len(mesh.points), int(spec["points"]),
+                                 spec["triangles_sha256"].values())
+    if why:
+        raise AssetError(f"is not the {name} topology: the mesh {why}", file=file, prim=mesh.path,
+                         attribute="faceVertexIndices", hint="bind the key points with --keypoints instead")
 
 
 def _merge(a: Binding, b: Binding, wa: float, wb: float) -> Binding:
@@ -87,10 +104,14 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
 
 def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
               smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None,
-              bound: dict[str, tuple[np.ndarray, Binding]] | None = None) -> FaceRig:
+              bound: dict[str, tuple[np.ndarray, Binding]] | None = None,
+              file: str | None = None) -> FaceRig:
     """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
     ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted;
-    ``eyes`` as for :func:`bind`."""
+    ``eyes`` as for :func:`bind`.  ``topology`` (a built-in profile's name) is verified on the
+    mesh first (:func:`check_topology`)."""
+    if topology:
+        check_topology(mesh, topology, file=file)
     if bound is None:
         bound = bind(mesh, table, eyes=eyes)
     elif eyes:  # pupils found elsewhere, bound to eye prims
@@ -114,8 +135,12 @@ def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
     for label, pos in zip(labels, neutral):
         keypoints[label] = KeyPoint(label, pos, bound[label][1])
     params.face_units(labels, neutral)  # degenerate faces fail here, not later
+    from usdsmile.mesh import jaw
+
+    kp = dict(zip(labels, neutral))
+    pivot = jaw.fit_pivot(face_frame.to_face(mesh.points, frame), kp) if jaw.has_jaw(kp) else None
     rig = FaceRig(keypoints=keypoints, frame=frame, mesh=mesh.path,
-                  profile="custom" if custom else "paper", topology=topology)
+                  profile="custom" if custom else "paper", topology=topology, jaw_pivot=pivot)
     if smiles:
         rig = rig.with_(smiles={n: refit(rig, s) for n, s in smiles.items()})
     return rig

@@ -33,6 +33,9 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
     prim.CreateAttribute(R.TOPOLOGY, Sdf.ValueTypeNames.String, custom=False, variability=Sdf.VariabilityUniform).Set(rig.topology)
     prim.CreateAttribute(R.FACE_FRAME, Sdf.ValueTypeNames.Matrix4d, custom=False, variability=Sdf.VariabilityUniform).Set(
         Gf.Matrix4d(*np.asarray(rig.frame, dtype=float).reshape(16).tolist()))
+    if rig.jaw_pivot is not None:
+        prim.CreateAttribute(R.JAW_PIVOT, Sdf.ValueTypeNames.Point3d, custom=False,
+                             variability=Sdf.VariabilityUniform).Set(Gf.Vec3d(*map(float, rig.jaw_pivot)))
     order = [ORIGIN] + list(rig.labels) if ORIGIN in rig.keypoints else list(rig.labels)
     for label in order:
         kp = rig.keypoints[label]

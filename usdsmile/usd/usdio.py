@@ -338,10 +338,17 @@ def read_rig_prim(prim, file: str, *, keypoints: list | None = None, tolerant: b
     for child in keypoint_prims(prim) if keypoints is None else keypoints:
         kps[child.GetName()] = read_keypoint(child, file, problems)
     smiles = {n: read_smile_set(prim, n, file, problems) for n in smile_set_names(prim)}
+    pivot = None
+    pivot_attr = prim.GetAttribute(R.JAW_PIVOT)
+    if pivot_attr and pivot_attr.HasAuthoredValue():
+        try:
+            pivot = np.asarray(pivot_attr.Get(), dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            _fail(problems, AssetError("is not a 3-vector", file=file, prim=path, attribute=R.JAW_PIVOT))
     return FaceRig(keypoints=kps, frame=frame, mesh=str(targets[0]) if targets else None,
                    path=path, profile=str(_get(prim, R.PROFILE, RIG_TYPE)),
                    topology=str(_get(prim, R.TOPOLOGY, RIG_TYPE)), smiles=smiles, file=file,
-                   problems=tuple(problems or ()))
+                   problems=tuple(problems or ()), jaw_pivot=pivot)
 
 
 def read_rig(stage, rig_path: str | None = None, *, editable: bool = False) -> FaceRig:
