@@ -285,6 +285,15 @@ def d_origin_off(a: Asset):
     return "O sits at 60/40 between the inner eye corners, not at their midpoint"
 
 
+def d_jaw_pivot(a: Asset):
+    from pxr import Gf
+
+    lips_z = max(a.rig.keypoints[l].neutral[2] for l in ("LI", "RI", "J", "K"))
+    pivot = (0.0, float(a.rig.keypoints["K"].neutral[1]), float(lips_z) + 3.0)
+    a.rig_prim.GetAttribute("jawPivot").Set(Gf.Vec3d(*pivot))
+    return "the jaw pivot is 3 cm in front of the lips (a hinge inside out)"
+
+
 def d_upside_down(a: Asset):
     from pxr import Gf
 
@@ -513,6 +522,7 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "nan_keypoint.usda": (d_nan_keypoint, ["keypoints-finite"], {}),
     "origin_off_eye_corners.usda": (d_origin_off, ["origin-at-eye-corners"], {}),
     "upside_down_frame.usda": (d_upside_down, ["face-frame"], {}),
+    "jaw_pivot_inside_out.usda": (d_jaw_pivot, ["jaw-pivot"], {}),
     "asymmetric_brow.usda": (d_asymmetric_brow, ["mirror-symmetry"], {"edit_points": e_asymmetric_brow}),
     "binding_index_out_of_range.usda": (d_index_out_of_range, ["binding-indices"], {}),
     "resculpted_mesh.usda": (d_resculpted, ["binding-drift"], {}),

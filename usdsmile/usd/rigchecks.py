@@ -45,6 +45,21 @@ def check_read_rig(prim, rig: FaceRig) -> FaceRig:
     return rig
 
 
+def check_bindings(rig: FaceRig, mesh) -> None:
+    """Raise :class:`KeyPointError` if a binding indexes past the mesh's points (``usdio.check_bindings``),
+    or fails :func:`check_bound`."""
+    n = len(mesh.points)
+    for label, kp in rig.keypoints.items():
+        b = kp.binding
+        if b.kind in ("vertex", "barycentric", "weights"):
+            bad = [i for i in b.vertex_indices if not 0 <= i < n]
+            if bad or not b.vertex_indices or len(b.weights) != len(b.vertex_indices):
+                why = (f"vertex {bad[0]} is past the mesh's {n} points" if bad
+                       else "vertexIndices and weights do not match")
+                raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute="vertexIndices")
+    check_bound(rig)
+
+
 def check_bound(rig: FaceRig) -> None:
     """Bound key points have weights that sum to 1, and no two share a binding."""
     seen: dict[tuple, str] = {}

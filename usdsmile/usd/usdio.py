@@ -29,7 +29,7 @@ from usdsmile.usd.tokens import KEYPOINT_TYPE, RIG_TYPE, SET_API, fallback, set_
 from usdsmile.usd.tokens import KeyPoint as K
 from usdsmile.usd.tokens import Rig as R
 from usdsmile.usd.tokens import Set as S
-from usdsmile.usd.rigchecks import check_bound, check_read_rig
+from usdsmile.usd.rigchecks import check_bindings, check_read_rig  # noqa: F401 (check_bindings: usdio's API)
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -339,10 +339,17 @@ def read_rig_prim(prim, file: str, *, keypoints: list | None = None, tolerant: b
     for child in keypoint_prims(prim) if keypoints is None else keypoints:
         kps[child.GetName()] = read_keypoint(child, file, problems)
     smiles = {n: read_smile_set(prim, n, file, problems) for n in smile_set_names(prim)}
+    pivot = None
+    pivot_attr = prim.GetAttribute(R.JAW_PIVOT)
+    if pivot_attr and pivot_attr.HasAuthoredValue():
+        try:
+            pivot = np.asarray(pivot_attr.Get(), dtype=np.float64).reshape(3)
+        except (TypeError, ValueError):
+            _fail(problems, AssetError("is not a 3-vector", file=file, prim=path, attribute=R.JAW_PIVOT))
     rig = FaceRig(keypoints=kps, frame=frame, mesh=str(targets[0]) if targets else None,
                   path=path, profile=str(_get(prim, R.PROFILE, RIG_TYPE)),
                   topology=str(_get(prim, R.TOPOLOGY, RIG_TYPE)), smiles=smiles, file=file,
-                  problems=tuple(problems or ()))
+                  problems=tuple(problems or ()), jaw_pivot=pivot)
     return rig if tolerant else check_read_rig(prim, rig)  # strict: refuse what validate would fail
 
 
@@ -402,17 +409,3 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True,
         _fail(problems, AssetError(f"faceVertexIndices reach {int(indices.max())}, past the {len(pts)} points",
                                    file=file, prim=mesh_path, attribute="faceVertexIndices"))
     return MeshData(mesh_path, pts, counts, indices)
-
-
-def check_bindings(rig: FaceRig, mesh: MeshData) -> None:
-    """Raise :class:`KeyPointError` if a binding indexes past the mesh's points."""
-    n = len(mesh.points)
-    for label, kp in rig.keypoints.items():
-        b = kp.binding
-        if b.kind in ("vertex", "barycentric", "weights"):
-            bad = [i for i in b.vertex_indices if not 0 <= i < n]
-            if bad or not b.vertex_indices or len(b.weights) != len(b.vertex_indices):
-                why = (f"vertex {bad[0]} is past the mesh's {n} points" if bad
-                       else "vertexIndices and weights do not match")
-                raise KeyPointError(why, file=rig.file, prim=f"{rig.path}/{label}", attribute=K.VERTEX_INDICES)
-    check_bound(rig)

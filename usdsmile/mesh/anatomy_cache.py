@@ -1,0 +1,91 @@
+"""The per-face arrays of :class:`usdsmile.mesh.anatomy.Anatomy` on disk, beside the basis cache.
+
+Stored twice: keyed by what it is built from (points, triangles, handles, eyeballs, pivot:
+a warm ``shapes.basis`` loads it without scipy), and by the residual basis's key with the
+eyeballs and the pivot (a warm ``shapes.asset_basis`` that skips reading the topology).
+Either way a warm run gets exactly what a cold one computes: the jaw weights (float32, as
+built), the static mask, the lid layers and the triangles that can turn over.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from usdsmile.mesh import anatomy as anat
+from usdsmile.mesh.eyeball import LidLayer
+
+VERSION = "usdsmile.anatomy/7"
+
+
+def input_key(points, triangles, handles, eyeballs, pivot) -> str:
+    """The key of an anatomy by what it is built from (numpy hashing only: a warm run loads
+    no scipy): points (as float32, as USD stores them), triangles, handles, eyeballs, pivot."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(np.ascontiguousarray(points, dtype="<f4").tobytes())
+    h.update(np.ascontiguousarray(triangles, dtype="<i4").tobytes())
+    for idx, w in handles:
+        h.update(np.asarray(idx, dtype="<i8").tobytes() + b"|" + np.asarray(w, dtype="<f8").tobytes() + b";")
+    return key("inputs:" + h.hexdigest(), eyeballs, pivot)
+
+
+def key(basis_key: str, eyeballs, pivot) -> str:
+    """The key of an anatomy by its residual basis's key (``shapes.asset_basis``'s fast path)."""
+    h = hashlib.blake2b(digest_size=20)
+    h.update(f"{VERSION}|{basis_key}|{anat.LID_BAND}".encode())
+    for name in ("PIVOT_DROP", "PIVOT_DEPTH", "LIP_SLACK", "STATIC_REACH"):
+        h.update(repr(getattr(anat.jaw, name)).encode())
+    h.update(b"none" if pivot is None else np.asarray(pivot, dtype="<f8").tobytes())
+    for ball in eyeballs:
+        h.update(np.asarray(ball.centre, dtype="<f8").tobytes() + repr(ball.radius).encode())
+        if ball.triangles is not None:
+            h.update(np.ascontiguousarray(ball.points, dtype="<f8").tobytes())
+            h.update(np.ascontiguousarray(ball.triangles, dtype="<i8").tobytes())
+    return h.hexdigest()
+
+
+def store(directory: Path, digest: str, anatomy: "anat.Anatomy") -> None:
+    arrays = {"static": anatomy.static, "watch": anatomy.triangles.astype(np.int32),
+              "pivot": np.zeros(0) if anatomy.pivot is None else anatomy.pivot,
+              "weights": np.zeros(0, np.float32) if anatomy.weights is None else anatomy.weights,
+              "lids": np.array(len(anatomy.lids))}
+    for i, layer in enumerate(anatomy.lids):
+        arrays[f"lid{i}_indices"] = layer.indices
+        arrays[f"lid{i}_thickness"] = layer.thickness
+        arrays[f"lid{i}_fade"] = layer.fade
+    directory.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f"anatomy-{digest}.", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as stream:
+            np.savez(stream, **arrays)
+        os.replace(tmp, directory / f"anatomy-{digest}.npz")
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: int) -> "anat.Anatomy | None":
+    path = directory / f"anatomy-{digest}.npz"
+    if not path.is_file():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            static, watch, pivot, weights = d["static"], d["watch"], d["pivot"], d["weights"]
+            lids = []
+            for i, ball in enumerate(eyeballs):
+                lids.append(LidLayer(ball, d[f"lid{i}_indices"], d[f"lid{i}_thickness"], d[f"lid{i}_fade"]))
+            if int(d["lids"]) != len(eyeballs):
+                return None
+    except Exception:  # noqa: BLE001 - an unreadable record is a miss
+        return None
+    if static.shape != (n,) or (len(weights) and weights.shape != (n,)) or (len(watch) and watch.max() >= n):
+        return None
+    return anat.assemble(labels, keypoints, pivot if len(pivot) else None, weights if len(weights) else None,
+                         static, lids, handles, watch, n)
