@@ -56,7 +56,7 @@ def run(args) -> int:
     with editing(args.into, args.output, dry_run=args.dry_run,
                  inputs=(args.neutral, args.smiling)) as edit:
         rig = usdio.read_rig(edit.stage, editable=True)
-        stored = fit_to(rig, smile)
+        stored = fit_to(rig, smile, neutral)
         rigwrite.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)
     summary = {"asset": str(args.into), "written": None if args.dry_run else str(edit.target),
                "rig": rig.path, "smile": name, "mode": stored.mode, "keypoints": len(stored.labels),

@@ -62,6 +62,7 @@ class Face:
     units: str
     eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre mesh-local, radius)
     parts: list = field(default_factory=list)  # preview.parts.Part: the rig's attached meshes
+    eyeballs: tuple = ()  # usdsmile.mesh.eyeball.Eyeball (face frame) the lids slide over
     _basis: object = None
 
     @property
@@ -83,7 +84,7 @@ class Face:
     def basis(self):
         if self._basis is None:
             usdio.check_bindings(self.rig, self.mesh)
-            self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles)
+            self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles, eyeballs=self.eyeballs)
         return self._basis
 
     def to_drawing(self, mesh_points) -> np.ndarray:
@@ -152,7 +153,12 @@ def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
         frame = _guessed_frame(stage, mesh.points)
     units = unit_name(UsdGeom.GetStageMetersPerUnit(stage))
     parts = load_parts(stage, rig) if rig is not None else []
-    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), parts)
+    balls = ()
+    if rig is not None:
+        from usdsmile.usd.anatomy import eyeballs
+
+        balls = tuple(eyeballs(stage, rig))
+    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), parts, balls)
 
 
 @dataclass

@@ -25,8 +25,12 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
     from usdsmile.mesh import cache
     from usdsmile.usd import usdio
 
+    from usdsmile.mesh.shapes import warm_basis
+    from usdsmile.usd.anatomy import eyeballs
+
     points_only = usdio.read_mesh(stage, rig.mesh, topology=False)
     usdio.check_bindings(rig, points_only)
+    balls = eyeballs(stage, rig)
     alias = _alias_path(stage, rig, points_only, cache_dir)
     if alias is not None and alias.is_file():
         try:
@@ -34,10 +38,11 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
                                      len(handle_labels(rig)), cache_dir=cache_dir)
         except OSError:
             hit = None
-        if hit is not None:
-            return hit, points_only
+        warm = None if hit is None else warm_basis(rig, hit, points_only.points, balls, cache_dir)
+        if warm is not None:
+            return warm, points_only
     mesh = usdio.read_mesh(stage, rig.mesh)
-    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir)
+    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir, eyeballs=balls)
     if alias is not None and face_basis.key:
         try:
             from usdsmile.core.atomic import write_text
@@ -74,8 +79,10 @@ def _alias_path(stage, rig: FaceRig, mesh, cache_dir):
     from usdsmile.mesh.settings import METHOD_VERSION
     from usdsmile.usd import usdio
 
+    from usdsmile.mesh.anatomy_cache import VERSION as ANATOMY_VERSION
+
     prim = stage.GetPrimAtPath(rig.mesh)
-    parts = [METHOD_VERSION, rig.mesh, str(len(mesh.points))]
+    parts = [METHOD_VERSION, ANATOMY_VERSION, rig.mesh, str(len(mesh.points))]
     for name in ("points", "faceVertexCounts", "faceVertexIndices"):
         stack = prim.GetAttribute(name).GetPropertyStack(Usd.TimeCode.Default())
         if not stack:
