@@ -10,13 +10,12 @@ built), the static mask, the lid layers and the triangles that can turn over.
 from __future__ import annotations
 
 import hashlib
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from usdsmile.mesh import anatomy as anat
+from usdsmile.mesh.cache import save_npz
 from usdsmile.mesh.eyeball import LidLayer
 
 VERSION = "usdsmile.anatomy/7"
@@ -57,18 +56,7 @@ def store(directory: Path, digest: str, anatomy: "anat.Anatomy") -> None:
         arrays[f"lid{i}_indices"] = layer.indices
         arrays[f"lid{i}_thickness"] = layer.thickness
         arrays[f"lid{i}_fade"] = layer.fade
-    directory.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f"anatomy-{digest}.", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as stream:
-            np.savez(stream, **arrays)
-        os.replace(tmp, directory / f"anatomy-{digest}.npz")
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    save_npz(directory / f"anatomy-{digest}.npz", **arrays)
 
 
 def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: int) -> "anat.Anatomy | None":

@@ -135,14 +135,14 @@ def _load(path: Path, key: str, n: int, k: int) -> DeformationBasis | None:
     return DeformationBasis._trusted(weights, static, method, key)
 
 
-def _store(path: Path, basis: DeformationBasis) -> None:
-    # no fsync: this is a cache; a file torn by a crash fails its checksum and is rebuilt
+def save_npz(path: Path, **arrays) -> None:
+    """Write a cache entry: ``np.savez`` to a temporary file beside ``path``, then rename.
+    No fsync: this is a cache; a file torn by a crash fails its checksum and is rebuilt."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as stream:
-            np.savez(stream, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
-                     method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))
+            np.savez(stream, **arrays)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -150,6 +150,11 @@ def _store(path: Path, basis: DeformationBasis) -> None:
         except OSError:
             pass
         raise
+
+
+def _store(path: Path, basis: DeformationBasis) -> None:
+    save_npz(path, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
+             method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))
 
 
 def _as_stored(basis: DeformationBasis, key: str, c_rows: tuple) -> DeformationBasis:
