@@ -342,17 +342,25 @@ def Xform "World" (
 def test_sigterm_mid_transfer_leaves_no_temporary_copy(tmp_path, hero, villain):
     import signal
 
-    out = tmp_path / "out.usda"
-    env = dict(os.environ, USDSMILE_CACHE_DIR=str(tmp_path / "cold-cache"),  # the basis is built: slow
-               PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    proc = subprocess.Popen([sys.executable, "-m", "usdsmile", "transfer", str(hero), str(villain),
-                             "--smile", "knowing", "-o", str(out)], stderr=subprocess.PIPE, text=True, env=env)
-    deadline = time.monotonic() + 120
-    while not list(tmp_path.glob(".out.usda.usdsmile-tmp-*")) and proc.poll() is None:
-        assert time.monotonic() < deadline
-        time.sleep(0.005)
-    assert proc.poll() is None, "the transfer ended before its temporary file could be seen"
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143 and "terminated" in err, err
-    assert not out.exists() and not list(tmp_path.glob(".*usdsmile-tmp-*"))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    for attempt in range(3):  # a loaded machine may finish the transfer before the signal lands
+        out = tmp_path / f"out{attempt}.usda"
+        env["USDSMILE_CACHE_DIR"] = str(tmp_path / f"cold-cache{attempt}")  # the basis is built: slow
+        proc = subprocess.Popen([sys.executable, "-m", "usdsmile", "transfer", str(hero), str(villain),
+                                 "--smile", "knowing", "-o", str(out)], stderr=subprocess.PIPE, text=True,
+                                env=env)
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.glob(f".{out.name}.usdsmile-tmp-*")) and proc.poll() is None:
+            assert time.monotonic() < deadline
+            time.sleep(0.002)
+        if proc.poll() is not None:
+            proc.communicate()
+            continue
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+        if proc.returncode == 0:  # it had just finished: the signal came too late to mean anything
+            continue
+        assert proc.returncode == 143 and "terminated" in err, err
+        assert not out.exists() and not list(tmp_path.glob(".*usdsmile-tmp-*"))
+        return
+    pytest.fail("three transfers finished before SIGTERM could reach them mid-write")

@@ -22,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import glob
 import os
-import tempfile
 from pathlib import Path
 from typing import Callable, Iterator
 
@@ -149,11 +148,9 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
     path = real_target(path)
     check_writable(path)
     remove_stale_temporaries(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMP_MARK}{os.getpid()}-", suffix=path.suffix,
-                               dir=path.parent)
-    os.close(fd)
-    tmp_path = Path(tmp)
-    try:
+    tmp_path = None
+    try:  # created inside the try: a signal right after the file appears still removes it
+        tmp_path = _new_temporary(path)
         yield tmp_path
         if not tmp_path.is_file() or tmp_path.stat().st_size == 0:
             raise OutputError("nothing was written", file=str(path))
@@ -171,8 +168,23 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
     except OSError as exc:
         raise OutputError(f"could not write: {exc.strerror or exc}", file=str(path)) from exc
     finally:
-        with contextlib.suppress(FileNotFoundError):
-            tmp_path.unlink()
+        if tmp_path is not None:
+            with contextlib.suppress(FileNotFoundError):
+                tmp_path.unlink()
+
+
+def _new_temporary(path: Path) -> Path:
+    """Create an empty, uniquely named temporary file beside ``path`` (see the module doc)."""
+    import secrets
+
+    for _ in range(100):
+        tmp = path.parent / f".{path.name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}{path.suffix}"
+        try:
+            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            return tmp
+        except FileExistsError:
+            continue
+    raise OutputError("cannot create a temporary file beside it", file=str(path))
 
 
 def write_with(path: str | os.PathLike, writer: Callable[[Path], object]) -> Path:
