@@ -85,7 +85,7 @@ def test_the_proxy_solve_is_exact_at_the_handles_still_where_static_and_close_to
     assert np.all(moved[proxy.static] == 0.0)
     ref = direct.apply(d)
     peak = np.abs(ref).max()
-    # measured 2.6 % of the peak (0.5 % rms) on this mesh; MediaPipe's face at 110k: 0.4 %
+    # measured 2.6 % of the peak (0.5 % rms) on this mesh; MediaPipe's face at 110k: 0.9-1.8 %
     assert np.abs(moved - ref).max() <= 0.035 * peak
     assert np.sqrt(((moved - ref) ** 2).sum(axis=1).mean()) <= 0.01 * peak
 

@@ -69,7 +69,7 @@ def canonical_order(pts: np.ndarray) -> np.ndarray:
     """The vertices in an order that depends on their positions only, (n,) int64: sorted by
     a hash of the coordinates' bits (coincident points keep their index order).  A scrambled order, not a
     sweep: the decimation's greedy passes then coarsen evenly (sorted by x, the proxy of the
-    110k face was 1.7 % off the direct solve; hashed, 0.4 %)."""
+    110k face was 1.7 % off the direct solve; hashed, 0.4 %, in a development run)."""
     n = len(pts)
     bits = np.ascontiguousarray(pts, dtype=np.float64).view(np.uint64).reshape(n, 3)
     with np.errstate(over="ignore"):

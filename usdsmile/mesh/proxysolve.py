@@ -9,9 +9,12 @@ P touches only static proxy vertices is still, and so is the fine outline above 
 handle) or, when given, is the fine mask itself (a proxy vertex is static when the mesh vertex
 it survived as is).
 
-Measured on MediaPipe's face Loop-subdivided to 109,758 points and renumbered at random
-(``bench/deform_scale.py`` prints it): the largest difference from the direct solve (same
-static set) is 0.4 % of the largest displacement, 0.08 % rms, with the 30k-vertex proxy.
+Measured on MediaPipe's face Loop-subdivided to 109,758 points and renumbered at random,
+largest difference from the direct solve (same static set) in % of the largest
+displacement: 0.89 % max, 0.14 % rms with ``bench/deform_scale.py``'s smile (pupil rings as
+handles; the Loop path on the original numbering: 1.5 %); 1.8 % max, 0.24 % rms with the
+hero's ``knowing`` through ``bench/transfer.py`` (the largest at the free chin outline below
+the lowest key point; the Loop path there: 2.4 %); the ICT skin at 225k: 3.0 %, 0.74 %.
 Tried and dropped on the way: Jacobi-preconditioned projected-CG steps on the fine energy
 from the prolonged weights (the error was smooth, not interpolation noise), a two-level
 preconditioner with the proxy's factorisation (diverged), pyamg smoothed aggregation on the
