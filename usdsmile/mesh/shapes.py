@@ -56,19 +56,77 @@ def handle_displacements(rig: FaceRig, smile: SmileSet, labels: Sequence[str] | 
     return out
 
 
-def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None):
-    """The face's cached deformation basis (one column per handle), computed in the face's
-    normalised frame (:mod:`usdsmile.mesh.normalised`: per-axis scale equivariant)."""
-    from usdsmile.mesh.cache import cached_basis
+def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
+    """The face's deformation (face-frame geometry, one column per handle): the cached
+    residual basis with the face's anatomy on top (jaw, lids over ``eyeballs``, folds; see
+    :mod:`usdsmile.mesh.anatomy`).  ``apply`` gives the face-frame vertex displacements.
+
+    Both are computed in the face's normalised frame (:mod:`usdsmile.mesh.normalised`: per-axis
+    scale equivariant, the anatomy included).  The anatomy is cached too, keyed by what it is
+    built from, so a warm call loads no scipy.
+    """
+    from usdsmile.mesh import anatomy, anatomy_cache
+    from usdsmile.mesh.cache import cache_directory, cached_basis
     from usdsmile.mesh.normalised import axis_scale
 
     pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
-    bound = handles(rig)
+    labels = handle_labels(rig)
+    pivot = anatomy.rig_pivot(rig)
+    hs = handles(rig, labels)
+    folder = cache_directory(cache_dir)
     try:
-        pts = pts * axis_scale(pts, bound)
-        return cached_basis(pts, triangles, bound, cache_dir=cache_dir)
+        scale = axis_scale(pts, hs)
+        pts = pts * scale
+        kp = {l: rig.keypoints[l].neutral * scale for l in rig.labels}
+        pivot = None if pivot is None else pivot * scale
+        eyeballs = [ball.scaled(scale) for ball in eyeballs]
+        ikey = anatomy_cache.input_key(pts, triangles, hs, eyeballs, pivot)
+        face = anatomy_cache.load(folder, ikey, labels, kp, hs, eyeballs, len(pts))
+        if face is None:
+            face = anatomy.build(pts, triangles, hs, labels, kp, pivot=pivot, eyeballs=eyeballs)
+            _store_anatomy(folder, ikey, face)
+        residual = cached_basis(pts, triangles, hs, face.static, cache_dir=cache_dir)
     except ValueError as exc:
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
+    if residual.key:
+        bkey = anatomy_cache.key(residual.key, eyeballs, pivot)
+        if not (folder / f"anatomy-{bkey}.npz").is_file():
+            _store_anatomy(folder, bkey, face)
+    return anatomy.AnatomicalBasis(residual, face, pts, scale)
+
+
+def warm_basis(rig: FaceRig, residual, points, eyeballs, cache_dir=None):
+    """:func:`basis` from a warm residual basis and the anatomy stored under its key, without
+    the topology (``usdsmile.usd.basis.asset_basis``'s fast path); None when it is not stored."""
+    from usdsmile.mesh import anatomy, anatomy_cache
+    from usdsmile.mesh.cache import cache_directory
+    from usdsmile.mesh.normalised import axis_scale
+
+    pivot = anatomy.rig_pivot(rig)
+    labels = handle_labels(rig)
+    hs = handles(rig, labels)
+    pts = to_face(np.asarray(points, dtype=np.float64), rig.frame)
+    try:
+        scale = axis_scale(pts, hs)
+    except ValueError:
+        return None
+    pivot = None if pivot is None else pivot * scale
+    eyeballs = [ball.scaled(scale) for ball in eyeballs]
+    face = anatomy_cache.load(cache_directory(cache_dir), anatomy_cache.key(residual.key, eyeballs, pivot),
+                              labels, {l: rig.keypoints[l].neutral * scale for l in rig.labels}, hs,
+                              eyeballs, len(pts))
+    if face is None:
+        return None
+    return anatomy.AnatomicalBasis(residual, face, pts * scale, scale)
+
+
+def _store_anatomy(folder, key, face) -> None:
+    from usdsmile.mesh import anatomy_cache
+
+    try:
+        anatomy_cache.store(folder, key, face)
+    except OSError:
+        pass  # a cache only saves time
 
 
 def mesh_offsets(rig: FaceRig, smile: SmileSet, face_basis) -> np.ndarray:

@@ -25,6 +25,7 @@ class Rig:
     PROFILE = "profile"
     TOPOLOGY = "topology"
     FACE_FRAME = "faceFrame"
+    JAW_PIVOT = "jawPivot"  # the anatomy block (usdsmile.mesh.jaw)
 
 
 class KeyPoint:
