@@ -364,3 +364,35 @@ def test_sigterm_mid_transfer_leaves_no_temporary_copy(tmp_path, hero, villain):
         assert not out.exists() and not list(tmp_path.glob(".*usdsmile-tmp-*"))
         return
     pytest.fail("three transfers finished before SIGTERM could reach them mid-write")
+
+
+def test_a_clip_template_inside_a_variant_is_found_too(tmp_path):
+    asset = tmp_path / "variant_clips.usda"
+    asset.write_text('''#usda 1.0
+def "A" (
+    variantSets = "v"
+    variants = { string v = "x" }
+)
+{
+    variantSet "v" = {
+        "x" {
+            def "B" (
+                clips = {
+                    dictionary default = {
+                        string templateAssetPath = "./clip.#.usda"
+                        double templateStartTime = 1
+                        double templateEndTime = 1e12
+                        double templateStride = 1
+                    }
+                }
+            )
+            {
+            }
+        }
+    }
+}
+''')
+    start = time.monotonic()
+    proc = run_cli("validate", asset)
+    assert time.monotonic() - start < 60
+    assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
