@@ -169,8 +169,23 @@ def flipped_triangles(points_before: np.ndarray, points_after: np.ndarray,
     after = _as_points(points_after)
     if before.shape != after.shape:
         raise ValueError(f"points_before {before.shape} and points_after {after.shape} differ")
-    n0 = triangle_normals(before, triangles)
-    n1 = triangle_normals(after, triangles)
+    tris = _as_triangles(triangles, len(before))
+    if max_angle_degrees == 90.0:  # the sign of the unnormalised normals' dot product decides
+        c0, c1 = _area_vectors(before, tris), _area_vectors(after, tris)
+        had = (c0[0] != 0) | (c0[1] != 0) | (c0[2] != 0)
+        dot = c0[0] * c1[0] + c0[1] * c1[1] + c0[2] * c1[2]
+        return np.nonzero(had & (dot <= 0.0))[0]
+    n0 = triangle_normals(before, tris)
+    n1 = triangle_normals(after, tris)
     had = np.any(n0 != 0, axis=1)
     cosine = np.einsum("ij,ij->i", n0, n1)
     return np.nonzero(had & (cosine <= np.cos(np.radians(max_angle_degrees)) + 1e-12))[0]
+
+
+def _area_vectors(pts: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The x, y, z columns of each triangle's (p1 - p0) x (p2 - p0), column by column (a
+    quarter of np.cross's time on millions of triangles)."""
+    cols = pts.T
+    e = [[cols[k][tris[:, j]] - cols[k][tris[:, 0]] for k in range(3)] for j in (1, 2)]
+    (ux, uy, uz), (vx, vy, vz) = e
+    return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
