@@ -15,6 +15,7 @@ import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from conftest import ROOT, digest, run_cli
@@ -396,3 +397,73 @@ def "A" (
     proc = run_cli("validate", asset)
     assert time.monotonic() - start < 60
     assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
+
+
+# --------------------------------------------------------------------------- the cache is checked, not trusted
+
+
+def _offsets(path) -> "np.ndarray":
+    import numpy as np
+
+    from usdsmile.usd import usdio
+    from usdsmile.usd.skel import read_blend_shape
+
+    stage = usdio.open_stage(path)
+    rig = usdio.read_rig(stage)
+    n = len(usdio.read_mesh(stage, rig.mesh, topology=False).points)
+    return np.asarray(read_blend_shape(stage, rig.mesh, "knowing", n))
+
+
+def _plant(cache_dir: Path, change) -> int:
+    """Rewrite every cached basis with ``change(weights)`` and a matching checksum."""
+    import numpy as np
+
+    from usdsmile.mesh import cache
+
+    planted = 0
+    for entry in cache_dir.glob("basis-*.npz"):
+        with np.load(entry) as data:
+            arrays = {k: data[k] for k in data.files}
+        arrays["weights"] = np.ascontiguousarray(change(arrays["weights"]), dtype=np.float32)
+        arrays["crc"] = cache._checksum(arrays["weights"], arrays["static"])
+        cache.save_npz(entry, **arrays)
+        planted += 1
+    return planted
+
+
+@pytest.mark.parametrize("change", [lambda w: w[::-1], lambda w: w * np.float32("nan"), lambda w: w * 2])
+def test_planted_cache_entries_are_detected_and_rebuilt(tmp_path, hero, villain, change):
+    import numpy as np  # noqa: F811
+
+    env = {"USDSMILE_CACHE_DIR": str(tmp_path / "cache")}
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "a.usda", env=env).returncode == 0
+    clean = _offsets(tmp_path / "a.usda")
+    assert _plant(tmp_path / "cache", change) >= 1
+    proc = run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "b.usda", env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert np.array_equal(_offsets(tmp_path / "b.usda"), clean)
+
+
+def test_the_fast_path_confirms_the_points_content(tmp_path, hero, villain):
+    import numpy as np  # noqa: F811
+
+    env = {"USDSMILE_CACHE_DIR": str(tmp_path / "cache")}
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "--no-mesh").returncode == 0
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "a.usda", env=env).returncode == 0
+    # move one point, keeping the file's size, modification time and inode
+    st = os.stat(villain)
+    text = villain.read_bytes()
+    at = text.index(b"point3f[] points = [(") + len(b"point3f[] points = [(")
+    digit = next(i for i in range(at, at + 40) if text[i:i + 1].isdigit() and text[i:i + 1] != b"7")
+    with open(villain, "r+b") as fh:
+        fh.seek(digit)
+        fh.write(b"7")
+    os.utime(villain, ns=(st.st_atime_ns, st.st_mtime_ns))
+    assert (os.stat(villain).st_size, os.stat(villain).st_mtime_ns, os.stat(villain).st_ino) == \
+        (st.st_size, st.st_mtime_ns, st.st_ino)
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "b.usda", env=env).returncode == 0
+    fresh = tmp_path / "fresh"
+    assert run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "c.usda",
+                   env={"USDSMILE_CACHE_DIR": str(fresh)}).returncode == 0
+    assert np.array_equal(_offsets(tmp_path / "b.usda"), _offsets(tmp_path / "c.usda"))
+    assert not np.array_equal(_offsets(tmp_path / "a.usda"), _offsets(tmp_path / "b.usda"))

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import struct
 import tempfile
@@ -25,6 +26,8 @@ from usdsmile.mesh.operators import (
     _handle_arrays,
 )
 from usdsmile.mesh.settings import Handle
+
+log = logging.getLogger(__name__)
 
 
 def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
@@ -115,7 +118,23 @@ def _read_stored_npy(stream, info: zipfile.ZipInfo) -> np.ndarray | None:
     return array
 
 
-def _load(path: Path, key: str, n: int, k: int) -> DeformationBasis | None:
+def handles_hold(weights: np.ndarray, coo: tuple, tol: float = 1e-4) -> bool:
+    """True when ``C W = I``: every handle's weighted vertices sum to 1 in its own column and 0
+    in the others (what a basis built for these handles satisfies; float32 rounding aside)."""
+    rows, cols, vals, k = coo
+    if weights.ndim != 2 or weights.shape[1] != k:
+        return False
+    cw = np.zeros((k, k))
+    np.add.at(cw, rows, vals[:, None] * weights[cols].astype(np.float64))
+    return bool(np.abs(cw - np.eye(k)).max() <= tol)
+
+
+def _rejected(path: Path, why: str) -> None:
+    log.warning("deformation cache entry %s %s: recomputing it", path.name, why)
+    return None
+
+
+def _load(path: Path, key: str, n: int, k: int, coo: tuple | None = None) -> DeformationBasis | None:
     try:
         with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
             stored_key = str(data["key"])
@@ -130,8 +149,12 @@ def _load(path: Path, key: str, n: int, k: int) -> DeformationBasis | None:
     if (weights is None or weights.shape != (n, k) or weights.dtype != np.float32
             or static.shape != (n,) or static.dtype != bool or crc.shape != (3,)
             or not np.array_equal(crc, _checksum(weights, static))):
-        return None
-    # the weights were checked finite before they were stored, and the checksum matched
+        return _rejected(path, "is torn, of another shape or fails its checksum")
+    # what is found is checked, never trusted: finite weights that meet the handles' constraints
+    if not np.isfinite(weights).all():
+        return _rejected(path, "holds non-finite weights")
+    if coo is not None and not handles_hold(weights, coo):
+        return _rejected(path, "does not meet this face's handle constraints (C W != I)")
     return DeformationBasis._trusted(weights, static, method, key)
 
 
@@ -192,7 +215,7 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
     mask = _as_static(static, n)
     key = _basis_key(pts, tris, coo, mask, method, reduced)
     path = cache_directory(cache_dir) / f"basis-{key}.npz"
-    hit = _load(path, key, n, coo[3]) if path.exists() else None
+    hit = _load(path, key, n, coo[3], coo) if path.exists() else None
     if hit is not None:
         return hit
     built = build_basis(pts, tris, handles, mask, method=method, reduced=reduced)
@@ -205,11 +228,13 @@ def cached_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Ha
     return basis
 
 
-def load_cached(key: str, n: int, k: int, *, cache_dir: str | os.PathLike[str] | None = None
-                ) -> DeformationBasis | None:
+def load_cached(key: str, n: int, k: int, *, handles: Sequence[Handle] | None = None,
+                cache_dir: str | os.PathLike[str] | None = None) -> DeformationBasis | None:
     """The cached basis stored under ``key`` (``DeformationBasis.key``) for n points and k
-    handles, or None when it is missing, corrupt or of another shape."""
+    handles, or None when it is missing, corrupt, of another shape, not finite or (given
+    ``handles``) not a basis of those handles."""
     if not key or not all(c in "0123456789abcdef" for c in key):
         return None
     path = cache_directory(cache_dir) / f"basis-{key}.npz"
-    return _load(path, key, n, k) if path.exists() else None
+    coo = None if handles is None else _handle_arrays(handles, n)
+    return _load(path, key, n, k, coo) if path.exists() else None

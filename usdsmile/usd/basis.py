@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from usdsmile.core.model import FaceRig
-from usdsmile.mesh.shapes import basis, handle_labels
+from usdsmile.mesh.shapes import basis, handle_labels, handles
 
 
 def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
@@ -35,7 +35,8 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
     if alias is not None and alias.is_file():
         try:
             hit = cache.load_cached(alias.read_text().strip(), len(points_only.points),
-                                     len(handle_labels(rig)), cache_dir=cache_dir)
+                                     len(handle_labels(rig)), handles=handles(rig, handle_labels(rig)),
+                                     cache_dir=cache_dir)
         except OSError:
             hit = None
         warm = None if hit is None else warm_basis(rig, hit, points_only.points, balls, cache_dir)
@@ -101,5 +102,8 @@ def _alias_path(stage, rig: FaceRig, mesh, cache_dir):
         b = rig.keypoints[label].binding
         parts.append(f"{label}|{b.vertex_indices}|{b.weights}")
     parts.append(repr(np.asarray(rig.frame, dtype=np.float64).tolist()))
+    # the points' own content (hashing 24 MB at 1M points takes ~30 ms): a file rewritten with its
+    # size, modification time and inode kept still misses
+    parts.append(hashlib.blake2b(np.ascontiguousarray(mesh.points).tobytes(), digest_size=20).hexdigest())
     digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()[:40]
     return cache_directory(cache_dir) / f"alias-{digest}.txt"
