@@ -8,6 +8,7 @@ lid centres are the mean of the two lid landmarks).
 
 from __future__ import annotations
 
+import sys
 from functools import lru_cache
 from pathlib import Path
 
@@ -17,15 +18,13 @@ from usdsmile.core import frame as ff
 from usdsmile.core.model import Binding, FaceRig, KeyPoint
 from usdsmile.mesh import topology
 
-NPZ = Path(__file__).resolve().parents[1] / "samples" / "source" / "ict" / "ict_facekit.npz"
+_SAMPLES = Path(__file__).resolve().parents[1] / "samples"
+if str(_SAMPLES) not in sys.path:
+    sys.path.insert(0, str(_SAMPLES))
+# one definition of the ICT data's path, its Duchenne shapes and the key points' landmarks
+from build_ict import NPZ  # noqa: E402
+from build_ict import KEYPOINT_LANDMARKS as LANDMARKS  # noqa: E402
 
-#: paper label -> Multi-PIE 68 landmark numbers (0-based); two numbers: their mean
-LANDMARKS = {
-    "LA": (22,), "LB": (24,), "LC": (26,), "RA": (21,), "RB": (19,), "RC": (17,),
-    "LD": (42,), "LE": (43, 44), "LF": (45,), "LG": (46, 47),
-    "RD": (39,), "RE": (37, 38), "RF": (36,), "RG": (40, 41),
-    "LI": (54,), "RI": (48,), "J": (62,), "K": (66,),
-}
 
 
 @lru_cache(maxsize=1)

@@ -9,24 +9,23 @@ delta, the kit's jaw-line points, and the smile measured from it on a rig.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-NPZ = Path(__file__).resolve().parents[1] / "samples" / "source" / "ict" / "ict_facekit.npz"
+_SAMPLES = Path(__file__).resolve().parents[1] / "samples"
+if str(_SAMPLES) not in sys.path:
+    sys.path.insert(0, str(_SAMPLES))
+# one definition of the ICT data's path, its Duchenne shapes and the key points' landmarks
+from build_ict import DUCHENNE, NPZ  # noqa: E402
+from build_ict import KEYPOINT_LANDMARKS as LANDMARKS  # noqa: E402
+
 SKIN_POINTS, SKIN_FACES = 14062, 14034
 EYES = {"L": (21451, 23021), "R": (23021, 24591)}  # sclera + iris point ranges [start, stop)
 PUPIL_VERTEX = {"L": 21451, "R": 23021}  # the cornea's apex (the sclera sphere's front pole)
-DUCHENNE = ("cheekSquint_L", "cheekSquint_R", "mouthSmile_L", "mouthSmile_R")
-# Multi-PIE 68 landmark numbers (0-based) of the paper's key points; pairs are averaged
-LANDMARKS = {
-    "LA": (22,), "LB": (24,), "LC": (26,), "RA": (21,), "RB": (19,), "RC": (17,),
-    "LD": (42,), "LE": (43, 44), "LF": (45,), "LG": (46, 47),
-    "RD": (39,), "RE": (37, 38), "RF": (36,), "RG": (40, 41),
-    "LI": (54,), "RI": (48,), "J": (62,), "K": (66,),
-}
 
 
 @lru_cache(maxsize=1)

@@ -98,7 +98,11 @@ def keypoint_json(draw):
 @given(keypoint_json(), st.booleans())
 def test_json_keypoint_files(text, custom):
     _tally("keypoints_json")
-    table = _only_our_errors(keypoints_io.parse_json, text, file="f.json", allow_custom=custom)
+    _check_table(_only_our_errors(keypoints_io.parse_json, text, file="f.json", allow_custom=custom))
+
+
+def _check_table(table) -> None:
+    """What a key-point table a parser accepted must be: unique labels, finite 3-vectors, indices >= 0."""
     if table is not None:
         assert table.labels and len(set(table.labels)) == len(table.labels)
         for p in list(table.positions.values()) + ([table.rotation] if table.rotation is not None else []):
@@ -133,9 +137,7 @@ def keypoint_csv(draw):
 @given(keypoint_csv(), st.booleans())
 def test_csv_keypoint_files(text, custom):
     _tally("keypoints_csv")
-    table = _only_our_errors(keypoints_io.parse_csv, text, file="f.csv", allow_custom=custom)
-    if table is not None:
-        assert table.labels and len(set(table.labels)) == len(table.labels)
+    _check_table(_only_our_errors(keypoints_io.parse_csv, text, file="f.csv", allow_custom=custom))
 
 
 # ------------------------------------------------------------------ the smile maths

@@ -227,6 +227,26 @@ def test_a_fifo_or_device_as_a_key_point_file_is_refused(tmp_path, bare_face):
     assert digest(bare_face) == before
 
 
+def _huge_clip_set(manifest: str | None = None, prim_path: str | None = None, indent: int = 8) -> str:
+    """A value-clip set whose template names 1e12 clip files (usda text, ``indent`` spaces)."""
+    lines = ['dictionary default = {', '    string templateAssetPath = "./clip.#.usda"',
+             "    double templateStartTime = 1", "    double templateEndTime = 1e12",
+             "    double templateStride = 1"]
+    if manifest:
+        lines.append(f"    asset manifestAssetPath = {manifest}")
+    if prim_path:
+        lines.append(f"    asset primPath = {prim_path}")
+    lines.append("}")
+    return "\n".join(" " * indent + line for line in lines)
+
+
+def _refused_within_a_minute(asset: Path) -> None:
+    start = time.monotonic()
+    proc = run_cli("validate", asset)
+    assert time.monotonic() - start < 60
+    assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
+
+
 def test_a_value_clip_template_with_a_huge_end_time_is_refused(tmp_path, villain):
     shot = tmp_path / "clips.usda"
     shot.write_text('''#usda 1.0
@@ -234,24 +254,14 @@ def test_a_value_clip_template_with_a_huge_end_time_is_refused(tmp_path, villain
     subLayers = [@./villain.usda@]
 )
 over "Villain" (
-    clips = {
-        dictionary default = {
-            string templateAssetPath = "./clip.#.usda"
-            double templateStartTime = 1
-            double templateEndTime = 1e12
-            double templateStride = 1
-            asset manifestAssetPath = @./villain.usda@
-            asset primPath = "/Villain"
-        }
-    }
+    clips = {{
+{HUGE_CLIPS}
+    }}
 )
-{
-}
-''')
-    start = time.monotonic()
-    proc = run_cli("validate", shot)
-    assert time.monotonic() - start < 60
-    assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
+{{
+}}
+'''.format(HUGE_CLIPS=_huge_clip_set('@./villain.usda@', '"/Villain"', 8)))
+    _refused_within_a_minute(shot)
 
 
 @pytest.mark.parametrize("args, what", [
@@ -372,31 +382,23 @@ def test_a_clip_template_inside_a_variant_is_found_too(tmp_path):
     asset.write_text('''#usda 1.0
 def "A" (
     variantSets = "v"
-    variants = { string v = "x" }
+    variants = {{ string v = "x" }}
 )
-{
-    variantSet "v" = {
-        "x" {
+{{
+    variantSet "v" = {{
+        "x" {{
             def "B" (
-                clips = {
-                    dictionary default = {
-                        string templateAssetPath = "./clip.#.usda"
-                        double templateStartTime = 1
-                        double templateEndTime = 1e12
-                        double templateStride = 1
-                    }
-                }
+                clips = {{
+{HUGE_CLIPS_NESTED}
+                }}
             )
-            {
-            }
-        }
-    }
-}
-''')
-    start = time.monotonic()
-    proc = run_cli("validate", asset)
-    assert time.monotonic() - start < 60
-    assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
+            {{
+            }}
+        }}
+    }}
+}}
+'''.format(HUGE_CLIPS_NESTED=_huge_clip_set(indent=20)))
+    _refused_within_a_minute(asset)
 
 
 # --------------------------------------------------------------------------- the cache is checked, not trusted
