@@ -11,13 +11,16 @@ its quads kept as quads:
   socket, Eye sockets, which share their seam points), with a GeomSubset per part
   (family ``part``) -- split into separate meshes, the seams at the lips and lids would tear
   as soon as the skin moved;
-* the other 12 parts as their own meshes (``GumsAndTongue``, ``Teeth``, ``EyeballLeft``, ...,
-  ``EyelashesRight``); an eyeball's origin is its centre (a sphere fitted to its sclera),
-  so its eye prim turns about it;
+* the other 12 parts as their own meshes (``GumsAndTongue``, ``EyeballLeft``, ...,
+  ``EyelashesRight``), but ICT's ``Teeth``, which holds both rows, as two: ``UpperTeeth`` and
+  ``LowerTeeth`` (the 16 teeth ICT's own ``jawOpen`` leaves still and the 16 it turns with the
+  jaw; they share no points, so nothing tears) -- 14 meshes for ICT's 17 parts; an eyeball's
+  origin is its centre (a sphere fitted to its sclera), so its eye prim turns about it;
 * a SmileRig on the skin with the paper's 20 key points from ICT's Multi-PIE 68 landmarks,
   the pupils bound to the eyeball prims at the iris centres, and a SmileAttachment per part
   as ``usdsmile author`` proposes it (lashes, occlusion, lacrimal fluid: surface; eyeballs:
-  eye; teeth, gums and tongue: rigid), but for the eye blend meshes (rigid: see OVERRIDES);
+  eye; upper teeth: rigid; lower teeth: jaw), but for the eye blend meshes (rigid) and the
+  gums and tongue (jaw, with ICT's own ``jawOpen`` as the jaw weights; see OVERRIDES);
 * a ``duchenne`` smile set measured with usdsmile's own measure path from ICT's FACS shapes
   AU6 + AU12 (cheekSquint_L/R + mouthSmile_L/R at weight 1).
 
@@ -54,7 +57,12 @@ KEYPOINT_LANDMARKS = {
 #: where the sample overrides author's proposal (as ``--attach PATH=MODE`` would): ICT's eye
 #: blend meshes sit at the eye corners and ICT's own lid shapes leave them where they are
 #: (eyeBlink moves the lid 0.7 cm under them, them not at all), so they go with the head.
-OVERRIDES = {"EyeBlendLeft": "rigid", "EyeBlendRight": "rigid"}
+#: ICT's one gums-and-tongue mesh holds the upper gums (still in ICT's own ``jawOpen``) and
+#: the lower gums and tongue (turned with the lower teeth), so it rides on the jaw with jaw
+#: weights read off ``jawOpen`` (:func:`gum_jaw_weights`: 0 or 1 per point there).
+OVERRIDES = {"EyeBlendLeft": "rigid", "EyeBlendRight": "rigid", "GumsAndTongue": "jaw"}
+TEETH = "Teeth"
+JAW_SHAPE = "jawOpen"
 EYES = {"LH": ("EyeballLeft", "iris left", "sclera left"), "RH": ("EyeballRight", "iris right", "sclera right")}
 
 
@@ -92,9 +100,51 @@ def parts(data: dict) -> list[dict]:
             "faces": range(0, int(fr[SKIN_PARTS - 1][1])),
             "subsets": [(prim_name(names[i]), range(*map(int, fr[i]))) for i in range(SKIN_PARTS)]}]
     for i in range(SKIN_PARTS, len(names)):
-        out.append({"name": prim_name(names[i]), "points": range(*map(int, vr[i])),
-                    "faces": range(*map(int, fr[i])), "subsets": []})
+        points, faces = range(*map(int, vr[i])), range(*map(int, fr[i]))
+        if prim_name(names[i]) == TEETH:
+            cut_v, cut_f = _lower_teeth(data, points, faces)
+            out.append({"name": "UpperTeeth", "points": range(points.start, cut_v),
+                        "faces": range(faces.start, cut_f), "subsets": []})
+            out.append({"name": "LowerTeeth", "points": range(cut_v, points.stop),
+                        "faces": range(cut_f, faces.stop), "subsets": []})
+            continue
+        out.append({"name": prim_name(names[i]), "points": points, "faces": faces, "subsets": []})
     return out
+
+
+def _jaw_delta(data: dict) -> np.ndarray:
+    return data["expressions"][list(data["expression_names"]).index(JAW_SHAPE)].astype(np.float64)
+
+
+def _lower_teeth(data: dict, points: range, faces: range) -> tuple[int, int]:
+    """(first point, first polygon) of the lower row in ICT's Teeth part: ICT stores the 16
+    upper teeth first, then the 16 lower ones its ``jawOpen`` turns (checked here)."""
+    moves = np.linalg.norm(_jaw_delta(data)[points.start:points.stop], axis=1) > 1e-3
+    cut_v = points.start + int(np.argmax(moves))
+    counts, idx, _ = _corners(data, faces)
+    first = idx[np.r_[0, np.cumsum(counts)[:-1]]]
+    cut_f = faces.start + int(np.argmax(first >= cut_v))
+    lower = np.repeat(np.arange(faces.start, faces.stop) >= cut_f, counts)
+    if moves[: cut_v - points.start].any() or not moves[cut_v - points.start:].all() \
+            or np.any((idx >= cut_v) != lower):
+        raise ValueError("ICT's Teeth part is not an upper row followed by a lower row")
+    return cut_v, cut_f
+
+
+def gum_jaw_weights(data: dict, points: np.ndarray, gums: range, lower_teeth: range) -> np.ndarray:
+    """(m,) jaw weights of the gums and tongue: how much of the lower teeth's rigid motion in
+    ICT's ``jawOpen`` each point makes (least squares, in [0, 1], to 0.001; ICT's own are 0
+    for the upper gums, 0.99-1 for the lower gums and the tongue)."""
+    from usdsmile.mesh.attach import rigid_fit
+
+    delta = _jaw_delta(data)
+    teeth = points[lower_teeth.start:lower_teeth.stop]
+    r, t = rigid_fit(teeth, teeth + delta[lower_teeth.start:lower_teeth.stop])
+    p = points[gums.start:gums.stop]
+    rigid = p @ r.T + t - p
+    got = delta[gums.start:gums.stop]
+    w = (got * rigid).sum(axis=1) / np.maximum((rigid * rigid).sum(axis=1), 1e-300)
+    return np.round(np.clip(w, 0.0, 1.0), 3)
 
 
 def eye_centres(data: dict, points: np.ndarray) -> dict[str, np.ndarray]:
@@ -196,12 +246,16 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     size = shapes.face_size(rig)
     lip_y = float(np.mean([rig.keypoints[l].neutral[1] for l in ("J", "K")]))
     cache = attachments._xform_cache()
+    by_name = {part["name"]: part for part in parts(data)}
     for part in parts(data)[1:]:
         mesh_path = f"/{ROOT}/{part['name']}"
         _, pts = attachments.skin_space_points(stage, rig, mesh_path, topology=False, cache=cache)
         mode, key_point, _ = attach.propose(part["name"], to_face(pts, rig.frame), eye_separation=size, lip_y=lip_y)
         mode = OVERRIDES.get(part["name"], mode)
-        att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache)
+        weights = (gum_jaw_weights(data, points, part["points"], by_name["LowerTeeth"]["points"])
+                   if part["name"] == "GumsAndTongue" else None)
+        att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache,
+                               jaw_weights=weights)
         attachments.write_attachment(stage, rig.path, attachments.attachment_name(rig, mesh_path), att)
     export_layer(stage.GetRootLayer(), path)
     if smile_points is not None:

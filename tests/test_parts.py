@@ -51,7 +51,9 @@ def test_the_sample_is_a_studio_asset_y_up_cm_component_with_every_part_and_uvs(
     meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
     subsets = [p for p in stage.Traverse() if p.IsA(UsdGeom.Subset)]
     names = {p.GetName() for p in meshes} | {p.GetName() for p in subsets}
-    assert names >= {build_ict().prim_name(n) for n in ict_data()["part_names"]} and len(meshes) == 13
+    # every ICT part by its name, but Teeth, which is two meshes: the upper row and the lower (jaw) row
+    parts = {build_ict().prim_name(n) for n in ict_data()["part_names"]} - {"Teeth"} | {"UpperTeeth", "LowerTeeth"}
+    assert names >= parts and len(meshes) == 14
     data = ict_data()
     for prim in meshes:
         mesh = UsdGeom.Mesh(prim)
@@ -62,7 +64,7 @@ def test_the_sample_is_a_studio_asset_y_up_cm_component_with_every_part_and_uvs(
     assert (counts == 4).sum() == (data["face_vertex_counts"][: len(counts)] == 4).sum() > 0  # quads kept
     assert np.allclose(skin.points, data["neutral"][skin_range().start:skin_range().stop], atol=1e-6)
     assert {a.mesh.rpartition("/")[2]: a.mode for a in atts} == {
-        "GumsAndTongue": "rigid", "Teeth": "rigid", "EyeballLeft": "eye", "EyeballRight": "eye",
+        "GumsAndTongue": "jaw", "UpperTeeth": "rigid", "LowerTeeth": "jaw", "EyeballLeft": "eye", "EyeballRight": "eye",
         "EyeBlendLeft": "rigid", "EyeBlendRight": "rigid",
         **{f"{p}{s}": "surface" for p in ("LacrimalFluid", "EyeOcclusion", "Eyelashes")
            for s in ("Left", "Right")}}
@@ -212,8 +214,8 @@ def test_proposals_by_name_and_geometry():
 @pytest.mark.parametrize("defect, expected", [
     (("/ICTFace/SmileRig/EyeballLeft.keyPoint", "LA"), "an eye attachment needs a pupil key point bound to an eye prim"),
     (("/ICTFace/SmileRig/LH.eye", "/ICTFace/Skin/Face"), "LH's eye prim /ICTFace/Skin/Face is not Xformable"),
-    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/NoSuchMesh"), "the attached mesh /ICTFace/NoSuchMesh does not exist"),
-    (("/ICTFace/SmileRig/Teeth.mesh", "/ICTFace/Skin"), "attaches the rig's own skin mesh to itself"),
+    (("/ICTFace/SmileRig/UpperTeeth.mesh", "/ICTFace/NoSuchMesh"), "the attached mesh /ICTFace/NoSuchMesh does not exist"),
+    (("/ICTFace/SmileRig/UpperTeeth.mesh", "/ICTFace/Skin"), "attaches the rig's own skin mesh to itself"),
     (("/ICTFace/SmileRig/EyelashesLeft.mode", "glued"), "unknown attachment mode 'glued'"),
 ])
 def test_validate_reports_a_broken_attachment(tmp_path, defect, expected):

@@ -48,11 +48,14 @@ def _rig(path):
 def test_author_proposes_the_samples_attachments_and_binds_the_pupils_to_the_eyes(bare_ict, tmp_path):
     asset, keys = bare_ict
     out = tmp_path / "rigged.usda"
+    # the sample's overrides (samples/build_ict.py OVERRIDES): eye blends rigid, gums and tongue
+    # on the jaw (the sample adds jaw weights read off ICT's jawOpen, which --attach cannot)
     proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--eyes", EYES, "-o", out, "--json",
-                   *[a for side in ("Left", "Right") for a in ("--attach", f"/ICTFace/EyeBlend{side}=rigid")])
+                   *[a for side in ("Left", "Right") for a in ("--attach", f"/ICTFace/EyeBlend{side}=rigid")],
+                   "--attach", "/ICTFace/GumsAndTongue=jaw")
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)
-    assert summary["on_eye_prims"] == ["LH", "RH"] and len(summary["attachments"]) == 12
+    assert summary["on_eye_prims"] == ["LH", "RH"] and len(summary["attachments"]) == 13
     _, rig, atts = _rig(out)
     _, want_rig, want = _rig(SAMPLE)
     assert {m: (a.mode, a.key_point) for m, a in atts.items()} == {m: (a.mode, a.key_point) for m, a in want.items()}
@@ -115,9 +118,9 @@ def test_a_surface_mesh_with_no_skin_near_it_is_refused(bare_ict, tmp_path):
     before, out = digest(asset), tmp_path / "out.usda"
     proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "-o", out)
     _refused(proc, asset, before, out, where="</ICTFace/EyelashesStray>.points: no skin surface near it")
-    proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--attach", "/ICTFace/Teeth=surface",
+    proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--attach", "/ICTFace/UpperTeeth=surface",
                    "--attach", "/ICTFace/EyelashesStray=static", "-o", out)
-    _refused(proc, asset, before, out, where="</ICTFace/Teeth>.points: no skin surface near it")
+    _refused(proc, asset, before, out, where="</ICTFace/UpperTeeth>.points: no skin surface near it")
 
 
 def test_an_eye_prim_that_is_not_xformable_or_not_centred_is_refused(bare_ict, tmp_path):
@@ -127,15 +130,15 @@ def test_an_eye_prim_that_is_not_xformable_or_not_centred_is_refused(bare_ict, t
                    "--eyes", "/ICTFace/Skin/Face,/ICTFace/EyeballRight", "-o", out)
     _refused(proc, asset, before, out, where="</ICTFace/Skin/Face>.xformOpOrder: the eye prim for LH is a GeomSubset")
     proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys,
-                   "--eyes", "/ICTFace/Teeth,/ICTFace/EyeballRight", "-o", out)
-    _refused(proc, asset, before, out, where="</ICTFace/Teeth>.xformOpOrder: the eye prim's origin is")
+                   "--eyes", "/ICTFace/UpperTeeth,/ICTFace/EyeballRight", "-o", out)
+    _refused(proc, asset, before, out, where="</ICTFace/UpperTeeth>.xformOpOrder: the eye prim's origin is")
     # in place (no -o) the asset is left as it was too
     proc = run_cli("author", asset, "--mesh", "/ICTFace/Skin", "--keypoints", keys, "--eyes", "/ICTFace/Nope,/ICTFace/EyeballRight")
     assert proc.returncode == 1 and "</ICTFace/Nope>: no eye prim there" in proc.stderr and digest(asset) == before
 
 
-@pytest.mark.parametrize("flag", [["--attach", "Teeth=rigid"], ["--attach", "/ICTFace/Teeth=glued"],
-                                  ["--eyes", "/ICTFace/EyeballLeft"], ["--attach", "/ICTFace/Teeth=rigid", "--no-attach"]])
+@pytest.mark.parametrize("flag", [["--attach", "UpperTeeth=rigid"], ["--attach", "/ICTFace/UpperTeeth=glued"],
+                                  ["--eyes", "/ICTFace/EyeballLeft"], ["--attach", "/ICTFace/UpperTeeth=rigid", "--no-attach"]])
 def test_malformed_flags_are_usage_errors(bare_ict, flag):
     asset, keys = bare_ict
     before = digest(asset)

@@ -208,7 +208,10 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
         head_mesh = mesh_rotations(rig, mo.head)
         pivot_mesh = face_frame.to_mesh(pivot_face[None], rig.frame)[0]
         writer = write_skel if as_ == "skel" else write_points
-        writer(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result)
+        from usdsmile.usd.attachments import jaw_motion
+
+        jaws = {name: jaw_motion(rig, rig.smiles[name], face_basis) for name in tl.smiles}
+        writer(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result, jaws)
         write_eyes(stage, rig, mo, tl, head_mesh, pivot_mesh, result)
     result.written.append(str(edit.target))
     return result

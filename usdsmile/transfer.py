@@ -24,7 +24,7 @@ from usdsmile.mesh import shapes
 from usdsmile.usd import basis, rigwrite, usdio
 from usdsmile.usd import skel as skelio
 from usdsmile.usd.edit import editing, same_file
-from usdsmile.usd.attachments import AttachedShapes
+from usdsmile.usd.attachments import AttachedShapes, jaw_motion
 
 
 @dataclass
@@ -103,7 +103,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             if mesh:
                 offsets = shapes.mesh_offsets(dst, moved, face_basis)
                 _, result.shapes[name] = skelio.write_blend_shape(edit.stage, dst.mesh, name, offsets, size)
-                result.attached[name] = attached.write(name, offsets, size)
+                result.attached[name] = attached.write(name, offsets, size, jaw_motion(dst, moved, face_basis))
         if dry_run:
             result.diff = edit.diff()
     result.written = None if dry_run else str(edit.target)

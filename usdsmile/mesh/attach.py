@@ -12,7 +12,11 @@ deforms and other meshes that must go with it. Their attachment modes (``MODES``
 * ``eye`` -- an eyeball: rigid, turned by its pupil key point's gaze about the eyeball's
   centre (:func:`sphere_centre`, :func:`gaze_rotation`).
 * ``rigid`` -- moves with the head only (upper teeth).
-* ``jaw`` -- moves with the jaw (lower teeth, tongue); until the rig has a jaw this is rigid.
+* ``jaw`` -- moves with the jaw (lower teeth, tongue): the rigid motion of the jaw the
+  smile's anatomy turns (:func:`jaw_transform`), per point scaled by an optional jaw weight
+  (:func:`jaw_offsets`: 1 rides on the jaw, 0 stays with the skull, as ICT's gums and tongue
+  do in its own ``jawOpen``); a rig without a jaw, or a smile that opens none, moves it as
+  ``rigid``.
 * ``static`` -- not moved by the smile.
 
 Everything is in the skin mesh's local space.
@@ -30,7 +34,10 @@ from usdsmile.mesh.surface import closest_on_triangles
 
 MODES = ("surface", "eye", "rigid", "jaw", "static")
 #: modes whose points the smile's deformation moves (and that get a BlendShape).
-DEFORMED = ("surface",)
+DEFORMED = ("surface", "jaw")
+#: skin points with at least this jaw weight go fully with the jaw (the lower lip, the chin):
+#: the jaw's rigid motion is fitted to the jaw turn there
+JAW_FULL = 0.999
 
 
 @dataclass(frozen=True)
@@ -256,6 +263,60 @@ def rigid_fit(a, b) -> tuple[np.ndarray, np.ndarray]:
     return r, cb - ca @ r.T
 
 
+# ---------------------------------------------------------------- jaw
+
+
+def jaw_transform(face_basis, handle_displacements) -> tuple[np.ndarray, np.ndarray] | None:
+    """The jaw's rigid motion ``(R (3, 3) column vectors, t (3,))``, face frame, for a smile's
+    handle displacements (k, 3, face frame) on a face whose ``face_basis`` is a
+    ``usdsmile.mesh.anatomy.AnatomicalBasis``; None when the face has no jaw or the smile
+    opens none (then a jaw-attached mesh moves with the head only).
+
+    The anatomy turns the jaw about its hinge in the face's normalised frame; back in the face
+    frame that turn is exactly a rotation when the normalised frame scales y and z alike, and
+    a slightly elliptical one when not.  The jaw's motion is the rigid motion closest (least
+    squares) to that turn over the skin points that go fully with the jaw (weight >=
+    ``JAW_FULL``: the lower lip and the chin), so every jaw-attached mesh (teeth, gums, tongue)
+    moves by one and the same rigid motion, and by exactly the hinge turn on an evenly scaled
+    face."""
+    from usdsmile.mesh import jaw
+
+    anatomy = getattr(face_basis, "anatomy", None)
+    if anatomy is None or anatomy.weights is None or anatomy.pivot is None:
+        return None
+    scale = np.asarray(face_basis.scale, dtype=np.float64).reshape(3)
+    hd = np.asarray(handle_displacements, dtype=np.float64) * scale
+    angle, glide = jaw.opening(anatomy.keypoints, dict(zip(anatomy.labels, hd)), anatomy.pivot)
+    if angle == 0.0 and glide == 0.0:
+        return None
+    weights = np.asarray(anatomy.weights, dtype=np.float64)
+    full = weights >= JAW_FULL
+    if full.sum() < 3:
+        full = weights >= 0.5 * weights.max()
+    pts = np.asarray(face_basis.points, dtype=np.float64)[full]
+    moved = pts + jaw.jaw_motion(pts, np.ones(len(pts)), anatomy.pivot, angle, glide)
+    return rigid_fit(pts / scale, moved / scale)
+
+
+def jaw_offsets(points, motion, weights=None) -> np.ndarray:
+    """(m, 3) offsets of ``points`` (m, 3, face frame) riding on the jaw's rigid ``motion``
+    ``(R, t)`` (:func:`jaw_transform`), each scaled by its jaw weight (``weights`` (m,), None:
+    all 1); zeros for ``motion`` None."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if motion is None:
+        return np.zeros_like(p)
+    r, t = motion
+    off = p @ np.asarray(r).T + np.asarray(t) - p
+    if weights is not None:
+        off = off * np.asarray(weights, dtype=np.float64).reshape(-1, 1)
+    return off
+
+
+def rotation_angle(r) -> float:
+    """The angle (radians) of the rotation ``r`` (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(np.asarray(r)) - 1.0) / 2.0, -1.0, 1.0)))
+
+
 # ---------------------------------------------------------------- attachments and proposals
 
 #: a point within this fraction of the eye separation from the skin is on it (a root).
@@ -273,9 +334,11 @@ class Attachment:
     key_point: str = ""  # 'eye': the pupil (LH, RH)
     binding: SurfaceBinding | None = None  # 'surface'
     path: str | None = None  # prim path of the SmileAttachment
+    jaw_weights: np.ndarray | None = None  # 'jaw': (m,) per point in [0, 1]; None: all 1
 
     @property
     def moves_with_skin(self) -> bool:
+        """Gets a BlendShape of its own (surface: follows the skin; jaw: rides on the jaw)."""
         return self.mode in DEFORMED
 
     @property

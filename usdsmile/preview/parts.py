@@ -1,8 +1,9 @@
 """The attached meshes of a face for ``usdsmile inspect``: read once, posed like the skin.
 
 Surface-attached meshes follow the smiling skin through their bindings, eyes turn by their
-pupil's gaze about their eye prim's origin, rigid and jaw meshes keep their shape (the head
-turn moves them with the skin), static meshes stay. Points are in the skin mesh's local space.
+pupil's gaze about their eye prim's origin, jaw meshes ride on the jaw's rigid motion (when
+the smile opens it), rigid meshes keep their place (the head turn moves them with the skin),
+static meshes stay. Points are in the skin mesh's local space.
 """
 
 from __future__ import annotations
@@ -58,8 +59,9 @@ def load_parts(stage, rig) -> list[Part]:
 
 
 def smiling(parts: list[Part], rig, smiling_keypoints: dict, skin_points, skin_triangles,
-            skin_offsets) -> list[np.ndarray]:
-    """Each part's points (skin-local) on the smiling face (head turn not applied)."""
+            skin_offsets, jaw=None) -> list[np.ndarray]:
+    """Each part's points (skin-local) on the smiling face (head turn not applied); ``jaw``:
+    the jaw's rigid motion (face frame, ``usdsmile.mesh.attach.jaw_transform``) or None."""
     out = []
     moved = np.asarray(skin_points) + np.asarray(skin_offsets)
     for part in parts:
@@ -68,6 +70,9 @@ def smiling(parts: list[Part], rig, smiling_keypoints: dict, skin_points, skin_t
             tris = attach.needed_skin_triangles(att.binding, skin_triangles)
             out.append(part.points + attach.evaluate_surface(att.binding, moved, tris)
                        - attach.evaluate_surface(att.binding, skin_points, tris))
+        elif att.mode == "jaw" and jaw is not None:
+            off = attach.jaw_offsets(to_face(part.points, rig.frame), jaw, att.jaw_weights)
+            out.append(part.points + vectors_to_mesh(off, rig.frame))
         elif att.mode == "eye" and part.centre is not None and att.key_point in smiling_keypoints:
             c = to_face(part.centre[None], rig.frame)[0]
             r_face = attach.gaze_rotation(c, rig.keypoints[att.key_point].neutral, smiling_keypoints[att.key_point])

@@ -220,7 +220,12 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
     turn = rotation.matrix(s.rotation, s.rotation_order) if pose else np.eye(3)
     points, start, end = points @ turn.T, start @ turn.T, end @ turn.T
     kps = dict(zip(labels, end))
-    posed = smiling_parts(face.parts, rig, target, face.mesh.points, face.mesh.triangles, offsets)
+    jaw = None
+    if any(p.mode == "jaw" for p in face.parts):
+        from usdsmile.mesh.attach import jaw_transform
+
+        jaw = jaw_transform(face.basis(), shapes.handle_displacements(rig, s))
+    posed = smiling_parts(face.parts, rig, target, face.mesh.points, face.mesh.triangles, offsets, jaw)
     parts = [(face.to_drawing(pts) @ (np.eye(3) if p.mode == "static" else turn).T, p.triangles, style(p))
              for p, pts in zip(face.parts, posed)]
     if ORIGIN in rig.keypoints:

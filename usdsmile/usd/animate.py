@@ -70,7 +70,7 @@ def _l2w(cache, prim) -> np.ndarray:
     return np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
 
 
-def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result) -> None:
+def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result, jaws=None) -> None:
     mesh_prim = stage.GetPrimAtPath(mesh.path)
     root = skelio.skel_root_of(stage, mesh.path)
     root_path = str(root.GetPath())
@@ -94,7 +94,7 @@ def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, resul
     skelio.write_animation(stage, anim_path, [skelio.HEAD_JOINT], list(tl.smiles), tl.frames,
                            tl.weights, quats, [pivot_skel], [(1.0, 1.0, 1.0)])
     skelio.bind_rigidly(stage, mesh.path, skel_path, geom_bind)
-    attachments.bake_skel(stage, rig, list(tl.smiles), offsets, size, skel_path, root, result)
+    attachments.bake_skel(stage, rig, list(tl.smiles), offsets, size, skel_path, root, result, jaws)
     skelio.set_animation_source(stage, skel_path, anim_path)
     result.prims.update(skel_root=root_path, skeleton=skel_path, animation=anim_path, mesh=mesh.path,
                         **{f"blend_shape:{n}": skelio.shape_path(mesh.path, n) for n in tl.smiles})
@@ -114,7 +114,7 @@ def sample_points(geom, base: np.ndarray, dense: np.ndarray, tl) -> None:
         extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
 
 
-def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result) -> None:
+def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result, jaws=None) -> None:
     from pxr import UsdGeom
 
     geom = UsdGeom.Mesh(stage.GetPrimAtPath(mesh.path))
@@ -126,7 +126,7 @@ def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, res
     prim = geom.GetPrim()
     _set_order(prim, [], _head_ops(prim, pivot_mesh, _quats_wxyz(head_mesh), tl.frames))
     result.prims.update(mesh=mesh.path, head=mesh.path)
-    attachments.bake_points(stage, rig, tl, offsets, head_mesh, pivot_mesh, result)
+    attachments.bake_points(stage, rig, tl, offsets, head_mesh, pivot_mesh, result, jaws)
 
 
 def _op(prim, kind: str, suffix: str, inverse: bool = False):

@@ -54,7 +54,11 @@ def read_attachments(stage, rig) -> list[Attachment]:
         targets = rel.GetTargets() if rel else []
         if not targets:
             raise AssetError("the attachment names no mesh", file=file, prim=path, attribute="mesh")
-        binding = None
+        binding, weights = None, None
+        if mode == "jaw" and child.GetAttribute("jawWeights").HasAuthoredValue():
+            weights = np.asarray(usdio._get(child, "jawWeights", []), dtype=np.float64).reshape(-1)
+            if len(weights) and not np.all(np.isfinite(weights) & (weights >= 0) & (weights <= 1)):
+                raise AssetError("jawWeights must lie in [0, 1]", file=file, prim=path, attribute="jawWeights")
         if mode == "surface":
             verts = np.asarray(usdio._get(child, "skinVertices", []), dtype=np.int64).reshape(-1, 3)
             bary = np.asarray(usdio._get(child, "barycentric", []), dtype=np.float64).reshape(-1, 3)
@@ -63,7 +67,8 @@ def read_attachments(stage, rig) -> list[Attachment]:
                 raise AssetError(f"{len(verts)} skinVertices, {len(bary)} barycentric, {len(offs)} offsets",
                                  file=file, prim=path, attribute="skinVertices")
             binding = SurfaceBinding(verts, bary, offs, np.zeros(len(verts)))
-        out.append(Attachment(str(targets[0]), mode, str(usdio._get(child, "keyPoint", "")), binding, path))
+        out.append(Attachment(str(targets[0]), mode, str(usdio._get(child, "keyPoint", "")), binding, path,
+                              weights if weights is not None and len(weights) else None))
     return out
 
 
@@ -82,6 +87,9 @@ def write_attachment(stage, rig_path: str, name: str, att: Attachment):
     prim.CreateAttribute("mode", T.Token, custom=False, variability=u).Set(att.mode)
     if att.key_point:
         prim.CreateAttribute("keyPoint", T.Token, custom=False, variability=u).Set(att.key_point)
+    if att.jaw_weights is not None:
+        prim.CreateAttribute("jawWeights", T.FloatArray, custom=False, variability=u).Set(
+            Vt.FloatArray.FromNumpy(np.ascontiguousarray(att.jaw_weights, dtype=np.float32)))
     if att.binding is not None:
         b = att.binding
         prim.CreateAttribute("skinVertices", T.Int3Array, custom=False, variability=u).Set(
@@ -100,9 +108,10 @@ def skin_space_points(stage, rig, mesh_path: str, *, topology: bool = True, cach
 
 
 def bind(stage, rig, mesh_path: str, mode: str, key_point: str = "", *, skin=None, face_size: float,
-         cache=None) -> Attachment:
+         cache=None, jaw_weights=None) -> Attachment:
     """An :class:`Attachment` of ``mesh_path`` in ``mode``, bound to the rig's skin (``skin``:
-    its MeshData, read if not given). Bad input raises AssetError naming the prim."""
+    its MeshData, read if not given); ``jaw_weights`` (m,) for a jaw-mode mesh. Bad input
+    raises AssetError naming the prim."""
     from pxr import UsdGeom
 
     file = rig.file or usdio.stage_file(stage)
@@ -125,9 +134,15 @@ def bind(stage, rig, mesh_path: str, mode: str, key_point: str = "", *, skin=Non
             raise AssetError(f"an eye-mode mesh must be the eye prim {eye} or lie under it (so the gaze "
                              "turns it)", file=file, prim=mesh_path, attribute="mesh")
         return Attachment(mesh_path, mode, key_point)
-    usdio.read_mesh(stage, mesh_path, topology=False)  # a Mesh with finite points, or a clear error
+    mesh = usdio.read_mesh(stage, mesh_path, topology=False)  # a Mesh with finite points, or a clear error
     if mode != "surface":
-        return Attachment(mesh_path, mode)
+        if jaw_weights is not None:
+            jaw_weights = np.asarray(jaw_weights, dtype=np.float64).reshape(-1)
+            if mode != "jaw" or len(jaw_weights) != len(mesh.points):
+                raise AssetError(f"jaw weights need a jaw-mode mesh and one weight per point "
+                                 f"({len(jaw_weights)} for {len(mesh.points)} points, mode {mode})",
+                                 file=file, prim=mesh_path, attribute="points")
+        return Attachment(mesh_path, mode, jaw_weights=jaw_weights)
     skin = skin or usdio.read_mesh(stage, rig.mesh)
     mesh, pts = skin_space_points(stage, rig, mesh_path, cache=cache)
     try:
@@ -149,19 +164,43 @@ def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=No
     return moved @ np.linalg.inv(m[:3, :3])
 
 
+def jaw_offsets(stage, rig, att: Attachment, motion, *, cache=None) -> np.ndarray:
+    """(m, 3) offsets of a jaw-attached mesh, in its own local space, for the jaw's rigid
+    ``motion`` (face frame, :func:`usdsmile.mesh.attach.jaw_transform`)."""
+    from usdsmile.core.frame import to_face, vectors_to_mesh
+
+    _, pts = skin_space_points(stage, rig, att.mesh, topology=False, cache=cache)
+    moved = vectors_to_mesh(attach.jaw_offsets(to_face(pts, rig.frame), motion, att.jaw_weights), rig.frame)
+    return moved @ np.linalg.inv(to_skin(stage, rig.mesh, att.mesh, cache)[:3, :3])
+
+
+def jaw_motion(rig, smile, face_basis):
+    """The jaw's rigid motion (face frame) for ``smile`` on ``rig``, or None (no jaw, closed)."""
+    from usdsmile.mesh import shapes
+
+    return attach.jaw_transform(face_basis, shapes.handle_displacements(rig, smile))
+
+
 class AttachedShapes:
-    """The smile offsets of a rig's surface-attached meshes, from the skin's (one read of the
+    """The smile offsets of a rig's attached meshes that get shapes of their own: surface
+    meshes from the skin's offsets, jaw meshes from the jaw's motion (one read of the
     attachments and the skin for every smile)."""
 
     def __init__(self, stage, rig):
         self.stage, self.rig = stage, rig
         self.attachments = read_attachments(stage, rig)
-        self.surface = [a for a in self.attachments if a.moves_with_skin]
+        self.surface = [a for a in self.attachments if a.mode == "surface"]
+        self.jaw = [a for a in self.attachments if a.mode == "jaw"]
         self.skin = usdio.read_mesh(stage, rig.mesh) if self.surface else None
         self._cache = _xform_cache()
         file = rig.file or usdio.stage_file(stage)
-        for att in self.surface:
+        for att in self.surface + self.jaw:
             n = len(usdio.read_mesh(stage, att.mesh, topology=False).points)
+            if att.mode == "jaw":
+                if att.jaw_weights is not None and len(att.jaw_weights) != n:
+                    raise AssetError(f"{len(att.jaw_weights)} jawWeights for the mesh's {n} points: re-author "
+                                     "the rig", file=file, prim=att.path, attribute="jawWeights")
+                continue
             b = att.binding
             if len(b) != n:
                 raise AssetError(f"the binding has {len(b)} points for the mesh's {n}: re-author the rig",
@@ -170,63 +209,103 @@ class AttachedShapes:
                 raise AssetError(f"skinVertices reach past the skin's {len(self.skin.points)} points",
                                  file=file, prim=att.path, attribute="skinVertices")
 
-    def offsets(self, skin_offsets) -> dict[str, np.ndarray]:
-        """mesh path -> (m, 3) offsets in that mesh's local space."""
-        return {a.mesh: surface_offsets(self.stage, self.rig, a, self.skin, skin_offsets, cache=self._cache)
-                for a in self.surface}
+    @property
+    def moving(self) -> list[Attachment]:
+        return self.surface + self.jaw
 
-    def write(self, smile: str, skin_offsets, face_size: float) -> dict[str, int]:
-        """Write ``<mesh>/Smile_<smile>`` on every surface-attached mesh; mesh -> moving points."""
+    def offsets(self, skin_offsets, jaw=None) -> dict[str, np.ndarray]:
+        """mesh path -> (m, 3) offsets in that mesh's local space: every surface mesh, and
+        every jaw mesh when the jaw moves (``jaw``: its rigid motion, None: it does not)."""
+        out = {a.mesh: surface_offsets(self.stage, self.rig, a, self.skin, skin_offsets, cache=self._cache)
+               for a in self.surface}
+        if jaw is not None:
+            out.update({a.mesh: jaw_offsets(self.stage, self.rig, a, jaw, cache=self._cache) for a in self.jaw})
+        return out
+
+    def write(self, smile: str, skin_offsets, face_size: float, jaw=None) -> dict[str, int]:
+        """Write ``<mesh>/Smile_<smile>`` on every surface-attached mesh and, when the jaw moves,
+        every jaw-attached one (a closed jaw's stale shape is removed); mesh -> moving points."""
         from usdsmile.usd import skel as skelio
 
         out = {}
-        for mesh, off in self.offsets(skin_offsets).items():
+        for mesh, off in self.offsets(skin_offsets, jaw).items():
             out[mesh] = skelio.write_blend_shape(self.stage, mesh, smile, off, face_size)[1]
+        if jaw is None:
+            for att in self.jaw:
+                remove_blend_shape(self.stage, att.mesh, smile)
         return out
+
+
+def remove_blend_shape(stage, mesh_path: str, smile: str) -> None:
+    """Take ``smile``'s BlendShape off ``mesh_path`` (prim and binding entry), if it has one."""
+    from pxr import UsdSkel
+
+    from usdsmile.usd import skel as skelio
+
+    path = skelio.shape_path(mesh_path, smile)
+    if not stage.GetPrimAtPath(path):
+        return
+    stage.RemovePrim(path)
+    binding = UsdSkel.BindingAPI(stage.GetPrimAtPath(mesh_path))
+    names = list(binding.GetBlendShapesAttr().Get() or [])
+    targets = list(binding.GetBlendShapeTargetsRel().GetTargets())
+    if smile in names:
+        i = names.index(smile)
+        names.pop(i)
+        if i < len(targets):
+            targets.pop(i)
+        binding.GetBlendShapesAttr().Set(names)
+        binding.GetBlendShapeTargetsRel().SetTargets(targets)
 
 
 # ---------------------------------------------------------------- bake
 
 
 def bake_skel(stage, rig, smiles, skin_offsets: dict, face_size: float, skel_path: str, root_prim,
-              result) -> None:
+              result, jaws: dict | None = None) -> None:
     """UsdSkel bake of the attached meshes: a BlendShape per smile on each surface-attached
-    mesh, and every mesh that moves with the head (surface, rigid, jaw) bound rigidly to the
-    head joint; eyes turn through their eye prims' xform ops, static meshes are left alone."""
+    mesh and, per smile that opens the jaw (``jaws``: smile -> the jaw's rigid motion or
+    None), on each jaw-attached one; every mesh that moves with the head (surface, rigid,
+    jaw) bound rigidly to the head joint; eyes turn through their eye prims' xform ops,
+    static meshes are left alone."""
     from usdsmile.usd import skel as skelio
 
     shapes = AttachedShapes(stage, rig)
-    offsets = {name: shapes.offsets(skin_offsets[name]) for name in smiles} if shapes.surface else {}
+    jaws = jaws or {}
+    offsets = {name: shapes.offsets(skin_offsets[name], jaws.get(name)) for name in smiles} if shapes.moving else {}
     cache = _xform_cache()
     root_l2w = np.array(cache.GetLocalToWorldTransform(root_prim), dtype=np.float64)
     for att in shapes.attachments:
         if att.mode in ("eye", "static"):
             continue
-        if att.moves_with_skin:
-            for name in smiles:
+        for name in smiles:
+            if att.mesh in offsets.get(name, {}):
                 skelio.write_blend_shape(stage, att.mesh, name, offsets[name][att.mesh], face_size)
         l2w = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(att.mesh)), dtype=np.float64)
         skelio.bind_rigidly(stage, att.mesh, skel_path, l2w @ np.linalg.inv(root_l2w))
         result.prims[f"attached:{att.mesh}"] = att.mode
 
 
-def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, result) -> None:
-    """Point-sample bake of the attached meshes: time-sampled points on surface-attached ones,
-    the head rotation (about the pivot) on every one that moves with the head."""
+def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, result,
+                jaws: dict | None = None) -> None:
+    """Point-sample bake of the attached meshes: time-sampled points on surface-attached ones
+    and on jaw-attached ones the smiles open the jaw for, the head rotation (about the pivot)
+    on every one that moves with the head."""
     from pxr import UsdGeom
 
     from usdsmile.usd import animate as bake
 
     shapes = AttachedShapes(stage, rig)
-    offsets = {name: shapes.offsets(skin_offsets[name]) for name in tl.smiles} if shapes.surface else {}
+    jaws = jaws or {}
+    offsets = {name: shapes.offsets(skin_offsets[name], jaws.get(name)) for name in tl.smiles} if shapes.moving else {}
     cache = _xform_cache()
     for att in shapes.attachments:
         if att.mode in ("eye", "static"):
             continue
         geom = UsdGeom.Mesh(stage.GetPrimAtPath(att.mesh))
-        if att.moves_with_skin:
+        if any(att.mesh in offsets.get(n, {}) for n in tl.smiles):
             base = usdio.read_mesh(stage, att.mesh, topology=False).points.astype(np.float32)
-            dense = np.stack([offsets[n][att.mesh] for n in tl.smiles]).astype(np.float32)
+            dense = np.stack([offsets[n].get(att.mesh, np.zeros_like(base)) for n in tl.smiles]).astype(np.float32)
             bake.sample_points(geom, base, dense, tl)
         into = np.linalg.inv(to_skin(stage, rig.mesh, att.mesh, cache))  # skin-local -> this mesh's
         head = bake._rotation_into(into, head_mesh, what="attached mesh", prim=att.mesh)

@@ -6,7 +6,10 @@
   weights sum to 1.
 * ``attachment-follows``: a surface-attached mesh sits where its binding puts it on the
   neutral skin, and for every smile the skin has a BlendShape of, the mesh has one that
-  follows the skin (within 5 % of the skin's local motion).
+  follows the skin (within 5 % of the skin's local motion); a jaw-attached mesh has a shape
+  for every such smile that opens the jaw (its J-K opening past the lips' own slack,
+  ``usdsmile.mesh.jaw.jaw_drop``), and its shape is one rigid motion (where its jaw weight
+  is 1).
 """
 
 from __future__ import annotations
@@ -73,6 +76,15 @@ class AttachmentValid(RigRule, name="attachment-valid",
                 yield from self._eye(asset, rig, prim, path, mesh_path)
             elif mode == "surface":
                 yield from self._surface(asset, rig, prim, path, mesh)
+            elif mode == "jaw" and prim.GetAttribute("jawWeights").HasAuthoredValue():
+                w = np.asarray(prim.GetAttribute("jawWeights").Get() or [], dtype=np.float64)
+                pts = mesh.GetAttribute("points").Get()
+                n = 0 if pts is None else len(pts)
+                if len(w) and len(w) != n:
+                    yield self.finding(asset, f"{len(w)} jawWeights for the mesh's {n} points", prim=path,
+                                       attribute="jawWeights", hint="re-author the rig (usdsmile author)")
+                elif len(w) and not np.all(np.isfinite(w) & (w >= 0) & (w <= 1)):
+                    yield self.finding(asset, "jawWeights must lie in [0, 1]", prim=path, attribute="jawWeights")
 
     def _eye(self, asset, rig, prim, path, mesh_path):
         from pxr import UsdGeom
@@ -113,16 +125,18 @@ class AttachmentValid(RigRule, name="attachment-valid",
 class AttachmentFollows(RigRule, name="attachment-follows",
                         category="geometry",
                         description=("a surface-attached mesh sits where its binding puts it on the skin, and "
-                                     "every smile shape of the skin has a shape on it that follows the skin")):
+                                     "every smile shape of the skin has a shape on it that follows the skin; a "
+                                     "jaw-attached mesh rides rigidly on the jaw of every smile that opens it")):
     def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator:
         from usdsmile.mesh.topology import triangulate
         from usdsmile.usd import skel as skelio
         from usdsmile.usd.attachments import to_skin
 
-        prims = [p for p in _attachments(asset, rig)
-                 if (p.GetAttribute("mode").Get() if p.GetAttribute("mode") else None) == "surface"]
+        mode = lambda p: p.GetAttribute("mode").Get() if p.GetAttribute("mode") else None  # noqa: E731
+        prims = [p for p in _attachments(asset, rig) if mode(p) == "surface"]
+        jaws = [p for p in _attachments(asset, rig) if mode(p) == "jaw"]
         skin = rig.mesh
-        if not prims or skin is None or not rig.frame_ok:
+        if not (prims or jaws) or skin is None or not rig.frame_ok:
             return
         try:
             tris = triangulate(skin.face_vertex_counts, skin.face_vertex_indices)[0]
@@ -138,6 +152,7 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                 shape = None
             if shape is not None:
                 shapes[s.name] = shape
+        yield from self._jaw(asset, rig, jaws, [s for s in rig.sets if s.name in shapes])
         for prim in prims:
             path, mesh_path = str(prim.GetPath()), _mesh_target(prim)
             mesh = asset.stage.GetPrimAtPath(mesh_path) if mesh_path else None
@@ -181,3 +196,54 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                                               f"point {i} is {_f(err[i] / size)} ES off (the skin there moves "
                                               f"{_f(foot[i] / size)} ES)", prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}",
                                        attribute="offsets", hint="transfer the smile again (usdsmile transfer)")
+
+    def _jaw(self, asset, rig, prims, sets) -> Iterator:
+        """Jaw-attached meshes: a shape for every smile that opens the jaw, each a rigid motion."""
+        from usdsmile.mesh import jaw, shapes
+        from usdsmile.usd import skel as skelio
+
+        kp = {l: rig.keypoints[l].neutral for l in rig.labels}
+        if not prims or not jaw.has_jaw(kp):
+            return
+        ems = -float(np.mean([kp[l][1] for l in jaw.LIPS]))
+        opens = []
+        for s in sets:
+            try:
+                at = shapes.smiling_positions(rig.model, s)
+                dj, dk = at["J"] - kp["J"], at["K"] - kp["K"]
+            except Exception:  # noqa: BLE001 - the smile rules report a broken set
+                continue
+            if np.all(np.isfinite([dj[1], dk[1]])) and jaw.jaw_drop(float(dj[1] - dk[1]), max(ems, 1e-12)) > 0:
+                opens.append(s.name)
+        for prim in prims:
+            path, mesh_path = str(prim.GetPath()), _mesh_target(prim)
+            mesh = asset.stage.GetPrimAtPath(mesh_path) if mesh_path else None
+            pts = mesh.GetAttribute("points").Get() if mesh else None
+            if pts is None:
+                continue  # attachment-valid reports it
+            local = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
+            w = prim.GetAttribute("jawWeights").Get() if prim.GetAttribute("jawWeights") else None
+            full = np.ones(len(local), bool) if w is None or len(w) != len(local) else \
+                np.asarray(w, dtype=np.float64) >= attach.JAW_FULL
+            for name in opens:
+                try:
+                    shape = skelio.read_blend_shape(asset.stage, mesh_path, name, len(local))
+                except Exception as exc:  # noqa: BLE001 - reported as a finding
+                    yield self.finding(asset, f"{mesh_path}'s shape for smile {name} is malformed: {exc}",
+                                       prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}", attribute="offsets")
+                    continue
+                if shape is None:
+                    yield self.finding(asset, f"{mesh_path} has no BlendShape for smile {name}: it stays behind "
+                                              "while the jaw opens", prim=mesh_path, attribute="skel:blendShapes",
+                                       hint="transfer the smile again (usdsmile transfer)")
+                    continue
+                if full.sum() >= 3:
+                    a = local[full]
+                    r, t = attach.rigid_fit(a, a + shape[full])
+                    err = np.linalg.norm(a @ r.T + t - a - shape[full], axis=1)
+                    if err.max() > asset.tol.consistency * rig.size:
+                        i = int(np.flatnonzero(full)[int(err.argmax())])
+                        yield self.finding(asset, f"{mesh_path}'s shape for smile {name} does not ride on the jaw: "
+                                                  f"it is no rigid motion (point {i} is {_f(err.max() / rig.size)} ES "
+                                                  "off the best one)", prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}",
+                                           attribute="offsets", hint="transfer the smile again (usdsmile transfer)")
