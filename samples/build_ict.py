@@ -131,13 +131,14 @@ def _lower_teeth(data: dict, points: range, faces: range) -> tuple[int, int]:
     return cut_v, cut_f
 
 
-def gum_jaw_weights(data: dict, points: np.ndarray, gums: range, lower_teeth: range) -> np.ndarray:
+def gum_jaw_weights(data: dict, gums: range, lower_teeth: range) -> np.ndarray:
     """(m,) jaw weights of the gums and tongue: how much of the lower teeth's rigid motion in
-    ICT's ``jawOpen`` each point makes (least squares, in [0, 1], to 0.001; ICT's own are 0
-    for the upper gums, 0.99-1 for the lower gums and the tongue)."""
+    ICT's ``jawOpen`` each point makes on ICT's generic neutral, where the kit defines its
+    shapes (least squares, in [0, 1], to 0.001; ICT's own are 0 for the upper gums, 0.99-1 for
+    the lower gums and the tongue); every identity gets the same weights."""
     from usdsmile.mesh.attach import rigid_fit
 
-    delta = _jaw_delta(data)
+    delta, points = _jaw_delta(data), data["neutral"].astype(np.float64)
     teeth = points[lower_teeth.start:lower_teeth.stop]
     r, t = rigid_fit(teeth, teeth + delta[lower_teeth.start:lower_teeth.stop])
     p = points[gums.start:gums.stop]
@@ -252,7 +253,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
         _, pts = attachments.skin_space_points(stage, rig, mesh_path, topology=False, cache=cache)
         mode, key_point, _ = attach.propose(part["name"], to_face(pts, rig.frame), eye_separation=size, lip_y=lip_y)
         mode = OVERRIDES.get(part["name"], mode)
-        weights = (gum_jaw_weights(data, points, part["points"], by_name["LowerTeeth"]["points"])
+        weights = (gum_jaw_weights(data, part["points"], by_name["LowerTeeth"]["points"])
                    if part["name"] == "GumsAndTongue" else None)
         att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache,
                                jaw_weights=weights)

@@ -223,8 +223,8 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                 continue  # attachment-valid reports it
             local = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
             w = prim.GetAttribute("jawWeights").Get() if prim.GetAttribute("jawWeights") else None
-            full = np.ones(len(local), bool) if w is None or len(w) != len(local) else \
-                np.asarray(w, dtype=np.float64) >= attach.JAW_FULL
+            w = np.ones(len(local)) if w is None or len(w) != len(local) else np.asarray(w, dtype=np.float64)
+            full = w >= attach.JAW_FULL
             for name in opens:
                 try:
                     shape = skelio.read_blend_shape(asset.stage, mesh_path, name, len(local))
@@ -237,12 +237,12 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                                               "while the jaw opens", prim=mesh_path, attribute="skel:blendShapes",
                                        hint="transfer the smile again (usdsmile transfer)")
                     continue
-                if full.sum() >= 3:
+                if full.sum() >= 3:  # shape = w (R p + t - p): one rigid motion, scaled per point
                     a = local[full]
-                    r, t = attach.rigid_fit(a, a + shape[full])
-                    err = np.linalg.norm(a @ r.T + t - a - shape[full], axis=1)
+                    r, t = attach.rigid_fit(a, a + shape[full] / w[full, None])
+                    err = np.linalg.norm(attach.jaw_offsets(local, (r, t), w) - shape, axis=1)
                     if err.max() > asset.tol.consistency * rig.size:
-                        i = int(np.flatnonzero(full)[int(err.argmax())])
+                        i = int(err.argmax())
                         yield self.finding(asset, f"{mesh_path}'s shape for smile {name} does not ride on the jaw: "
                                                   f"it is no rigid motion (point {i} is {_f(err.max() / rig.size)} ES "
                                                   "off the best one)", prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}",
