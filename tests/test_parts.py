@@ -23,6 +23,11 @@ SAMPLE = ROOT / "samples" / "ict_face.usda"
 LID_SHAPES = ("eyeBlink_L", "eyeBlink_R", "eyeSquint_L", "eyeSquint_R", "eyeWide_L", "eyeWide_R",
               "cheekSquint_L", "cheekSquint_R")
 ON_SKIN = ("EyelashesLeft", "EyelashesRight", "EyeOcclusionLeft", "EyeOcclusionRight")
+#: ICT's own smiles (FACS combinations of its shapes): Duchenne (AU6 + AU12), a squinting
+#: smile (AU7 + AU12), a smile with the lids half closed (AU45 at 0.5 + AU12)
+SMILES = {"duchenne": {"cheekSquint_L": 1.0, "cheekSquint_R": 1.0, "mouthSmile_L": 1.0, "mouthSmile_R": 1.0},
+          "squinting": {"eyeSquint_L": 1.0, "eyeSquint_R": 1.0, "mouthSmile_L": 1.0, "mouthSmile_R": 1.0},
+          "half-lidded": {"eyeBlink_L": 0.5, "eyeBlink_R": 0.5, "mouthSmile_L": 1.0, "mouthSmile_R": 1.0}}
 
 
 def test_the_ict_sample_is_what_build_ict_makes(tmp_path):
@@ -106,7 +111,7 @@ def test_surface_bindings_give_back_the_attached_points_on_the_neutral_skin(samp
         if att.mode != "surface":
             continue
         _, pts = attachments.skin_space_points(stage, rig, att.mesh, topology=False)
-        back = attach.evaluate_surface(att.binding, skin.points, skin.triangles)
+        back = attach.evaluate_surface(att.binding, skin.points)
         assert np.abs(back - pts).max() < 1e-6 * size, att.mesh
 
 
@@ -122,12 +127,12 @@ def _follow_errors(path, identity):
     out = {}
     rests = {name: attachments.skin_space_points(stage, rig, atts[name].mesh, topology=False)[1] for name in ON_SKIN}
     on_skin = {name: att_distance(rests[name], skin) <= attach.ROOT_DISTANCE * size for name in ON_SKIN}
-    for shape in LID_SHAPES:
-        moved = ict_points(identity, {shape: 1.0})
+    for shape in (*LID_SHAPES, *SMILES):
+        moved = ict_points(identity, SMILES.get(shape, {shape: 1.0}))
         delta = moved - ict_points(identity)
         for name in ON_SKIN:
             att, r, rest, on = atts[name], part_range(name), rests[name], on_skin[name]
-            ours = attach.evaluate_surface(att.binding, moved[s.start:s.stop], skin.triangles) - rest
+            ours = attach.evaluate_surface(att.binding, moved[s.start:s.stop]) - rest
             foot = np.einsum("mk,mkc->mc", att.binding.barycentric, delta[s.start:s.stop][att.binding.vertices])
             lid = np.linalg.norm(foot[on], axis=1).max()
             err = np.linalg.norm(ours[on] - delta[r.start:r.stop][on], axis=1).max()
@@ -141,8 +146,12 @@ def att_distance(points, skin):
     return attach.closest_triangles(skin.points, skin.triangles, points)[3]
 
 
-@pytest.mark.parametrize("identity", ["neutral", "wide", "mixed"])
+@pytest.mark.parametrize("identity", ["neutral", "wide", "narrow", "mixed"])
 def test_lashes_and_occlusion_follow_the_lids_as_icts_own_shapes_do(tmp_path, identity):
+    """On ICT's own lid shapes and smiles, on the sample's identity and three at +-3 SD: the
+    lash roots and the occlusion's rim on the lid land where ICT's own shapes put them, to
+    5 % of the lid's motion there (docs/transfer.md: the points off the skin, which ICT's
+    artists turned by hand, are measured by bench/parts.py --follow)."""
     path = ict_face(tmp_path, identity, smile=False)
     for (name, shape), (err, lid, count) in _follow_errors(path, identity).items():
         assert count > 20, (name, count)
@@ -182,7 +191,7 @@ def test_a_lash_on_a_turning_card_turns_with_it():
     b = attach.bind_surface(skin, tris, lash, np.array([[0, 1, 2]]), root_distance=1e-6, max_distance=1.0)
     a = np.radians(30)
     r = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
-    assert np.allclose(attach.evaluate_surface(b, skin @ r.T, tris), lash @ r.T, atol=1e-12)
+    assert np.allclose(attach.evaluate_surface(b, skin @ r.T), lash @ r.T, atol=1e-12)
 
 
 def test_closest_triangles_is_exact_against_brute_force():

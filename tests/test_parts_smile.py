@@ -83,7 +83,7 @@ def test_attached_surface_meshes_follow_the_skin(smiled, face):
         mesh, rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)
         shape = skelio.read_blend_shape(stage, att.mesh, smile, len(mesh.points))
         # the shape is the binding evaluated on the deformed skin (float32 offsets)
-        want = attach.evaluate_surface(att.binding, skin.points + off, skin.triangles) - rest
+        want = attach.evaluate_surface(att.binding, skin.points + off) - rest
         assert np.abs(shape - want).max() <= 1e-6 * size, att.mesh
         if att.mesh.rpartition("/")[2] in ON_SKIN:  # points on the lid go with the lid
             on = attach.closest_triangles(skin.points, skin.triangles, rest)[3] <= attach.ROOT_DISTANCE * size

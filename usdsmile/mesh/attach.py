@@ -6,7 +6,7 @@ deforms and other meshes that must go with it. Their attachment modes (``MODES``
 * ``surface`` -- lashes, eye occlusion, lacrimal fluid, eye blend, cards: each point is bound
   once to the skin's surface (:func:`bind_surface`): the three skin points of its closest
   triangle, the barycentric coordinates of the closest point there, and its offset from that
-  point in the surface's local frame (tangent, bitangent, interpolated normal). On the
+  point in that triangle's tangent frame (its first edge, the bitangent, its normal). On the
   deformed skin the frame is rebuilt and the point put back (:func:`evaluate_surface`), so
   a point on the skin stays on it and a lash standing off the lid turns with the lid.
 * ``eye`` -- an eyeball: rigid, turned by its pupil key point's gaze about the eyeball's
@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdsmile.mesh.topology import vertex_normals  # noqa: F401  (attach.vertex_normals)
 
 from usdsmile.mesh.surface import closest_on_triangles
 
@@ -119,15 +118,17 @@ def closest_triangles(points, triangles, query, *, candidates: int = 16):
     return tri, bary, foot, dist
 
 
-def surface_frames(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray,
+def surface_frames(points: np.ndarray, vertices: np.ndarray,
                    barycentric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(foot (m, 3), frames (m, 3, 3))``: the bound surface point and its local frame
-    (rows: tangent along the triangle's first edge, bitangent, interpolated unit normal)."""
+    """``(foot (m, 3), frames (m, 3, 3))``: the bound surface point and its triangle's tangent
+    frame (rows: the triangle's first edge, made tangent; the bitangent; the triangle's unit
+    normal).  The frame is the triangle's own, so it turns exactly as the triangle does; an
+    interpolated vertex normal would also turn with the triangles around it, which at a lid's
+    margin (where the eye socket folds in behind it) swing by tens of degrees while the lid
+    itself hardly turns."""
     corners = points[vertices]  # (m, 3, 3)
     foot = np.einsum("mk,mkc->mc", barycentric, corners)
-    n = np.einsum("mk,mkc->mc", barycentric, normals[vertices])
-    face_n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    n = np.where((np.linalg.norm(n, axis=1) > 1e-12)[:, None], n, face_n)  # unused normals
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     t = corners[:, 1] - corners[:, 0]
     t = t - np.einsum("mc,mc->m", t, n)[:, None] * n
@@ -183,35 +184,24 @@ def bind_surface(skin_points, skin_triangles, points, triangles=None, *, root_di
         if len(rest):
             src[rest] = roots[cKDTree(p[roots]).query(p[rest])[1]]
     vertices, bary = tris[tri[src]], bary[src]
-    foot, frames = surface_frames(skin, vertex_normals(skin, tris), vertices, bary)
+    foot, frames = surface_frames(skin, vertices, bary)
     offsets = np.einsum("mrc,mc->mr", frames, p - foot)
     return SurfaceBinding(vertices, bary, offsets, dist)
 
 
-def evaluate_surface(binding: SurfaceBinding, skin_points, skin_triangles,
-                     normals: np.ndarray | None = None) -> np.ndarray:
-    """Positions (m, 3) of the bound points on the (deformed) skin ``skin_points``."""
+def evaluate_surface(binding: SurfaceBinding, skin_points) -> np.ndarray:
+    """Positions (m, 3) of the bound points on the (deformed) skin ``skin_points``: each bound
+    surface point plus its offset in the bound triangle's tangent frame there."""
     skin = np.asarray(skin_points, dtype=np.float64)
-    if normals is None:
-        normals = vertex_normals(skin, skin_triangles)
-    foot, frames = surface_frames(skin, normals, binding.vertices, binding.barycentric)
+    foot, frames = surface_frames(skin, binding.vertices, binding.barycentric)
     return foot + np.einsum("mr,mrc->mc", binding.offsets, frames)
 
 
-def surface_offsets(binding: SurfaceBinding, skin_points, skin_triangles, skin_offsets) -> np.ndarray:
+def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets) -> np.ndarray:
     """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3)."""
     skin = np.asarray(skin_points, dtype=np.float64)
-    rest = evaluate_surface(binding, skin, skin_triangles)
-    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64), skin_triangles) - rest
-
-
-def needed_skin_triangles(binding: SurfaceBinding, skin_triangles) -> np.ndarray:
-    """The skin triangles whose normals the binding reads (around its bound points), (t', 3):
-    evaluating with these instead of all triangles gives the same result, faster."""
-    tris = np.asarray(skin_triangles, dtype=np.int64).reshape(-1, 3)
-    used = np.zeros(int(tris.max()) + 1 if len(tris) else 0, dtype=bool)
-    used[np.unique(binding.vertices)] = True
-    return tris[used[tris].any(axis=1)]
+    rest = evaluate_surface(binding, skin)
+    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64)) - rest
 
 
 # ---------------------------------------------------------------- eyes

@@ -67,9 +67,8 @@ def smiling(parts: list[Part], rig, smiling_keypoints: dict, skin_points, skin_t
     for part in parts:
         att = part.attachment
         if att.mode == "surface" and att.binding is not None:
-            tris = attach.needed_skin_triangles(att.binding, skin_triangles)
-            out.append(part.points + attach.evaluate_surface(att.binding, moved, tris)
-                       - attach.evaluate_surface(att.binding, skin_points, tris))
+            out.append(part.points + attach.evaluate_surface(att.binding, moved)
+                       - attach.evaluate_surface(att.binding, skin_points))
         elif att.mode == "jaw" and jaw is not None:
             off = attach.jaw_offsets(to_face(part.points, rig.frame), jaw, att.jaw_weights)
             out.append(part.points + vectors_to_mesh(off, rig.frame))

@@ -158,8 +158,7 @@ def bind(stage, rig, mesh_path: str, mode: str, key_point: str = "", *, skin=Non
 def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=None) -> np.ndarray:
     """(m, 3) offsets of a surface-attached mesh, in its own local space, for skin offsets
     ``skin_offsets`` (n, 3, skin-local)."""
-    tris = attach.needed_skin_triangles(att.binding, skin.triangles)
-    moved = attach.surface_offsets(att.binding, skin.points, tris, skin_offsets)
+    moved = attach.surface_offsets(att.binding, skin.points, skin_offsets)
     m = to_skin(stage, rig.mesh, att.mesh, cache)
     return moved @ np.linalg.inv(m[:3, :3])
 

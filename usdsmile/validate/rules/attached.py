@@ -143,7 +143,6 @@ class AttachmentFollows(RigRule, name="attachment-follows",
         except Exception:  # noqa: BLE001 - mesh-finite reports a broken skin
             return
         size, tol = rig.size, asset.tol.binding
-        normals = attach.vertex_normals(skin.points, tris)
         shapes = {}
         for s in rig.sets:
             try:
@@ -164,7 +163,7 @@ class AttachmentFollows(RigRule, name="attachment-follows",
             local = np.asarray(pts, dtype=np.float64).reshape(-1, 3)
             rest = local @ m[:3, :3] + m[3, :3]
             binding = attach.SurfaceBinding(verts, bary, offs, np.zeros(len(verts)))
-            put = attach.evaluate_surface(binding, skin.points, tris, normals)
+            put = attach.evaluate_surface(binding, skin.points)
             dist = np.linalg.norm(put - rest, axis=1)
             if len(dist) and dist.max() > tol * size:
                 i = int(dist.argmax())
@@ -185,7 +184,7 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                                               "while the skin smiles", prim=mesh_path, attribute="skel:blendShapes",
                                        hint="transfer the smile again (usdsmile transfer)")
                     continue
-                want = attach.evaluate_surface(binding, skin.points + skin_off, tris) - rest
+                want = attach.evaluate_surface(binding, skin.points + skin_off) - rest
                 got = shape @ m[:3, :3]
                 foot = np.linalg.norm(np.einsum("mk,mkc->mc", bary, skin_off[verts]), axis=1)
                 err = np.linalg.norm(got - want, axis=1)
