@@ -95,7 +95,13 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     _install_sigterm()
+    from usdsmile.core import deadline
+
     try:
+        from usdsmile.core.limits import max_input_bytes
+
+        max_input_bytes()  # a bad USDSMILE_MAX_INPUT_BYTES is a usage error before any work
+        deadline.arm(deadline.seconds_from_env(), f"usdsmile {args.command}")
         return int(args.func(args) or EXIT_OK)
     except UsdSmileError as exc:
         if args.debug:
@@ -119,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"usdsmile {args.command}: internal error: {type(exc).__name__}: {exc} "
               "(run with --debug for the traceback, and please report it)", file=sys.stderr)
         return EXIT_FAILURE
+    finally:
+        deadline.disarm()
 
 
 def run() -> None:

@@ -28,6 +28,10 @@ from typing import Callable, Iterator
 from usdsmile.core.errors import OutputError
 
 TEMP_MARK = ".usdsmile-tmp-"
+
+#: temporaries this process has created and not yet renamed or removed (see
+#: :func:`remove_live_temporaries`, what the open-timeout guard calls before it exits)
+_LIVE: set[Path] = set()
 DEFAULT_LOCK_TIMEOUT = 600.0
 
 
@@ -178,8 +182,17 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
         raise OutputError(f"could not write: {exc.strerror or exc}", file=str(path)) from exc
     finally:
         if tmp_path is not None:
+            _LIVE.discard(tmp_path)
             with contextlib.suppress(FileNotFoundError):
                 tmp_path.unlink()
+
+
+def remove_live_temporaries() -> None:
+    """Remove every temporary this process still holds (for an exit that skips ``finally``)."""
+    for tmp in list(_LIVE):
+        _LIVE.discard(tmp)
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
 
 
 def _new_temporary(path: Path) -> Path:
@@ -190,6 +203,7 @@ def _new_temporary(path: Path) -> Path:
         tmp = path.parent / f".{path.name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}{path.suffix}"
         try:
             os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600))
+            _LIVE.add(tmp)
             return tmp
         except FileExistsError:
             continue

@@ -6,6 +6,7 @@ Exit-code contract (tested, documented in docs/errors.md):
 0    success (``validate``: every asset passed)
 1    failure: bad input, a failed check, a write that could not be done
 2    usage error: bad flags or arguments (argparse and :class:`UsageError`)
+124  a stage took longer to open than ``USDSMILE_OPEN_TIMEOUT`` (see ``core.deadline``)
 130  interrupted (Ctrl-C)
 ==== =====================================================================
 
@@ -18,6 +19,7 @@ from __future__ import annotations
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_USAGE = 2
+EXIT_TIMEOUT = 124  # as coreutils' timeout(1): the open-timeout guard ended the command
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143  # 128 + SIGTERM, as a shell reports a process ended by it
 

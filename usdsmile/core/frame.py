@@ -15,6 +15,10 @@ from usdsmile.core.errors import DegenerateFaceError, InputError, KeyPointError
 from usdsmile.core.model import MIRROR_PAIRS, REGIONS, as_points
 
 
+#: key points beyond this many units of the mesh origin are refused (their squares overflow)
+MAX_COORDINATE = 1e15
+
+
 def fit(points: Mapping[str, np.ndarray]) -> np.ndarray:
     """Fit the face frame from key points given in mesh-local space.
 
@@ -32,6 +36,9 @@ def fit(points: Mapping[str, np.ndarray]) -> np.ndarray:
             raise KeyPointError(f"key point {str(k)[:20]} is not three coordinates") from None
         if not np.isfinite(p[k]).all():
             raise KeyPointError(f"key point {str(k)[:20]} is not finite")
+        if np.abs(p[k]).max() > MAX_COORDINATE:
+            raise KeyPointError(f"key point {str(k)[:20]} lies beyond {MAX_COORDINATE:g} units of the "
+                                "origin: not a face's coordinates")
     origin = (p["LD"] + p["RD"]) / 2
     pairs = [(l, r) for l, r in MIRROR_PAIRS if l in p and r in p]
     x = np.sum([p[l] - p[r] for l, r in pairs], axis=0)

@@ -56,6 +56,16 @@ def quat_from_matrix(r) -> np.ndarray:
     """(f, 3, 3) column-vector rotations -> (f, 4) unit quaternions (w, x, y, z), w >= 0
     (Shepperd's method: the largest of w, x, y, z is found first, for accuracy)."""
     m = np.asarray(r, dtype=np.float64).reshape(-1, 3, 3)
+    if not np.isfinite(m).all() or (len(m) and np.abs(m).max() > 1.0 + 1e-6):
+        raise InputError("a rotation matrix must be finite with entries in [-1, 1]")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = _shepperd(m)
+    if not np.isfinite(q).all():
+        raise InputError("not a rotation matrix (no unit quaternion matches it)")
+    return np.where(q[:, :1] < 0, -q, q)
+
+
+def _shepperd(m: np.ndarray) -> np.ndarray:
     m00, m11, m22 = m[:, 0, 0], m[:, 1, 1], m[:, 2, 2]
     cases = np.stack([m00 + m11 + m22, m00, m11, m22], axis=1).argmax(axis=1)
     q = np.empty((len(m), 4))
@@ -80,8 +90,7 @@ def quat_from_matrix(r) -> np.ndarray:
             z = np.sqrt(np.maximum(1 - a[:, 0, 0] - a[:, 1, 1] + a[:, 2, 2], 0)) / 2
             q[i] = np.c_[(a[:, 1, 0] - a[:, 0, 1]) / (4 * z), (a[:, 0, 2] + a[:, 2, 0]) / (4 * z),
                          (a[:, 1, 2] + a[:, 2, 1]) / (4 * z), z]
-    q /= np.linalg.norm(q, axis=1, keepdims=True)
-    return np.where(q[:, :1] < 0, -q, q)
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
 def rotvec(r: np.ndarray) -> np.ndarray:
@@ -95,6 +104,8 @@ def rotvec(r: np.ndarray) -> np.ndarray:
 def from_rotvec(v) -> np.ndarray:
     """(f, 3) rotation vectors -> (f, 3, 3) column rotations (Rodrigues)."""
     v = np.asarray(v, dtype=np.float64).reshape(-1, 3)
+    if not np.isfinite(v).all() or (len(v) and np.abs(v).max() > 1e6):
+        raise InputError("a rotation vector must be finite (radians, at most 1e6)")
     theta = np.linalg.norm(v, axis=1)
     small = theta < 1e-12
     k = v / np.where(small, 1.0, theta)[:, None]

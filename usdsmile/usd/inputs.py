@@ -10,7 +10,13 @@ to it:
 * any dependency that is not a regular file (FIFO, device, socket, folder);
 * more than :data:`MAX_LAYERS` layers in one asset;
 * a value-clip template that expands to more than :data:`MAX_CLIP_FILES` clip files
-  (a template with a huge end time makes USD enumerate them all).
+  (a template with a huge end time makes USD enumerate them all);
+* more than :func:`max_input_bytes` bytes in all (``USDSMILE_MAX_INPUT_BYTES``, default
+  ``usdsmile.core.limits.DEFAULT_MAX_INPUT_BYTES``), counted file by file before USD reads each one --
+  every file is regular by then, so its size is what will be read.
+
+What the bounds do not foresee, the command line's open-timeout guard ends
+(``usdsmile.core.deadline``).
 
 Dependencies that do not resolve to a local file (a studio resolver's identifiers,
 missing files) are left to USD's asset resolver, which reports them as usual.
@@ -22,9 +28,27 @@ import os
 import stat
 
 from usdsmile.core.errors import InputError
+from usdsmile.core.limits import MAX_INPUT_BYTES_ENV, max_input_bytes
 
 MAX_LAYERS = 10_000
 MAX_CLIP_FILES = 100_000
+
+
+class _Budget:
+    """Bytes counted so far against :func:`max_input_bytes`."""
+
+    def __init__(self, file: str):
+        self.limit, self.used, self.file = max_input_bytes(), 0, file
+
+    def add(self, path: str, referrer: str | None = None) -> None:
+        try:
+            self.used += os.stat(path).st_size
+        except OSError:
+            return
+        if self.used > self.limit:
+            where = f" (at {path}, used by {referrer})" if referrer else ""
+            raise InputError(f"its layers hold more than {self.limit:,} bytes{where}; "
+                             f"raise {MAX_INPUT_BYTES_ENV} if that is intended", file=self.file)
 
 
 def check_regular(path: str, *, file: str, referrer: str | None = None) -> None:
@@ -102,6 +126,8 @@ def check_layer_tree(path: str, *, file: str) -> list:
     from pxr import Sdf, Tf
 
     check_regular(path, file=file)
+    budget = _Budget(file)
+    budget.add(path)
     try:
         root = Sdf.Layer.FindOrOpen(path)
     except Tf.ErrorException:
@@ -121,6 +147,7 @@ def check_layer_tree(path: str, *, file: str) -> list:
             if resolved in seen or not os.path.splitext(resolved)[1].lower().startswith(".usd"):
                 continue
             seen.add(resolved)
+            budget.add(resolved, referrer=shown)
             if len(seen) > MAX_LAYERS:
                 raise InputError(f"uses more than {MAX_LAYERS:,} layers", file=file)
             try:

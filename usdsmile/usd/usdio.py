@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from usdsmile.core.errors import AssetError, InputError, KeyPointError
+from usdsmile.core.errors import AssetError, InputError, KeyPointError, UsdSmileError
 from usdsmile.core.model import (
     BINDINGS,
     Binding,
@@ -107,15 +107,17 @@ def _resolve_identifier(path: str) -> str | None:
 def _open(path: str, file: str, load_all: bool):
     from pxr import Sdf, Tf, Usd
 
+    from usdsmile.core.deadline import guarded
     from usdsmile.usd.inputs import check_layer_tree
 
     try:
-        cached = Sdf.Layer.Find(path)
-        if cached is not None and not cached.dirty:
-            cached.Reload()  # another handle may hold a stale copy of a file changed on disk
-        layers = check_layer_tree(path, file=file)  # noqa: F841 - held so the stage reuses them
-        stage = Usd.Stage.Open(path, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
-    except InputError:
+        with guarded("opening the stage", file):  # armed by the CLI only (USDSMILE_OPEN_TIMEOUT)
+            cached = Sdf.Layer.Find(path)
+            if cached is not None and not cached.dirty:
+                cached.Reload()  # another handle may hold a stale copy of a file changed on disk
+            layers = check_layer_tree(path, file=file)  # noqa: F841 - held so the stage reuses them
+            stage = Usd.Stage.Open(path, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+    except UsdSmileError:
         raise
     except Tf.ErrorException as exc:
         raise InputError(f"cannot open as USD: {_first_error(exc).replace(path, file)}", file=file,

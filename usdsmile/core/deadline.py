@@ -1,0 +1,99 @@
+"""A wall-clock guard for work that Python cannot interrupt: opening (composing) a stage.
+
+``Usd.Stage.Open`` is one call into C++; neither Ctrl-C nor a Python alarm reaches it
+until it returns. Every input usdsmile opens is bounded before USD sees it (regular
+files only, at most 10,000 layers and 100,000 clip files, a byte budget: see
+``usdsmile.usd.inputs``), so composition that never ends should not happen -- this is
+the last line for what those bounds do not foresee (a pathological layer, a slow
+network file system).
+
+The ``usdsmile`` command arms the guard (:func:`arm`, from ``USDSMILE_OPEN_TIMEOUT``,
+default :data:`DEFAULT_SECONDS`; ``0`` turns it off). When a guarded block runs over,
+a watchdog thread removes the temporary files this process has open (see
+``usdsmile.core.atomic``), prints one line naming the file to the stderr the command
+started with, and ends the process with exit code :data:`EXIT_TIMEOUT` (124, as
+coreutils' ``timeout``). Inputs are never written in place, so nothing is lost; an
+in-place edit's lock is released by the kernel with the process.
+
+The library never arms it: ending the process is a command-line decision, never
+something a pipeline script or a DCC session (Maya, Houdini) gets by importing usdsmile.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import threading
+from collections.abc import Iterator
+
+from usdsmile.core.errors import EXIT_TIMEOUT, UsageError
+
+#: seconds a stage may take to open before the command gives up
+DEFAULT_SECONDS = 600.0
+ENV = "USDSMILE_OPEN_TIMEOUT"
+
+_armed: dict = {}  # {"seconds": float, "prog": str, "fd": int} while armed
+
+
+def seconds_from_env(environ=os.environ) -> float:
+    """``USDSMILE_OPEN_TIMEOUT`` in seconds (``0``: no guard), or :data:`DEFAULT_SECONDS`."""
+    text = environ.get(ENV, "").strip()
+    if not text:
+        return DEFAULT_SECONDS
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0 or value == float("inf"):
+        raise UsageError(f"{ENV}={text!r}: expected a number of seconds (0 turns the guard off)")
+    return value
+
+
+def arm(seconds: float, prog: str) -> None:
+    """Guard every :func:`guarded` block from now on (``seconds`` 0: disarm)."""
+    disarm()
+    if seconds > 0:
+        try:
+            fd = os.dup(2)  # the command's stderr, even while USD's output is captured
+        except OSError:
+            fd = -1
+        _armed.update(seconds=float(seconds), prog=prog, fd=fd)
+
+
+def disarm() -> None:
+    fd = _armed.get("fd", -1)
+    _armed.clear()
+    if fd >= 0:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+
+
+def is_armed() -> bool:
+    return bool(_armed)
+
+
+@contextlib.contextmanager
+def guarded(what: str, file: str) -> Iterator[None]:
+    """Run the block under the armed deadline (a no-op when the guard is not armed)."""
+    if not _armed:
+        yield
+        return
+    seconds, prog, fd = _armed["seconds"], _armed["prog"], _armed["fd"]
+    timer = threading.Timer(seconds, _expire, args=(what, file, seconds, prog, fd))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
+def _expire(what: str, file: str, seconds: float, prog: str, fd: int) -> None:
+    from usdsmile.core import atomic
+
+    atomic.remove_live_temporaries()
+    line = (f"{prog}: error: {file}: {what} did not finish within {seconds:g} s "
+            f"(limit {ENV}; 0 turns it off); nothing was written\n")
+    with contextlib.suppress(OSError):
+        os.write(fd if fd >= 0 else 2, line.encode("utf-8", "replace"))
+    os._exit(EXIT_TIMEOUT)
