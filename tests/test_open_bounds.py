@@ -112,3 +112,28 @@ def test_a_guard_of_zero_is_off_and_the_library_is_never_guarded(tmp_path, hero,
     env = dict(os.environ, PYTHONPATH=str(ROOT), USDSMILE_OPEN_TIMEOUT="0.000001")
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "False", proc.stderr
+
+
+def test_the_layer_count_bound_is_enforced(tmp_path, monkeypatch):
+    # a chain of 8 sublayers against a bound lowered to 5 (the real bound, 10,000, works the same)
+    from usdsmile.core.errors import InputError
+    from usdsmile.usd import inputs
+
+    for i in range(8):
+        sub = f'(\n    subLayers = [@./l{i + 1}.usda@]\n)\n' if i < 7 else ""
+        (tmp_path / f"l{i}.usda").write_text(f"#usda 1.0\n{sub}")
+    monkeypatch.setattr(inputs, "MAX_LAYERS", 5)
+    with pytest.raises(InputError, match=r"l0\.usda: uses more than 5 layers"):
+        inputs.check_layer_tree(str(tmp_path / "l0.usda"), file=str(tmp_path / "l0.usda"))
+    monkeypatch.setattr(inputs, "MAX_LAYERS", 10)
+    assert len(inputs.check_layer_tree(str(tmp_path / "l0.usda"), file="l0.usda")) == 8
+
+
+def test_a_file_that_vanishes_before_it_is_locked_is_a_clear_error(tmp_path):
+    from usdsmile.core import atomic
+    from usdsmile.core.errors import OutputError
+
+    gone = tmp_path / "gone.usda"
+    with pytest.raises(OutputError, match=r"gone\.usda: cannot open to lock it: No such file"):
+        with atomic.locked(gone):
+            pass
