@@ -33,16 +33,23 @@ def test_names_resolve_in_any_reasonable_spelling(name, expected):
 
 
 @pytest.mark.parametrize("adjective, groups", [
-    ("forced", {"forced", "bitter"}), ("weak", {"forced", "rueful"}), ("lopsided", {"forced", "shy"}),
+    ("weak", {"forced", "rueful"}), ("lopsided", {"forced", "shy"}),
     ("crazy", {"supercilious", "excited"}), ("happy", {"hearty", "satisfied"}),
     ("joyful", {"hearty", "satisfied"}), ("slight", {"cold", "satisfied"}),
-    ("supercilious", {"hypocrite", "supercilious"}),
 ])
 def test_an_adjective_under_several_groups_is_ambiguous_and_lists_them(adjective, groups):
     with pytest.raises(SmileNameError) as err:
         catalogue.resolve(adjective)
     assert set(err.value.candidates) == groups
     assert "ambiguous" in str(err.value)
+
+
+def test_every_id_the_catalogue_prints_resolves_to_its_type():
+    # "forced" is also an adjective of bitter, "supercilious" of hypocrite: the id still wins
+    for t in catalogue.types():
+        assert catalogue.resolve(t.id) == t.id
+        assert catalogue.resolve(t.id.upper().replace("_", "-")) == t.id
+    assert catalogue.resolve("forced") == "forced" and catalogue.resolve("supercilious") == "supercilious"
 
 
 def test_an_unknown_name_suggests_the_nearest():

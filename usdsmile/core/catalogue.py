@@ -83,6 +83,10 @@ def is_known(type_id: str) -> bool:
     return any(t.id == type_id for t in types())
 
 
+def _ids() -> frozenset[str]:
+    return frozenset(t.id for t in types())
+
+
 def resolve(name: str, extra: Iterable[str] = ()) -> str:
     """The type id (or custom set name from ``extra``) that ``name`` means."""
     extra = tuple(extra)
@@ -96,9 +100,13 @@ def resolve(name: str, extra: Iterable[str] = ()) -> str:
     said_smile = key != _strip_smile(key)
     bare = _strip_smile(key)
     adjective_groups = by_adjective.get(bare, set()) | by_adjective.get(key, set())
-    # "supercilious smile", "knowing-smile", "17": the type itself.
+    # "supercilious smile", "knowing-smile", "17": the type itself. A type's id (what
+    # `usdsmile catalogue` prints, what sets are named) always means that type, even where
+    # Table 1 also lists the word as another group's adjective ("forced" under bitter).
     if said_smile and bare in by_type:
         return by_type[bare]
+    if key in _ids():
+        return key
     if len(adjective_groups) > 1:
         cands = tuple(sorted(adjective_groups, key=lambda i: get(i).number))
         raise SmileNameError(
