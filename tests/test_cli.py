@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import run_cli
+from conftest import digest, run_cli
 
 from usdsmile import __version__
 from usdsmile.cli import COMMANDS, build_parser, main
@@ -88,3 +88,13 @@ def test_a_closed_pipe_is_not_an_error():
                           capture_output=True, text=True)
     assert len(proc.stdout.splitlines()) == 2
     assert "error" not in proc.stderr
+
+
+def test_a_mistyped_flag_is_named_even_when_a_required_flag_is_then_missing(hero, villain):
+    before = digest(villain)
+    proc = run_cli("transfer", hero, villain, "--smlie", "knowing")
+    assert proc.returncode == 2
+    assert "unrecognized arguments: --smlie (did you mean --smile?)" in proc.stderr
+    assert "required" not in proc.stderr and digest(villain) == before
+    # an abbreviation argparse accepts is no unknown flag
+    assert run_cli("transfer", hero, villain, "--smi", "knowing", "--dry-run").returncode == 0

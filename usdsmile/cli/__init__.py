@@ -50,8 +50,39 @@ def report(args, edit, summary: dict, line: str) -> None:
         print(("would write " if args.dry_run else "wrote ") + line)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a mistyped flag is named even when a required one is then missing
+    (``--smlie knowing`` says "unrecognized arguments: --smlie (did you mean --smile?)",
+    not "the following arguments are required: --smile")."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        self._typed = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
+
+    def _unknown_flags(self) -> list[str]:
+        known = [o for o in self._option_string_actions if o.startswith("--")]
+        out = []
+        for token in getattr(self, "_typed", ()):
+            if token == "--":
+                break
+            flag = token.split("=", 1)[0]
+            if flag.startswith("--") and len(flag) > 2 and not any(k.startswith(flag) for k in known):
+                out.append(flag)
+        return out
+
+    def error(self, message):
+        unknown = self._unknown_flags() if "arguments are required" in message else []
+        if unknown:
+            import difflib
+
+            near = [difflib.get_close_matches(f, self._option_string_actions, n=1, cutoff=0.6) for f in unknown]
+            hints = [f"{f} (did you mean {n[0]}?)" if n else f for f, n in zip(unknown, near)]
+            message = "unrecognized arguments: " + " ".join(hints)
+        super().error(message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="usdsmile",
         description="Numerical, portable, checkable smiles for OpenUSD face assets.",
         epilog="Exit codes: 0 ok, 1 failure (bad input, failed check), 2 usage error. "
