@@ -35,7 +35,8 @@ if sys.version_info < (3, 11):
 PY
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-"$VENV/bin/python" -m pip install --quiet -e '.[inspect,test]'
+# constraints.txt: usd-core at the minimum pyproject.toml declares (the version CI tests)
+"$VENV/bin/python" -m pip install --quiet -e '.[inspect,test]' -c constraints.txt
 
 usdsmile="$VENV/bin/usdsmile"
 mkdir -p out

@@ -47,6 +47,23 @@ def test_the_inspect_extra_holds_pyvista_and_openimageio_and_the_version_has_one
     assert 'dynamic = ["version"]' in pyproject and "\nversion =" not in pyproject.split("[tool.")[0]
 
 
+def test_the_declared_usd_core_minimum_is_the_one_ci_installs():
+    import re
+    from importlib.metadata import version
+
+    pyproject = (ROOT / "pyproject.toml").read_text()
+    declared = re.search(r'"usd-core>=([0-9.]+)"', pyproject).group(1)
+    pinned = re.search(r"^usd-core==([0-9.]+)$", (ROOT / "constraints.txt").read_text(), re.M).group(1)
+    assert pinned == declared
+    assert "-c constraints.txt" in (ROOT / "scripts" / "bootstrap.sh").read_text()
+    installed = tuple(int(x) for x in re.findall(r"\d+", version("usd-core"))[:2])
+    assert installed >= tuple(int(x) for x in declared.split(".")[:2])
+    # what the validators need is there at the minimum
+    from pxr import UsdValidation
+
+    assert hasattr(UsdValidation.ValidationRegistry(), "RegisterPluginStageValidator")
+
+
 @pytest.mark.parametrize("blocked", ["pyvista", "OpenImageIO"])
 def test_inspect_without_the_extra_fails_in_one_line_naming_it(tmp_path, blocked):
     out = tmp_path / "face.png"
