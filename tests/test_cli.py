@@ -98,3 +98,17 @@ def test_a_mistyped_flag_is_named_even_when_a_required_flag_is_then_missing(hero
     assert "required" not in proc.stderr and digest(villain) == before
     # an abbreviation argparse accepts is no unknown flag
     assert run_cli("transfer", hero, villain, "--smi", "knowing", "--dry-run").returncode == 0
+
+
+def test_a_dry_run_summarises_arrays_instead_of_printing_them(hero, villain):
+    before = digest(villain)
+    proc = run_cli("transfer", hero, villain, "--smile", "knowing", "--dry-run")
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout) < 8000  # the whole offsets array was ~320 KB
+    offsets = next(line for line in proc.stdout.splitlines() if "offsets = [" in line)
+    count = int(offsets.split("= [")[1].split(" values")[0].replace(",", ""))
+    assert count == 6990 and " x3, " in offsets and "blake2b " in offsets
+    keys = next(line for line in proc.stdout.splitlines() if ":keyPoints = [" in line)
+    assert "20 strings: LA, LB, LC" in keys
+    assert all(len(line) <= 200 + 2 * len(str(villain)) for line in proc.stdout.splitlines())
+    assert digest(villain) == before

@@ -51,7 +51,43 @@ class Edit:
         after = self.layer.ExportToString()
         lines = list(difflib.unified_diff(self.before.splitlines(), after.splitlines(),
                                           str(self.target), str(self.target), n=context, lineterm=""))
+        lines = [summarise_line(line) for line in lines]
         return lines[:limit] + ([f"... ({len(lines) - limit} more lines)"] if len(lines) > limit else [])
+
+
+#: a diff line longer than this shows its array as a summary (count, range, digest)
+LONG_LINE = 160
+
+
+def summarise_line(line: str) -> str:
+    """``+ point3f[] offsets = [(0.1, ...), ...]`` -> ``... = [6990 values x3, -0.21..0.34, blake2b 1a2b3c4d]``.
+
+    A dry run of a 7k-point face printed its whole offsets array (~320 KB); the summary keeps
+    what a reviewer checks: which attribute, how many values, their range, and a digest to
+    compare two runs by.
+    """
+    import hashlib
+    import re
+
+    if len(line) <= LONG_LINE:
+        return line
+    head, sep, value = line.partition(" = [")
+    if not sep:
+        return line[:LONG_LINE] + f"... ({len(line) - LONG_LINE:,} more characters)"
+    digest = hashlib.blake2b(value.encode(), digest_size=4).hexdigest()
+    strings = re.findall(r'"((?:[^"\\]|\\.)*)"', value)
+    if strings:
+        shown = ", ".join(strings[:8]) + (", ..." if len(strings) > 8 else "")
+        return f"{head} = [{len(strings):,} strings: {shown}; blake2b {digest}]"
+    numbers = re.findall(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", value)
+    tuples = value.count("(")
+    count = f"{tuples:,} values x{len(numbers) // tuples}" if tuples and len(numbers) % tuples == 0 \
+        else f"{len(numbers):,} values"
+    span = ""
+    if numbers:
+        nums = [float(n) for n in numbers]
+        span = f", {min(nums):.6g}..{max(nums):.6g}"
+    return f"{head} = [{count}{span}, blake2b {digest}]"
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
