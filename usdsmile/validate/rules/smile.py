@@ -221,7 +221,10 @@ class SmileConsistent(SetRule, name="smile-consistent",
         if expected is None:
             return
         size, tol = rig.size, rig.tol.consistency
-        dist = np.linalg.norm(expected - s.smiling, axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            dist = np.linalg.norm(expected - s.smiling, axis=1)
+        if not np.isfinite(dist).all():
+            return  # parameters beyond float range: smile-magnitude reports them
         bad = np.nonzero(dist > tol * size)[0]
         if len(bad):
             items = [f"{s.labels[i]} by {_f(dist[i] / size)} ES" for i in bad]
