@@ -7,6 +7,7 @@ import os
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -42,9 +43,32 @@ def test_schema_path_cli_prints_the_plugin_folder(capsys):
     from usdsmile.cli import main
 
     assert main(["schema-path"]) == 0
-    out = capsys.readouterr().out.strip()
-    assert os.path.isfile(os.path.join(out, "plugInfo.json"))
-    assert os.path.isfile(os.path.join(out, "generatedSchema.usda"))
+    schema, validators = capsys.readouterr().out.strip().split(os.pathsep)
+    assert os.path.isfile(os.path.join(schema, "plugInfo.json"))
+    assert os.path.isfile(os.path.join(schema, "generatedSchema.usda"))
+    assert os.path.isfile(os.path.join(validators, "plugInfo.json"))
+    assert main(["schema-path", "--schema-only"]) == 0
+    assert capsys.readouterr().out.strip() == schema
+
+
+def test_the_readme_line_alone_gives_a_fresh_process_the_types_and_the_validators(hero):
+    # exactly what the README's DCC line exports: the output of `usdsmile schema-path`
+    from conftest import run_cli
+
+    plugin_path = run_cli("schema-path").stdout.strip()
+    code = textwrap.dedent("""
+        import sys
+        from pxr import Usd, UsdValidation
+        assert 'usdsmile' not in sys.modules
+        assert Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig')
+        names = [m.name for m in UsdValidation.ValidationRegistry().GetAllValidatorMetadata()
+                 if 'usdsmile' in m.GetKeywords()]
+        print(len(names))
+    """)
+    env = dict(os.environ, PXR_PLUGINPATH_NAME=plugin_path, PYTHONPATH=str(Path(plugin_path.split(os.pathsep)[0]).parent))
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd="/")
+    assert proc.returncode == 0, proc.stderr
+    assert int(proc.stdout) >= 20  # every rule but `readable` is a validator
 
 
 FRESH = textwrap.dedent("""

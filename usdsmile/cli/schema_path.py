@@ -1,17 +1,25 @@
-"""``usdsmile schema-path``: the folder to put on PXR_PLUGINPATH_NAME."""
+"""``usdsmile schema-path``: what to put on PXR_PLUGINPATH_NAME (the schema and its validators)."""
 
 from __future__ import annotations
 
 
 def register(sub, help_text: str) -> None:
-    p = sub.add_parser("schema-path", help=help_text, description=help_text + ". DCCs "
-                       "(Maya, Houdini, usdview, usdchecker) then know the usdSmile types "
+    p = sub.add_parser("schema-path", help=help_text, description=help_text + ". Prints the schema "
+                       "folder and the validators folder as one path list, so that DCCs (Maya, Houdini, "
+                       "usdview, usdchecker) know the usdSmile types and its UsdValidation validators "
                        "without importing usdsmile.")
+    p.add_argument("--schema-only", action="store_true",
+                   help="print the schema folder alone (no validators)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    import os
+
     from usdsmile.usd.plugin import schema_path
 
-    print(schema_path())
+    folders = [schema_path()]
+    if not args.schema_only:
+        folders.append(schema_path() / "validators")
+    print(os.pathsep.join(map(os.fspath, folders)))
     return 0
