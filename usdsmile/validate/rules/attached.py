@@ -122,11 +122,13 @@ class AttachmentValid(RigRule, name="attachment-valid",
             yield self.finding(asset, "barycentric weights do not sum to 1", prim=path, attribute="barycentric")
 
 
-class AttachmentFollows(RigRule, name="attachment-follows",
-                        category="geometry",
-                        description=("a surface-attached mesh sits where its binding puts it on the skin, and "
-                                     "every smile shape of the skin has a shape on it that follows the skin; a "
-                                     "jaw-attached mesh rides rigidly on the jaw of every smile that opens it")):
+#: attachment-follows, as validate lists it
+FOLLOWS = ("a surface-attached mesh sits where its binding puts it on the skin, and every smile shape of "
+           "the skin has a shape on it that follows the skin; a jaw-attached mesh rides rigidly on the jaw "
+           "of every smile that opens it")
+
+
+class AttachmentFollows(RigRule, name="attachment-follows", category="geometry", description=FOLLOWS):
     def check_rig(self, asset: Asset, rig: RigFacts) -> Iterator:
         from usdsmile.mesh.topology import triangulate
         from usdsmile.usd import skel as skelio
@@ -173,16 +175,8 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                                    attribute="offsets", hint="re-author the rig (usdsmile author)")
                 continue
             for name, skin_off in shapes.items():
-                try:
-                    shape = skelio.read_blend_shape(asset.stage, mesh_path, name, len(local))
-                except Exception as exc:  # noqa: BLE001 - reported as a finding
-                    yield self.finding(asset, f"{mesh_path}'s shape for smile {name} is malformed: {exc}",
-                                       prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}", attribute="offsets")
-                    continue
+                shape = yield from self._shape(asset, mesh_path, name, len(local), "the skin smiles")
                 if shape is None:
-                    yield self.finding(asset, f"{mesh_path} has no BlendShape for smile {name}: it stays behind "
-                                              "while the skin smiles", prim=mesh_path, attribute="skel:blendShapes",
-                                       hint="transfer the smile again (usdsmile transfer)")
                     continue
                 want = attach.evaluate_surface(binding, skin.points + skin_off) - rest
                 got = shape @ m[:3, :3]
@@ -195,6 +189,23 @@ class AttachmentFollows(RigRule, name="attachment-follows",
                                               f"point {i} is {_f(err[i] / size)} ES off (the skin there moves "
                                               f"{_f(foot[i] / size)} ES)", prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}",
                                        attribute="offsets", hint="transfer the smile again (usdsmile transfer)")
+
+    def _shape(self, asset, mesh_path: str, name: str, n: int, while_: str) -> Iterator:
+        """The mesh's dense shape for smile ``name`` (the generator's return value), or None
+        after yielding the finding: malformed, or missing while ``while_``."""
+        from usdsmile.usd import skel as skelio
+
+        try:
+            shape = skelio.read_blend_shape(asset.stage, mesh_path, name, n)
+        except Exception as exc:  # noqa: BLE001 - reported as a finding
+            yield self.finding(asset, f"{mesh_path}'s shape for smile {name} is malformed: {exc}",
+                               prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}", attribute="offsets")
+            return None
+        if shape is None:
+            yield self.finding(asset, f"{mesh_path} has no BlendShape for smile {name}: it stays behind "
+                                      f"while {while_}", prim=mesh_path, attribute="skel:blendShapes",
+                               hint="transfer the smile again (usdsmile transfer)")
+        return shape
 
     def _jaw(self, asset, rig, prims, sets) -> Iterator:
         """Jaw-attached meshes: a shape for every smile that opens the jaw, each a rigid motion."""
@@ -225,16 +236,8 @@ class AttachmentFollows(RigRule, name="attachment-follows",
             w = np.ones(len(local)) if w is None or len(w) != len(local) else np.asarray(w, dtype=np.float64)
             full = w >= attach.JAW_FULL
             for name in opens:
-                try:
-                    shape = skelio.read_blend_shape(asset.stage, mesh_path, name, len(local))
-                except Exception as exc:  # noqa: BLE001 - reported as a finding
-                    yield self.finding(asset, f"{mesh_path}'s shape for smile {name} is malformed: {exc}",
-                                       prim=f"{mesh_path}/{skelio.SHAPE_PREFIX}{name}", attribute="offsets")
-                    continue
+                shape = yield from self._shape(asset, mesh_path, name, len(local), "the jaw opens")
                 if shape is None:
-                    yield self.finding(asset, f"{mesh_path} has no BlendShape for smile {name}: it stays behind "
-                                              "while the jaw opens", prim=mesh_path, attribute="skel:blendShapes",
-                                       hint="transfer the smile again (usdsmile transfer)")
                     continue
                 if full.sum() >= 3:  # shape = w (R p + t - p): one rigid motion, scaled per point
                     a = local[full]
