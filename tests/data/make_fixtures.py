@@ -473,7 +473,7 @@ def _card(a: Asset, mode: str, *, bind: bool):
     from pxr import Sdf, UsdGeom, Vt
 
     from usdsmile.mesh import attach
-    from usdsmile.mesh.topology import triangulate
+    from usdsmile.mesh.topology import triangulate, vertex_normals
     from usdsmile.usd import attachments
 
     tris = triangulate(a.counts, a.indices)[0]
@@ -481,7 +481,7 @@ def _card(a: Asset, mode: str, *, bind: bool):
     ring = tris[(tris == le).any(axis=1)]
     used, local = np.unique(ring, return_inverse=True)
     skin = a.points.astype(np.float32).astype(np.float64)
-    normals = attach.vertex_normals(skin, tris)
+    normals = vertex_normals(skin, tris)
     pts = (skin[used] + 0.01 * _es(a) * normals[used]).astype(np.float32)
     card = UsdGeom.Mesh.Define(a.stage, "/Face/Card")
     card.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
