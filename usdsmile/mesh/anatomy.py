@@ -50,7 +50,8 @@ class Anatomy:
     labels : the handles' labels, in basis column order; keypoints : label -> neutral (3,);
     pivot : (3,) or None (no jaw); weights : (n,) float32 jaw weights; static : (n,) bool, the
     residual basis's static mask; lids : one LidLayer per eyeball; c : (k, n) csr handle matrix;
-    triangles : the triangles that can turn over (a corner not static), used : their points.
+    triangles : the triangles that can turn over (a corner not static), used : their points;
+    bounds : the fold bounds (:func:`usdsmile.mesh.folds.fold_bounds`) or None.
     """
 
     labels: tuple[str, ...]
@@ -62,6 +63,7 @@ class Anatomy:
     c: object = None
     triangles: np.ndarray | None = None
     used: np.ndarray | None = None
+    bounds: np.ndarray | None = None
 
 
 def rig_pivot(rig) -> np.ndarray | None:
@@ -109,15 +111,15 @@ def handle_matrix(handles: Sequence, n: int) -> HandleMatrix:
     return HandleMatrix(handles, n)
 
 
-def static_mask(points, triangles, handles, labels, keypoints) -> np.ndarray:
+def static_mask(points, triangles, handles, labels, keypoints, coarse=None) -> np.ndarray:
     """The residual basis's static mask: ``deform.default_static_mask`` and the jaw line and
-    chin (``jaw.jaw_static``) when the face has lips."""
+    chin (``jaw.jaw_static``, on ``coarse`` when given) when the face has lips."""
     from usdsmile.mesh.static import default_static_mask
 
     static = default_static_mask(points, triangles, handles)
     if jaw.has_jaw(keypoints):
         hv = {l: np.asarray(h[0]) for l, h in zip(labels, handles)}
-        static = static | jaw.jaw_static(points, triangles, keypoints, hv)
+        static = static | jaw.jaw_static(points, triangles, keypoints, hv, coarse)
         for idx, _ in handles:
             static[np.asarray(idx, dtype=np.int64)] = False
     return static
@@ -131,12 +133,15 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
     tris = np.asarray(triangles, dtype=np.int64)
     labels = tuple(labels)
     kp = {l: np.asarray(v, dtype=np.float64) for l, v in keypoints.items()}
-    static = static_mask(pts, tris, handles, labels, kp)
+    from usdsmile.mesh.coarse import coarse_mesh
+
+    coarse = coarse_mesh(pts, tris, handles)  # a large mesh: the fields on the solver's coarse mesh
+    static = static_mask(pts, tris, handles, labels, kp, coarse)
     weights = None
     if jaw.has_jaw(kp):
         pivot = jaw.fit_pivot(pts, kp) if pivot is None else np.asarray(pivot, dtype=np.float64)
         hv = {l: np.asarray(h[0]) for l, h in zip(labels, handles)}
-        weights = jaw.jaw_weights(pts, tris, kp, hv)
+        weights = jaw.jaw_weights(pts, tris, kp, hv, coarse)
     else:
         pivot = None
     used = np.zeros(len(pts), bool)
@@ -147,16 +152,20 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
         lids.append(layer)
     if weights is not None:  # what the cache stores: a warm run computes the same numbers
         weights = weights.astype(np.float32)
-    return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, tris[~static[tris].all(axis=1)], len(pts))
+    from usdsmile.mesh.folds import spatial_order
+
+    watch = tris[~static[tris].all(axis=1)]
+    watch = watch[spatial_order(pts, watch)]  # blocks of the fold bounds: patches
+    return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, watch, len(pts))
 
 
-def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n) -> Anatomy:
+def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n, bounds=None) -> Anatomy:
     """An :class:`Anatomy` from its stored parts (``watch``: the triangles that can turn over)."""
     watch = np.ascontiguousarray(watch, dtype=np.int64).reshape(-1, 3)
     used = np.zeros(n, bool)
     used[watch.reshape(-1)] = True
     return Anatomy(tuple(labels), keypoints, pivot, weights, np.asarray(static, dtype=bool), tuple(lids),
-                   handle_matrix(handles, n), watch, used)
+                   handle_matrix(handles, n), watch, used, bounds)
 
 
 def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
@@ -166,53 +175,42 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
     hd = np.asarray(handle_displacements, dtype=np.float64)
     c = anatomy.c
     disp = np.zeros_like(pts)
+    angle = 0.0
     if anatomy.weights is not None:
         by_label = dict(zip(anatomy.labels, hd))
         angle, glide = jaw.opening(anatomy.keypoints, by_label, anatomy.pivot)
         disp = jaw.jaw_motion(pts, anatomy.weights, anatomy.pivot, angle, glide)
-    disp = disp + basis.apply(hd - c @ disp)
+    residual = hd - c @ disp  # what the basis has carried so far (the fold bounds' input)
+    disp = disp + basis.apply(residual)
+    touched = np.zeros(len(pts), dtype=bool)  # points the lids or a repair moved
     for _ in range(ROUNDS):
         before = disp
-        disp = disp + lid_push(anatomy, pts, disp)
+        disp = disp + lid_push(anatomy, pts, disp, touched)
         if anatomy.triangles is not None:
-            disp = unfold(anatomy, basis, pts, disp, hd)
-        disp = disp + basis.apply(hd - c @ disp)  # the key points back on their targets
+            disp = unfold(anatomy, basis, pts, disp, hd, angle=angle, residual=residual, touched=touched)
+        step = hd - c @ disp
+        residual = residual + step
+        disp = disp + basis.apply(step)  # the key points back on their targets
         if np.array_equal(before, disp):
             break
     return disp
 
 
-def lid_push(anatomy: Anatomy, pts, disp) -> np.ndarray:
-    """(n, 3): what keeps every lid layer outside its eyeball (zero where nothing is inside)."""
+def lid_push(anatomy: Anatomy, pts, disp, touched=None) -> np.ndarray:
+    """(n, 3): what keeps every lid layer outside its eyeball (zero where nothing is inside);
+    ``touched`` (n,) bool, when given, is set where a point is pushed."""
     push = np.zeros_like(disp)
     for layer in anatomy.lids:
-        push += eyes.keep_outside(layer, pts + disp)
+        step = eyes.keep_outside(layer, pts + disp)
+        push += step
+        if touched is not None and len(layer.indices):
+            moved = layer.indices[np.any(step[layer.indices] != 0, axis=1)]
+            touched[moved] = True
     return push
 
 
-def _smoothstep(x: np.ndarray) -> np.ndarray:
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3.0 - 2.0 * x)
-
-
-def _clusters(tris: np.ndarray, bad: np.ndarray) -> list[np.ndarray]:
-    """The flipped triangles ``bad`` grouped into pieces that share corners (label propagation
-    over the few flipped triangles; numpy only)."""
-    corners = tris[bad]
-    label = np.arange(len(bad))
-    while True:
-        best = {}
-        for t, row in enumerate(corners):
-            for v in row:
-                best[v] = min(best.get(v, label[t]), label[t])
-        new = np.array([min(best[v] for v in row) for row in corners])
-        if np.array_equal(new, label):
-            break
-        label = new
-    return [bad[label == i] for i in np.unique(label)]
-
-
-def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
+def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residual=None,
+           touched=None) -> np.ndarray:
     """Replace the displacement around each cluster of flipped triangles by one affine map.
 
     For a cluster with centroid ``c0`` and radius ``r0``: the patch is the ball of radius
@@ -222,35 +220,41 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd) -> np.ndarray:
     dominate), and blended in with a smoothstep from 1 inside the ball to 0 at 1.5 rho.  An
     affine map turns no triangle over (a smile's maps are far from singular), so the folds go;
     the caller puts the key points back exactly.
+
+    Only the triangles the smile might turn over are tested (:mod:`usdsmile.mesh.folds`:
+    ``disp`` is the jaw's turn by ``angle`` plus the basis applied to ``residual`` (k, 3)
+    except at the ``touched`` points, whose triangles are tested too); without ``residual`` or
+    the anatomy's bounds, every triangle is.
     """
+    from usdsmile.mesh import folds
     from usdsmile.mesh.topology import flipped_triangles
 
     tris = anatomy.triangles
-    bad = flipped_triangles(pts, pts + disp, tris)
+    if anatomy.bounds is not None and residual is not None:
+        check = folds.candidates(anatomy.bounds, angle, residual)
+        if touched is not None and touched.any():
+            check = np.union1d(check, np.nonzero(touched[tris].any(axis=1))[0])
+        bad = check[folds.flipped(pts, disp, tris[check])] if len(check) else check
+    else:
+        bad = flipped_triangles(pts, pts + disp, tris)
     if len(bad) == 0:
         return disp
-    handle_pos = anatomy.c.positions(pts)
-    scale = _scale(anatomy)
-    out = disp.copy()
-    for cluster in _clusters(tris, bad):
-        cen = pts[tris[cluster]].mean(axis=1)
-        c0 = cen.mean(axis=0)
-        rho = float(np.linalg.norm(cen - c0, axis=1).max()) + UNFOLD_MARGIN * scale
-        dist = np.linalg.norm(pts - c0, axis=1)
-        shell = np.nonzero((dist >= rho) & (dist < 1.5 * rho) & anatomy.used)[0]
-        near = np.nonzero(np.linalg.norm(handle_pos - c0, axis=1) < 1.5 * rho)[0]
-        if len(shell) + len(near) < 4:
-            continue
-        x = np.c_[np.r_[pts[shell], handle_pos[near]] - c0, np.ones(len(shell) + len(near))]
-        y = np.r_[out[shell], hd[near]]
-        wt = np.r_[np.ones(len(shell)), np.full(len(near), UNFOLD_HANDLE_WEIGHT * max(len(shell), 1))]
-        sw = np.sqrt(wt)[:, None]
-        m = np.linalg.lstsq(x * sw, y * sw, rcond=None)[0]
-        w = (1.0 - _smoothstep((dist - rho) / (0.5 * rho)))[:, None]
-        w[~anatomy.used] = 0.0
-        live = np.nonzero(w[:, 0] > 0)[0]
-        out[live] = out[live] * (1.0 - w[live]) + (np.c_[pts[live] - c0, np.ones(len(live))] @ m) * w[live]
-    return out
+    return folds.repair(tris, bad, pts, disp, anatomy.used, anatomy.c.positions(pts), hd, _scale(anatomy),
+                        UNFOLD_MARGIN, UNFOLD_HANDLE_WEIGHT, touched)
+
+
+def with_bounds(anatomy: Anatomy, weights, points) -> Anatomy:
+    """``anatomy`` with its fold bounds (:func:`usdsmile.mesh.folds.fold_bounds`) for the
+    residual basis ``weights`` (n, k), points in the anatomy's frame."""
+    from dataclasses import replace
+
+    from usdsmile.mesh import folds
+
+    glide = 0.0
+    if anatomy.pivot is not None and "K" in anatomy.keypoints:
+        glide = float(np.linalg.norm(np.asarray(anatomy.keypoints["K"]) - anatomy.pivot))
+    bounds = folds.fold_bounds(points, anatomy.triangles, weights, anatomy.weights, anatomy.pivot, glide)
+    return replace(anatomy, bounds=bounds)
 
 
 def _scale(anatomy: Anatomy) -> float:

@@ -18,7 +18,7 @@ from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.cache import save_npz
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/7"
+VERSION = "usdsmile.anatomy/8"
 
 
 def input_key(points, triangles, handles, eyeballs, pivot) -> str:
@@ -51,7 +51,9 @@ def store(directory: Path, digest: str, anatomy: "anat.Anatomy") -> None:
     arrays = {"static": anatomy.static, "watch": anatomy.triangles.astype(np.int32),
               "pivot": np.zeros(0) if anatomy.pivot is None else anatomy.pivot,
               "weights": np.zeros(0, np.float32) if anatomy.weights is None else anatomy.weights,
-              "lids": np.array(len(anatomy.lids))}
+              "lids": np.array(len(anatomy.lids)),
+              "bounds": np.zeros((0, 2), np.float32) if anatomy.bounds is None else anatomy.bounds[0],
+              "block_rates": np.zeros((0, 0), np.float32) if anatomy.bounds is None else anatomy.bounds[1]}
     for i, layer in enumerate(anatomy.lids):
         arrays[f"lid{i}_indices"] = layer.indices
         arrays[f"lid{i}_thickness"] = layer.thickness
@@ -66,6 +68,7 @@ def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: 
     try:
         with np.load(path, allow_pickle=False) as d:
             static, watch, pivot, weights = d["static"], d["watch"], d["pivot"], d["weights"]
+            bounds = (d["bounds"], d["block_rates"])
             lids = []
             for i, ball in enumerate(eyeballs):
                 lids.append(LidLayer(ball, d[f"lid{i}_indices"], d[f"lid{i}_thickness"], d[f"lid{i}_fade"]))
@@ -75,5 +78,12 @@ def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: 
         return None
     if static.shape != (n,) or (len(weights) and weights.shape != (n,)) or (len(watch) and watch.max() >= n):
         return None
+    from usdsmile.mesh.folds import BLOCK
+
+    per_tri, blocks = bounds
+    if (per_tri.shape != (len(watch), 2) or blocks.shape != ((len(watch) + BLOCK - 1) // BLOCK, len(handles))
+            or per_tri.dtype != np.float32 or blocks.dtype != np.float32
+            or not (np.all(np.isfinite(per_tri)) and np.all(np.isfinite(blocks)))):
+        return None  # (no bounds: stored before the residual basis existed; rebuilt then)
     return anat.assemble(labels, keypoints, pivot if len(pivot) else None, weights if len(weights) else None,
-                         static, lids, handles, watch, n)
+                         static, lids, handles, watch, n, bounds)

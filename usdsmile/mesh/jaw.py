@@ -177,12 +177,17 @@ def _frame(keypoints: dict) -> tuple[float, float, float, float]:
 
 
 def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
-                handle_vertices: dict) -> np.ndarray:
+                handle_vertices: dict, coarse=None) -> np.ndarray:
     """(n,) harmonic jaw weights in [0, 1] (see the module doc).
 
     points (n, 3) face frame; triangles (t, 3); keypoints label -> neutral (3,);
-    handle_vertices label -> vertex indices of that key point's binding.
+    handle_vertices label -> vertex indices of that key point's binding; ``coarse`` a
+    :class:`usdsmile.mesh.coarse.Coarse` of a large mesh: solved there and carried back.
     """
+    if coarse is not None:
+        hv = {l: coarse.vertices(idx) for l, idx in handle_vertices.items()}
+        w = jaw_weights(coarse.points, coarse.triangles, keypoints, hv)
+        return np.clip(np.asarray(coarse.prolong(w), dtype=np.float64), 0.0, 1.0)
     from scipy.sparse.linalg import splu
 
     from usdsmile.mesh.operators import cotangent_laplacian
@@ -220,30 +225,44 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
     return np.clip(w, 0.0, 1.0)
 
 
-def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handle_vertices: dict) -> np.ndarray:
+def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handle_vertices: dict,
+               coarse=None) -> np.ndarray:
     """(n,) bool: the jaw line and the chin, held still (in the jaw-moved frame) by the lips'
     residual: below the lip corners and farther than ``STATIC_REACH`` mouth widths along the
-    skin from every lip key point, and a mask's outline below the lip corners (with a band)."""
+    skin from every lip key point, and a mask's outline below the lip corners (with a band).
+    ``coarse`` (a large mesh's :class:`usdsmile.mesh.coarse.Coarse`): the geodesic distances
+    are measured on it and carried back to every point."""
     from usdsmile.mesh.topology import boundary_loops
 
     pts = np.asarray(points, dtype=np.float64)
     _, mouth_y, height, width = _frame(keypoints)
     lips = np.concatenate([np.asarray(handle_vertices[l], dtype=np.int64) for l in LIPS if l in handle_vertices])
-    d = _geodesic(pts, triangles, lips, limit=4.0 * width)
+    on, on_tris, on_lips = pts, triangles, lips
+    if coarse is not None:
+        on, on_tris, on_lips = coarse.points, coarse.triangles, coarse.vertices(lips)
+    d = _geodesic(on, on_tris, on_lips, limit=4.0 * width)
+    if coarse is not None:
+        d = coarse.distances(d)
     static = (pts[:, 1] < mouth_y) & (d > STATIC_REACH * width)
     # a mask's outline below the mouth (its chin and jaw line): still, with a band as wide
     # as deform.STATIC_BAND of its distance to the lips (deform leaves it free for the jaw)
-    loops = boundary_loops(np.asarray(triangles))
+    loops = boundary_loops(np.asarray(on_tris))
     if loops:
         from usdsmile.mesh.settings import STATIC_BAND
 
-        perimeter = [np.linalg.norm(pts[lp] - pts[np.roll(lp, -1)], axis=1).sum() for lp in loops]
+        perimeter = [np.linalg.norm(on[lp] - on[np.roll(lp, -1)], axis=1).sum() for lp in loops]
         outer = np.unique(loops[int(np.argmax(perimeter))])
-        outer = outer[pts[outer, 1] < mouth_y]
+        outer = outer[on[outer, 1] < mouth_y]
         if len(outer):
-            d_out = _geodesic(pts, triangles, outer)
-            reach = d_out[lips][np.isfinite(d_out[lips])]
-            band = d_out < (STATIC_BAND * float(reach.min()) if reach.size else 0.0)
-            band[outer] = True
+            d_out = _geodesic(on, on_tris, outer)
+            reach = d_out[on_lips][np.isfinite(d_out[on_lips])]
+            limit = STATIC_BAND * float(reach.min()) if reach.size else 0.0
+            if coarse is None:
+                band = d_out < limit
+                band[outer] = True
+            else:  # the outline's own points carry back 0 (kept by the decimation, or Loop's
+                band = coarse.distances(d_out)  # boundary rules on zeros)
+                band = (band < limit) | (band <= 0.0)
             static |= band & (pts[:, 1] < mouth_y)
     return static
+

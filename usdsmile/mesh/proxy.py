@@ -50,10 +50,14 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
     """Decimate (points (n, 3), triangles (t, 3)) to about ``target`` vertices and map back.
 
     Vertices in no triangle get an all-zero row of P.  Raises ValueError if the decimation
-    returns nothing usable.
+    returns nothing usable.  The last proxy built is kept for the same inputs (the static
+    mask, the anatomy's fields and the basis of one face all solve on one proxy).
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     tris = np.ascontiguousarray(triangles, dtype=np.int64)
+    digest = _digest(pts, tris, target, keep)
+    if _LAST and _LAST[0] == digest:
+        return _LAST[1]
     # decimate a canonical copy (vertices in spatial order, triangles sorted): the proxy,
     # hence the basis, is then the same for any numbering of the same mesh
     order = canonical_order(pts)
@@ -62,7 +66,24 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
     proxy = _build(pts[order], _canonical_triangles(inv[tris]), target,
                    None if keep is None else inv[np.asarray(keep, dtype=np.int64)])
     p_mat = proxy.prolongation[inv].tocsr()  # row i: the canonical copy's row inv[i]
-    return Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
+    built = Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
+    _LAST[:] = [digest, built]
+    return built
+
+
+#: (digest of the inputs, Proxy) of the last build_proxy call
+_LAST: list = []
+
+
+def _digest(pts: np.ndarray, tris: np.ndarray, target: int, keep) -> bytes:
+    import hashlib
+
+    h = hashlib.sha256(f"{pts.shape}|{tris.shape}|{int(target)}|".encode())
+    h.update(memoryview(pts).cast("B"))
+    h.update(memoryview(tris).cast("B"))
+    if keep is not None:
+        h.update(np.ascontiguousarray(keep, dtype=np.int64).tobytes())
+    return h.digest()
 
 
 def canonical_order(pts: np.ndarray) -> np.ndarray:

@@ -1,0 +1,183 @@
+"""Folded triangles of a smile, found without testing every triangle, and their repair.
+
+The anatomy (:mod:`usdsmile.mesh.anatomy`) checks every smile for triangles that turn over.
+Testing all of them is a pass over every triangle per round (seconds per smile at millions
+of points), yet a smile folds only where the displacement changes fast across a triangle:
+at the commissure, not on the forehead.  :func:`fold_bounds` precomputes, per triangle that
+can turn over, how fast the deformation can change across it; :func:`candidates` turns that
+into the triangles a given smile *might* turn over -- a proof that the others do not -- and
+only those are tested.  The result is the same as testing every triangle.
+
+The bound.  A triangle (corners 0, 1, 2; edges e_i = p_i - p_0; n = e_1 x e_2) moves by the
+jaw's turn (angle ``theta w`` about the hinge at the pivot c, glide ``gamma w``) plus the
+residual basis ``W r`` (r: the (k, 3) handle residual), so its deformed edges are
+``R(theta w_0) e_i + eta_i`` with
+
+    |eta_i| <= theta |w_i - w_0| (|p_i - c| + G) + |W_i - W_0|_2 |r|_F,
+
+(|R(a) - R(b)| <= |a - b|; the glide is at most G theta, G = |K - c|; Cauchy-Schwarz on the
+basis rows).  With eps = max_i |eta_i| / |e_i| and s = |n| / (|e_1| |e_2|) (the sine of the
+angle at corner 0), ``n . n' >= |n|^2 (s cos(theta) - 2 eps - eps^2) / s``, so the triangle
+keeps its side when ``eps (2 + eps) < s cos(theta)``.  The basis term is bounded column by
+column instead (``sum_j |W_ij - W_0j| |r_j|``: Cauchy-Schwarz over all columns marked half
+of a 110k face, this 8 %), with the rates ``|W_ij - W_0j| / |e_i|`` kept per block of
+:data:`BLOCK` triangles (the largest in the block; the triangles are stored in Morton order
+of their centroids, so a block is a small patch) and per column: (t / 32, k) float32.  Per
+triangle two float32 numbers are stored (s and the jaw rate
+``max_i |w_i - w_0| (|p_i - c| + G) / |e_i|``).  A smile's test is one small matrix-vector
+product and one pass over those (no gathers).  Points the lids or a fold repair moved are
+not covered by the bound: their triangles are tested.
+Pure numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: the bound's safety factor against float32 rounding of the stored rates
+MARGIN = 0.9
+#: triangles per block of the basis rates (the triangles are stored in Morton order)
+BLOCK = 32
+#: triangles per chunk when the rates are computed (bounded temporaries; a multiple of BLOCK)
+CHUNK = 1 << 17
+
+
+def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """The triangles' order along a Morton curve of their centroids (ties by index): the
+    triangles of one block of :data:`BLOCK` lie together."""
+    from usdsmile.mesh.operators import _spatial_order
+
+    tris = np.asarray(triangles, dtype=np.int64)
+    cen = np.asarray(points, dtype=np.float64)[tris].mean(axis=1) if len(tris) else np.zeros((0, 3))
+    return _spatial_order(cen, np.arange(len(tris))) if len(tris) else np.zeros(0, np.int64)
+
+
+def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights, pivot,
+                glide_radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(per triangle (t, 2) float32 [s, jaw rate], per block (ceil(t / BLOCK), k) float32
+    basis rates)`` (see the module doc: a block's rate of column j is the largest
+    ``|W_ij - W_0j| / |e_i|`` of its triangles).
+
+    points (n, 3) and pivot (3,) in the anatomy's frame; weights (n, k) the residual basis;
+    jaw_weights (n,) or None; glide_radius G.  A degenerate triangle gets s = 0 (always tested).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    tris = np.asarray(triangles, dtype=np.int64)
+    k = int(np.shape(weights)[1])
+    per_tri = np.zeros((len(tris), 2), dtype=np.float32)
+    blocks = np.zeros(((len(tris) + BLOCK - 1) // BLOCK, k), dtype=np.float32)
+    up, down = np.float32(np.inf), np.float32(0)
+    for lo in range(0, len(tris), CHUNK):
+        t = tris[lo:lo + CHUNK]
+        p0 = pts[t[:, 0]]
+        e1, e2 = pts[t[:, 1]] - p0, pts[t[:, 2]] - p0
+        l1, l2 = np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)
+        area = np.linalg.norm(np.cross(e1, e2), axis=1)
+        ok = (l1 > 0) & (l2 > 0)
+        safe1, safe2 = np.where(ok, l1, 1.0), np.where(ok, l2, 1.0)
+        s = np.where(ok, area / (safe1 * safe2), 0.0)
+        jaw_rate = np.zeros(len(t))
+        if jaw_weights is not None and pivot is not None:
+            w = np.asarray(jaw_weights, dtype=np.float64)
+            c = np.asarray(pivot, dtype=np.float64)
+            for i, li in ((1, safe1), (2, safe2)):
+                reach = np.linalg.norm(pts[t[:, i]] - c, axis=1) + glide_radius
+                jaw_rate = np.maximum(jaw_rate, np.abs(w[t[:, i]] - w[t[:, 0]]) * reach / li)
+        w0 = np.asarray(weights[t[:, 0]], dtype=np.float32)
+        rate = np.zeros((len(t), k), dtype=np.float32)
+        for i, li in ((1, safe1), (2, safe2)):
+            diff = np.abs(np.asarray(weights[t[:, i]], dtype=np.float32) - w0)
+            np.maximum(rate, diff * (1.0 / li).astype(np.float32)[:, None], out=rate)
+        pad = (-len(t)) % BLOCK
+        rate = np.concatenate([rate, np.zeros((pad, k), np.float32)]) if pad else rate
+        blocks[lo // BLOCK:lo // BLOCK + len(rate) // BLOCK] = rate.reshape(-1, BLOCK, k).max(axis=1)
+        # rates rounded up, s down: the stored bound stays a bound
+        per_tri[lo:lo + len(t), 0] = np.nextafter(s.astype(np.float32), down)
+        per_tri[lo:lo + len(t), 1] = np.nextafter(jaw_rate.astype(np.float32), up)
+    per_tri[~(per_tri[:, 0] > 0), 0] = 0.0
+    # float32 products above were rounded to nearest: a relative 1e-6 covers them
+    return per_tri, np.nextafter(blocks * np.float32(1 + 1e-6), up)
+
+
+def candidates(bounds, angle: float, residual: np.ndarray) -> np.ndarray:
+    """Indices of the triangles that a jaw turn ``angle`` and the basis applied to the (k, 3)
+    ``residual`` might turn over (every other one provably keeps its side)."""
+    per_tri, blocks = bounds
+    r = np.linalg.norm(np.asarray(residual, dtype=np.float64), axis=1)
+    eps = np.repeat((blocks.astype(np.float64) @ r).astype(np.float32), BLOCK)[:len(per_tri)]
+    if angle:
+        eps = eps + np.float32(abs(angle)) * per_tri[:, 1]
+    slack = per_tri[:, 0] * np.float32(MARGIN * np.cos(min(abs(angle), np.pi / 2)))
+    return np.nonzero(eps * (2.0 + eps) >= slack)[0]
+
+
+def flipped(pts: np.ndarray, disp: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    """``topology.flipped_triangles(pts, pts + disp, tris)`` (the same numbers) gathering only
+    the corners of ``tris``, not forming ``pts + disp`` for every point."""
+    def area(cols) -> tuple:
+        (ux, uy, uz), (vx, vy, vz) = [[cols[k][j] - cols[k][0] for k in range(3)] for j in (1, 2)]
+        return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+
+    corners = [np.asarray(tris[:, j], dtype=np.int64) for j in range(3)]
+    before = [[pts[c, k] for c in corners] for k in range(3)]
+    after = [[before[k][j] + disp[corners[j], k] for j in range(3)] for k in range(3)]
+    c0, c1 = area(before), area(after)
+    had = (c0[0] != 0) | (c0[1] != 0) | (c0[2] != 0)
+    dot = c0[0] * c1[0] + c0[1] * c1[1] + c0[2] * c1[2]
+    return np.nonzero(had & (dot <= 0.0))[0]
+
+
+def _smoothstep(x: np.ndarray) -> np.ndarray:
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3.0 - 2.0 * x)
+
+
+def clusters(tris: np.ndarray, bad: np.ndarray) -> list[np.ndarray]:
+    """The flipped triangles ``bad`` grouped into pieces that share corners (label propagation
+    over the few flipped triangles; numpy only)."""
+    corners = tris[bad]
+    label = np.arange(len(bad))
+    while True:
+        best = {}
+        for t, row in enumerate(corners):
+            for v in row:
+                best[v] = min(best.get(v, label[t]), label[t])
+        new = np.array([min(best[v] for v in row) for row in corners])
+        if np.array_equal(new, label):
+            break
+        label = new
+    return [bad[label == i] for i in np.unique(label)]
+
+
+def repair(tris: np.ndarray, bad: np.ndarray, pts: np.ndarray, disp: np.ndarray, used: np.ndarray,
+           handle_pos: np.ndarray, hd: np.ndarray, scale: float, margin: float, handle_weight: float,
+           touched: np.ndarray | None = None) -> np.ndarray:
+    """``disp`` with the displacement around each cluster of the flipped triangles ``bad``
+    replaced by one affine map (see ``anatomy.unfold``); ``touched`` (n,) bool, when given,
+    is set where a point changed."""
+    out = disp.copy()
+    for cluster in clusters(tris, bad):
+        cen = pts[tris[cluster]].mean(axis=1)
+        c0 = cen.mean(axis=0)
+        rho = float(np.linalg.norm(cen - c0, axis=1).max()) + margin * scale
+        near_x = np.nonzero(np.abs(pts[:, 0] - c0[0]) < 1.5 * rho)[0]  # a cheap first cut
+        dist_all = np.linalg.norm(pts[near_x] - c0, axis=1)
+        sel = dist_all < 1.5 * rho
+        idx, dist = near_x[sel], dist_all[sel]
+        shell = idx[(dist >= rho) & used[idx]]
+        near = np.nonzero(np.linalg.norm(handle_pos - c0, axis=1) < 1.5 * rho)[0]
+        if len(shell) + len(near) < 4:
+            continue
+        x = np.c_[np.r_[pts[shell], handle_pos[near]] - c0, np.ones(len(shell) + len(near))]
+        y = np.r_[out[shell], hd[near]]
+        wt = np.r_[np.ones(len(shell)), np.full(len(near), handle_weight * max(len(shell), 1))]
+        sw = np.sqrt(wt)[:, None]
+        m = np.linalg.lstsq(x * sw, y * sw, rcond=None)[0]
+        w = (1.0 - _smoothstep((dist - rho) / (0.5 * rho)))[:, None]
+        w[~used[idx]] = 0.0
+        keep = w[:, 0] > 0
+        live, w = idx[keep], w[keep]
+        out[live] = out[live] * (1.0 - w) + (np.c_[pts[live] - c0, np.ones(len(live))] @ m) * w
+        if touched is not None:
+            touched[live] = True
+    return out
