@@ -2,7 +2,7 @@
 decimated proxy, on the ICT-FaceKit skin (built at test time from samples/source/ict) and
 on renumbered, decimated and subdivided-then-renumbered copies of it.
 
-The size limits are lowered for the small meshes (``DIRECT_MAX_FREE``, ``REDUCED_TARGET``)
+The size limits are lowered for the small meshes (``DIRECT_MAX_FREE``, ``REDUCED_TARGET``, ``PROXY_TARGET``)
 so the proxy path runs on them in a fraction of a second; the agreement with the direct
 solve is checked at 56k points with the real limits' proxy size.
 """
@@ -41,6 +41,7 @@ def small_limits(monkeypatch):
     """The proxy path on the 14k skin: proxy of 6000 vertices above 2000 free ones."""
     monkeypatch.setattr(settings, "DIRECT_MAX_FREE", 2000)
     monkeypatch.setattr(settings, "REDUCED_TARGET", 6000)
+    monkeypatch.setattr(settings, "PROXY_TARGET", 6000)
 
 
 @pytest.fixture(scope="module")

@@ -71,7 +71,7 @@ def coarse_mesh(points: np.ndarray, triangles: np.ndarray, handles) -> Coarse | 
         return Coarse(pts[:n0], tris_c, index, lambda x: _prolongate(levels, x))
     from usdsmile.mesh.proxy import build_proxy
 
-    px = build_proxy(pts, tris, settings.REDUCED_TARGET, keep=keep)
+    px = build_proxy(pts, tris, settings.PROXY_TARGET, keep=keep)
     index = np.full(n, -1, dtype=np.int64)
     index[px.fine_index] = np.arange(len(px.fine_index))
     p_mat = px.prolongation

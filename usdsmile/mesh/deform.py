@@ -49,7 +49,7 @@ fine mesh's own energy in that subspace instead (``S^T Q S`` formed level by lev
 to the direct solve, 0.6 % at 110k, but ~20 s at 1.75M).  Every other large mesh (scans,
 sculpts, retopologised quads, renumbered copies) takes the same route through a proxy the
 solver builds itself (:mod:`usdsmile.mesh.proxy`: quadric decimation to about
-``REDUCED_TARGET`` vertices, barycentric prolongation; :mod:`usdsmile.mesh.proxysolve`):
+``PROXY_TARGET`` vertices, barycentric prolongation; :mod:`usdsmile.mesh.proxysolve`):
 handle constraints exact on the fine mesh, static vertices exactly still, the same basis
 for any numbering of the mesh, 0.9-1.8 % of the largest displacement off the direct solve
 on the 110k face renumbered (0.14-0.24 % rms; see ``proxysolve``).  The direct solve orders its unknowns along a Morton curve
@@ -204,7 +204,7 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     if hierarchy is None and (reduced == "proxy" or (reduced is None and big)):
         from usdsmile.mesh.proxysolve import proxy_solve  # any other large mesh: a proxy
 
-        weights, static, solver = proxy_solve(pts, tris, c, used, mask, settings.REDUCED_TARGET)
+        weights, static, solver = proxy_solve(pts, tris, c, used, mask, settings.PROXY_TARGET)
         if not np.all(np.isfinite(weights)):
             raise ValueError("the deformation basis is not finite (degenerate mesh?)")
         return DeformationBasis(weights, static, f"{settings.METHOD_VERSION}/{solver}")

@@ -43,13 +43,19 @@ CHUNK = 1 << 17
 
 
 def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """The triangles' order along a Morton curve of their centroids (ties by index): the
-    triangles of one block of :data:`BLOCK` lie together."""
-    from usdsmile.mesh.operators import _spatial_order
-
+    """The triangles' order along a Morton curve of their first corners (10 bits an axis,
+    ties by index): the triangles of one block of :data:`BLOCK` lie together."""
     tris = np.asarray(triangles, dtype=np.int64)
-    cen = np.asarray(points, dtype=np.float64)[tris].mean(axis=1) if len(tris) else np.zeros((0, 3))
-    return _spatial_order(cen, np.arange(len(tris))) if len(tris) else np.zeros(0, np.int64)
+    if len(tris) == 0:
+        return np.zeros(0, np.int64)
+    p = np.asarray(points, dtype=np.float64)[tris[:, 0]]
+    lo, span = p.min(axis=0), np.ptp(p, axis=0)
+    cells = np.floor((p - lo) / np.where(span > 0, span, 1.0) * 1023.0).astype(np.int64)
+    spread = np.zeros(1024, dtype=np.int64)  # bit b of a cell index -> bit 3 b
+    for bit in range(10):
+        spread |= ((np.arange(1024) >> bit) & 1) << (3 * bit)
+    code = spread[cells[:, 0]] | (spread[cells[:, 1]] << 1) | (spread[cells[:, 2]] << 2)
+    return np.argsort(code, kind="stable")
 
 
 def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights, pivot,
@@ -86,8 +92,11 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
         w0 = np.asarray(weights[t[:, 0]], dtype=np.float32)
         rate = np.zeros((len(t), k), dtype=np.float32)
         for i, li in ((1, safe1), (2, safe2)):
-            diff = np.abs(np.asarray(weights[t[:, i]], dtype=np.float32) - w0)
-            np.maximum(rate, diff * (1.0 / li).astype(np.float32)[:, None], out=rate)
+            diff = np.asarray(weights[t[:, i]], dtype=np.float32)
+            diff -= w0
+            np.abs(diff, out=diff)
+            diff *= (1.0 / li).astype(np.float32)[:, None]
+            np.maximum(rate, diff, out=rate)
         pad = (-len(t)) % BLOCK
         rate = np.concatenate([rate, np.zeros((pad, k), np.float32)]) if pad else rate
         blocks[lo // BLOCK:lo // BLOCK + len(rate) // BLOCK] = rate.reshape(-1, BLOCK, k).max(axis=1)

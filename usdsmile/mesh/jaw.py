@@ -184,19 +184,26 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
     handle_vertices label -> vertex indices of that key point's binding; ``coarse`` a
     :class:`usdsmile.mesh.coarse.Coarse` of a large mesh: solved there and carried back.
     """
-    if coarse is not None:
-        hv = {l: coarse.vertices(idx) for l, idx in handle_vertices.items()}
-        w = jaw_weights(coarse.points, coarse.triangles, keypoints, hv)
-        return np.clip(np.asarray(coarse.prolong(w), dtype=np.float64), 0.0, 1.0)
-    from scipy.sparse.linalg import splu
-
-    from usdsmile.mesh.operators import cotangent_laplacian
-
     pts = np.asarray(points, dtype=np.float64)
+    if coarse is not None:  # solved on the coarse mesh; the fine fixed values imposed on the way back
+        hv = {l: coarse.vertices(idx) for l, idx in handle_vertices.items()}
+        d_c = _geodesic(coarse.points, coarse.triangles, hv["K"])
+        w_c = _harmonic(coarse.points, coarse.triangles, *_fixed(coarse.points, coarse.triangles, d_c,
+                                                                   keypoints, hv))
+        one, zero = _fixed(pts, triangles, coarse.distances(d_c), keypoints, handle_vertices)
+        w = np.asarray(coarse.prolong(w_c), dtype=np.float64)
+        w[one], w[zero] = 1.0, 0.0
+        return np.clip(w, 0.0, 1.0)
+    d_k = _geodesic(pts, triangles, np.asarray(handle_vertices["K"], dtype=np.int64))
+    return np.clip(_harmonic(pts, triangles, *_fixed(pts, triangles, d_k, keypoints, handle_vertices)), 0.0, 1.0)
+
+
+def _fixed(pts: np.ndarray, triangles, d_k: np.ndarray, keypoints: dict, handle_vertices: dict):
+    """(one, zero): the points whose jaw weight is fixed at 1 and at 0 (``d_k``: geodesic
+    distance from K)."""
     n = len(pts)
     _, mouth_y, height, width = _frame(keypoints)
     k_idx = np.asarray(handle_vertices["K"], dtype=np.int64)
-    d_k = _geodesic(pts, triangles, k_idx)
     used = np.zeros(n, bool)
     used[np.asarray(triangles).reshape(-1)] = True
     one = np.zeros(n, bool)
@@ -210,6 +217,15 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
     one &= ~zero
     one[k_idx] = True
     zero[k_idx] = False
+    return one, zero
+
+
+def _harmonic(pts: np.ndarray, triangles, one: np.ndarray, zero: np.ndarray) -> np.ndarray:
+    """The harmonic function (cotangent Laplacian) that is 1 on ``one`` and 0 on ``zero``."""
+    from scipy.sparse.linalg import splu
+
+    from usdsmile.mesh.operators import cotangent_laplacian
+
     fixed = one | zero
     w = one.astype(np.float64)
     free = np.nonzero(~fixed)[0]
@@ -222,7 +238,7 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
         from scipy.sparse import identity
 
         w[free] = splu((a + reg * identity(len(free), format="csc")).tocsc()).solve(np.asarray(rhs).ravel())
-    return np.clip(w, 0.0, 1.0)
+    return w
 
 
 def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handle_vertices: dict,

@@ -241,7 +241,8 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
     best_bary = np.zeros((len(fine), 3))
     best_score = np.full(len(fine), -np.inf)
     # one-ring candidates for everyone, then the two- and three-ring for those still outside
-    frames = _triangle_frames(pts_c, tris_c)
+    frames = np.ascontiguousarray(_triangle_frames(pts_c, tris_c).T)  # (13, t): one gather a column
+    at = np.ascontiguousarray(pts[fine].T)
     todo = np.arange(len(fine))
     vv = None
     for step in range(3):
@@ -262,8 +263,8 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
             live = counts > 0
             who = np.repeat(part, counts)
             tri = cand.indices.astype(np.int64)
-            bary = _barycentrics_in(pts[fine[who]], frames[tri])
-            score = bary.min(axis=1)
+            bary = _columns_barycentrics([col[who] for col in at], [col[tri] for col in frames])
+            score = np.minimum(np.minimum(bary[0], bary[1]), bary[2])
             # the best candidate of each vertex (candidates come grouped by vertex, in order)
             starts = cand.indptr[:-1][live]
             top = np.maximum.reduceat(score, starts)
@@ -274,7 +275,7 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
             w, pick = w[better], pick[better]
             best_score[w] = score[pick]
             best_tri[w] = tri[pick]
-            best_bary[w] = bary[pick]
+            best_bary[w] = np.column_stack([b[pick] for b in bary])
         todo = todo[best_score[todo] < -1e-3]
     if np.any(best_tri < 0):
         raise ValueError("a mesh vertex found no proxy triangle near it")
@@ -282,6 +283,17 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
     sums = b.sum(axis=1, keepdims=True)
     b = np.where(sums > 0, b / np.where(sums > 0, sums, 1.0), 1.0 / 3.0)
     return best_tri, b
+
+
+def _columns_barycentrics(p: list, f: list) -> tuple:
+    """:func:`_barycentrics_in` (the same arithmetic) on columns: p the 3 coordinates, f the 13
+    frame columns (gathered per candidate); returns the 3 coordinates' columns."""
+    dx, dy, dz = p[0] - f[0], p[1] - f[1], p[2] - f[2]
+    r1 = dx * f[3] + dy * f[4] + dz * f[5]
+    r2 = dx * f[6] + dy * f[7] + dz * f[8]
+    v = f[9] * r1 + f[10] * r2 + f[12]
+    w = f[10] * r1 + f[11] * r2 + f[12]
+    return 1.0 - v - w, v, w
 
 
 def _plane_barycentrics(p: np.ndarray, pts_c: np.ndarray, tri: np.ndarray) -> np.ndarray:

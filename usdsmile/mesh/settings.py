@@ -17,6 +17,10 @@ METHOD_VERSION = "usdsmile.deform/biharmonic/3"
 DIRECT_MAX_FREE = 60_000
 #: the subdivision-Galerkin solve works on the finest ancestor with at most this many vertices
 REDUCED_TARGET = 30_000
+#: any other large mesh solves on a decimated proxy of about this many vertices (at 110k
+#: points, renumbered, with the hero's smile: 30k 1.2 %, 40k 0.63 %, 50k 0.62 % of the
+#: largest offset off the direct solve; bench/transfer.py)
+PROXY_TARGET = 40_000
 #: regulariser relative to the energy's scale (keeps the system definite)
 REGULARISER = 1e-10
 #: cotangents are clamped to this magnitude (degenerate triangles)

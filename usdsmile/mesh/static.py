@@ -45,7 +45,7 @@ def default_static_mask(points: np.ndarray, triangles: np.ndarray,
         if int(used.sum()) > settings.DIRECT_MAX_FREE:  # any other large mesh: via its proxy
             from usdsmile.mesh.proxysolve import proxy_static
 
-            return proxy_static(pts, tris, _as_handles(handles, n), used, settings.REDUCED_TARGET)
+            return proxy_static(pts, tris, _as_handles(handles, n), used, settings.PROXY_TARGET)
     return _default_static(pts, tris, handles)
 
 
