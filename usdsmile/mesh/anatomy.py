@@ -185,13 +185,20 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
     touched = np.zeros(len(pts), dtype=bool)  # points the lids or a repair moved
     for _ in range(ROUNDS):
         before = disp
-        disp = disp + lid_push(anatomy, pts, disp, touched)
+        push = lid_push(anatomy, pts, disp, touched)
+        pushed = bool(np.any(push))
+        if pushed:
+            disp = disp + push
+        checked = disp
         if anatomy.triangles is not None:
             disp = unfold(anatomy, basis, pts, disp, hd, angle=angle, residual=residual, touched=touched)
+        repaired = disp is not checked
         step = hd - c @ disp
         residual = residual + step
         disp = disp + basis.apply(step)  # the key points back on their targets
-        if np.array_equal(before, disp):
+        # a round that pushed no lid and repaired no fold only put the key points back (to
+        # rounding): another round would find the same
+        if not (pushed or repaired) or np.array_equal(before, disp):
             break
     return disp
 
@@ -233,7 +240,9 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residu
     if anatomy.bounds is not None and residual is not None:
         check = folds.candidates(anatomy.bounds, angle, residual)
         if touched is not None and touched.any():
-            check = np.union1d(check, np.nonzero(touched[tris].any(axis=1))[0])
+            also = touched[tris[:, 0]] | touched[tris[:, 1]] | touched[tris[:, 2]]
+            also[check] = True
+            check = np.nonzero(also)[0]
         bad = check[folds.flipped(pts, disp, tris[check])] if len(check) else check
     else:
         bad = flipped_triangles(pts, pts + disp, tris)

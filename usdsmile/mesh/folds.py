@@ -89,10 +89,10 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
             for i, li in ((1, safe1), (2, safe2)):
                 reach = np.linalg.norm(pts[t[:, i]] - c, axis=1) + glide_radius
                 jaw_rate = np.maximum(jaw_rate, np.abs(w[t[:, i]] - w[t[:, 0]]) * reach / li)
-        w0 = np.asarray(weights[t[:, 0]], dtype=np.float32)
+        w0 = np.asarray(np.take(weights, t[:, 0], axis=0), dtype=np.float32)
         rate = np.zeros((len(t), k), dtype=np.float32)
         for i, li in ((1, safe1), (2, safe2)):
-            diff = np.asarray(weights[t[:, i]], dtype=np.float32)
+            diff = np.asarray(np.take(weights, t[:, i], axis=0), dtype=np.float32)
             diff -= w0
             np.abs(diff, out=diff)
             diff *= (1.0 / li).astype(np.float32)[:, None]
@@ -123,14 +123,14 @@ def candidates(bounds, angle: float, residual: np.ndarray) -> np.ndarray:
 def flipped(pts: np.ndarray, disp: np.ndarray, tris: np.ndarray) -> np.ndarray:
     """``topology.flipped_triangles(pts, pts + disp, tris)`` (the same numbers) gathering only
     the corners of ``tris``, not forming ``pts + disp`` for every point."""
-    def area(cols) -> tuple:
-        (ux, uy, uz), (vx, vy, vz) = [[cols[k][j] - cols[k][0] for k in range(3)] for j in (1, 2)]
+    def area(p: list) -> tuple:
+        u, v = p[1] - p[0], p[2] - p[0]
+        (ux, uy, uz), (vx, vy, vz) = u.T, v.T
         return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
 
     corners = [np.asarray(tris[:, j], dtype=np.int64) for j in range(3)]
-    before = [[pts[c, k] for c in corners] for k in range(3)]
-    after = [[before[k][j] + disp[corners[j], k] for j in range(3)] for k in range(3)]
-    c0, c1 = area(before), area(after)
+    before = [np.take(pts, c, axis=0) for c in corners]  # row gathers (take: 3x fancy indexing)
+    c0, c1 = area(before), area([b + np.take(disp, c, axis=0) for b, c in zip(before, corners)])
     had = (c0[0] != 0) | (c0[1] != 0) | (c0[2] != 0)
     dot = c0[0] * c1[0] + c0[1] * c1[1] + c0[2] * c1[2]
     return np.nonzero(had & (dot <= 0.0))[0]
@@ -144,14 +144,14 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 def clusters(tris: np.ndarray, bad: np.ndarray) -> list[np.ndarray]:
     """The flipped triangles ``bad`` grouped into pieces that share corners (label propagation
     over the few flipped triangles; numpy only)."""
-    corners = tris[bad]
+    corners = np.asarray(tris[bad], dtype=np.int64)
+    verts, local = np.unique(corners.reshape(-1), return_inverse=True)
+    local = local.reshape(-1, 3)
     label = np.arange(len(bad))
-    while True:
-        best = {}
-        for t, row in enumerate(corners):
-            for v in row:
-                best[v] = min(best.get(v, label[t]), label[t])
-        new = np.array([min(best[v] for v in row) for row in corners])
+    while True:  # each corner takes the smallest label of its triangles, each triangle its corners'
+        best = np.full(len(verts), len(bad))
+        np.minimum.at(best, local.reshape(-1), np.repeat(label, 3))
+        new = best[local].min(axis=1)
         if np.array_equal(new, label):
             break
         label = new
@@ -165,11 +165,20 @@ def repair(tris: np.ndarray, bad: np.ndarray, pts: np.ndarray, disp: np.ndarray,
     replaced by one affine map (see ``anatomy.unfold``); ``touched`` (n,) bool, when given,
     is set where a point changed."""
     out = disp.copy()
-    for cluster in clusters(tris, bad):
+    pieces = clusters(tris, bad)
+    by_x = xs = None
+    if len(pieces) > 8:  # a cheap first cut, a window in x: sorted once for many clusters
+        by_x = np.argsort(pts[:, 0], kind="stable")
+        xs = pts[by_x, 0]
+    for cluster in pieces:
         cen = pts[tris[cluster]].mean(axis=1)
         c0 = cen.mean(axis=0)
         rho = float(np.linalg.norm(cen - c0, axis=1).max()) + margin * scale
-        near_x = np.nonzero(np.abs(pts[:, 0] - c0[0]) < 1.5 * rho)[0]  # a cheap first cut
+        if by_x is None:
+            near_x = np.nonzero(np.abs(pts[:, 0] - c0[0]) < 1.5 * rho)[0]
+        else:
+            lo, hi = np.searchsorted(xs, [c0[0] - 1.5 * rho, c0[0] + 1.5 * rho], side="left")
+            near_x = np.sort(by_x[max(lo - 1, 0):hi + 1])
         dist_all = np.linalg.norm(pts[near_x] - c0, axis=1)
         sel = dist_all < 1.5 * rho
         idx, dist = near_x[sel], dist_all[sel]
