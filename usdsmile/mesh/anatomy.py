@@ -129,7 +129,7 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
     """The face's :class:`Anatomy`.  points (n, 3) and key points in the face frame; handles as
     ``deform.build_basis`` takes them, ``labels`` naming each; ``pivot`` the rig's jaw pivot
     (None: fitted, :func:`jaw.fit_pivot`); ``eyeballs`` a sequence of :class:`eyeball.Eyeball`."""
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.ascontiguousarray(points, dtype=np.float64)  # (to_face gives Fortran order: slow rows)
     tris = np.asarray(triangles, dtype=np.int64)
     labels = tuple(labels)
     kp = {l: np.asarray(v, dtype=np.float64) for l, v in keypoints.items()}
@@ -285,7 +285,7 @@ class AnatomicalBasis:
     def __init__(self, basis, anatomy: Anatomy, points, scale=(1.0, 1.0, 1.0)):
         self.basis = basis
         self.anatomy = anatomy
-        self.points = np.asarray(points, dtype=np.float64)
+        self.points = np.ascontiguousarray(points, dtype=np.float64)  # row gathers: C order
         self.scale = np.asarray(scale, dtype=np.float64).reshape(3)  # face frame -> the anatomy's frame
 
     def __getattr__(self, name):

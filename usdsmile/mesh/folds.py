@@ -39,7 +39,7 @@ MARGIN = 0.9
 #: triangles per block of the basis rates (the triangles are stored in Morton order)
 BLOCK = 32
 #: triangles per chunk when the rates are computed (bounded temporaries; a multiple of BLOCK)
-CHUNK = 1 << 17
+CHUNK = 1 << 15
 
 
 def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -48,7 +48,7 @@ def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     tris = np.asarray(triangles, dtype=np.int64)
     if len(tris) == 0:
         return np.zeros(0, np.int64)
-    p = np.asarray(points, dtype=np.float64)[tris[:, 0]]
+    p = np.take(np.asarray(points, dtype=np.float64), tris[:, 0], axis=0)
     lo, span = p.min(axis=0), np.ptp(p, axis=0)
     cells = np.floor((p - lo) / np.where(span > 0, span, 1.0) * 1023.0).astype(np.int64)
     spread = np.zeros(1024, dtype=np.int64)  # bit b of a cell index -> bit 3 b
@@ -90,13 +90,13 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
                 reach = np.linalg.norm(pts[t[:, i]] - c, axis=1) + glide_radius
                 jaw_rate = np.maximum(jaw_rate, np.abs(w[t[:, i]] - w[t[:, 0]]) * reach / li)
         w0 = np.asarray(np.take(weights, t[:, 0], axis=0), dtype=np.float32)
-        rate = np.zeros((len(t), k), dtype=np.float32)
+        rate = None
         for i, li in ((1, safe1), (2, safe2)):
             diff = np.asarray(np.take(weights, t[:, i], axis=0), dtype=np.float32)
             diff -= w0
             np.abs(diff, out=diff)
             diff *= (1.0 / li).astype(np.float32)[:, None]
-            np.maximum(rate, diff, out=rate)
+            rate = diff if rate is None else np.maximum(rate, diff, out=rate)
         pad = (-len(t)) % BLOCK
         rate = np.concatenate([rate, np.zeros((pad, k), np.float32)]) if pad else rate
         blocks[lo // BLOCK:lo // BLOCK + len(rate) // BLOCK] = rate.reshape(-1, BLOCK, k).max(axis=1)

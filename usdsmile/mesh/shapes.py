@@ -69,7 +69,7 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
     from usdsmile.mesh.cache import cache_directory, cached_basis
     from usdsmile.mesh.normalised import axis_scale
 
-    pts = to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame)
+    pts = np.ascontiguousarray(to_face(np.asarray(mesh_points, dtype=np.float64), rig.frame))
     labels = handle_labels(rig)
     pivot = anatomy.rig_pivot(rig)
     hs = handles(rig, labels)
