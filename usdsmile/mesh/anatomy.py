@@ -161,7 +161,8 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
 
 def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n, bounds=None) -> Anatomy:
     """An :class:`Anatomy` from its stored parts (``watch``: the triangles that can turn over)."""
-    watch = np.ascontiguousarray(watch, dtype=np.int64).reshape(-1, 3)
+    # int32 as the cache stores them (a warm run converts nothing)
+    watch = np.ascontiguousarray(watch, dtype=np.int32 if n < 2 ** 31 else np.int64).reshape(-1, 3)
     used = np.zeros(n, bool)
     used[watch.reshape(-1)] = True
     return Anatomy(tuple(labels), keypoints, pivot, weights, np.asarray(static, dtype=bool), tuple(lids),
@@ -183,6 +184,7 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
     residual = hd - c @ disp  # what the basis has carried so far (the fold bounds' input)
     disp = disp + basis.apply(residual)
     touched = np.zeros(len(pts), dtype=bool)  # points the lids or a repair moved
+    memo: dict = {}
     for _ in range(ROUNDS):
         before = disp
         push = lid_push(anatomy, pts, disp, touched)
@@ -191,7 +193,8 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
             disp = disp + push
         checked = disp
         if anatomy.triangles is not None:
-            disp = unfold(anatomy, basis, pts, disp, hd, angle=angle, residual=residual, touched=touched)
+            disp = unfold(anatomy, basis, pts, disp, hd, angle=angle, residual=residual, touched=touched,
+                          memo=memo)
         repaired = disp is not checked
         step = hd - c @ disp
         residual = residual + step
@@ -217,7 +220,7 @@ def lid_push(anatomy: Anatomy, pts, disp, touched=None) -> np.ndarray:
 
 
 def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residual=None,
-           touched=None) -> np.ndarray:
+           touched=None, memo=None) -> np.ndarray:
     """Replace the displacement around each cluster of flipped triangles by one affine map.
 
     For a cluster with centroid ``c0`` and radius ``r0``: the patch is the ball of radius
@@ -231,7 +234,8 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residu
     Only the triangles the smile might turn over are tested (:mod:`usdsmile.mesh.folds`:
     ``disp`` is the jaw's turn by ``angle`` plus the basis applied to ``residual`` (k, 3)
     except at the ``touched`` points, whose triangles are tested too); without ``residual`` or
-    the anatomy's bounds, every triangle is.
+    the anatomy's bounds, every triangle is.  ``memo`` (a dict kept over the rounds of one
+    deformation) keeps the neutral corners of the triangles tested last.
     """
     from usdsmile.mesh import folds
     from usdsmile.mesh.topology import flipped_triangles
@@ -243,7 +247,7 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residu
             also = touched[tris[:, 0]] | touched[tris[:, 1]] | touched[tris[:, 2]]
             also[check] = True
             check = np.nonzero(also)[0]
-        bad = check[folds.flipped(pts, disp, tris[check])] if len(check) else check
+        bad = check[folds.flipped(pts, disp, tris, check, memo)] if len(check) else check
     else:
         bad = flipped_triangles(pts, pts + disp, tris)
     if len(bad) == 0:

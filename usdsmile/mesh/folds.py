@@ -120,17 +120,27 @@ def candidates(bounds, angle: float, residual: np.ndarray) -> np.ndarray:
     return np.nonzero(eps * (2.0 + eps) >= slack)[0]
 
 
-def flipped(pts: np.ndarray, disp: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    """``topology.flipped_triangles(pts, pts + disp, tris)`` (the same numbers) gathering only
-    the corners of ``tris``, not forming ``pts + disp`` for every point."""
+def flipped(pts: np.ndarray, disp: np.ndarray, triangles: np.ndarray, which: np.ndarray,
+            memo: dict | None = None) -> np.ndarray:
+    """``topology.flipped_triangles(pts, pts + disp, triangles[which])`` (the same numbers)
+    gathering only the corners of those triangles, not forming ``pts + disp`` for every
+    point; ``memo`` keeps their neutral corners for a next call on the same ``which``."""
     def area(p: list) -> tuple:
         u, v = p[1] - p[0], p[2] - p[0]
         (ux, uy, uz), (vx, vy, vz) = u.T, v.T
         return uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
 
-    corners = [np.asarray(tris[:, j], dtype=np.int64) for j in range(3)]
-    before = [np.take(pts, c, axis=0) for c in corners]  # row gathers (take: 3x fancy indexing)
-    c0, c1 = area(before), area([b + np.take(disp, c, axis=0) for b, c in zip(before, corners)])
+    last = None if memo is None else memo.get("which")
+    if last is not None and last.shape == which.shape and np.array_equal(last, which):
+        corners, before, c0 = memo["corners"], memo["before"], memo["c0"]
+    else:
+        tris = triangles[which]
+        corners = [np.ascontiguousarray(tris[:, j]) for j in range(3)]
+        before = [np.take(pts, c, axis=0) for c in corners]  # row gathers (take: 3x fancy indexing)
+        c0 = area(before)
+        if memo is not None:
+            memo.update(which=which, corners=corners, before=before, c0=c0)
+    c1 = area([b + np.take(disp, c, axis=0) for b, c in zip(before, corners)])
     had = (c0[0] != 0) | (c0[1] != 0) | (c0[2] != 0)
     dot = c0[0] * c1[0] + c0[1] * c1[1] + c0[2] * c1[2]
     return np.nonzero(had & (dot <= 0.0))[0]
