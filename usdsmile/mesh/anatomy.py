@@ -18,6 +18,10 @@ displacements to vertex displacements.  A face is not that simple:
    handles there, blended in smoothly: an affine map folds nothing.
 
 Building an :class:`Anatomy` needs scipy (geodesics, a harmonic solve); applying one does not.
+On a large mesh the jaw weights and the geodesic distances are computed on the solver's
+coarse mesh and carried back (:mod:`usdsmile.mesh.coarse`); each smile's fold check tests
+only the triangles a precomputed bound cannot clear (:mod:`usdsmile.mesh.folds`: the same
+result as testing every triangle, a fraction of the work).
 
 After 2 and 3 the handles are put back exactly by the basis itself (``W (d - C u)``, with
 ``C W = I``), so every key point still lands exactly on its target.  Pure numpy/scipy.

@@ -51,8 +51,8 @@ sculpts, retopologised quads, renumbered copies) takes the same route through a 
 solver builds itself (:mod:`usdsmile.mesh.proxy`: quadric decimation to about
 ``PROXY_TARGET`` vertices, barycentric prolongation; :mod:`usdsmile.mesh.proxysolve`):
 handle constraints exact on the fine mesh, static vertices exactly still, the same basis
-for any numbering of the mesh, 0.9-1.8 % of the largest displacement off the direct solve
-on the 110k face renumbered (0.14-0.24 % rms; see ``proxysolve``).  The direct solve orders its unknowns along a Morton curve
+for any numbering of the mesh, 0.63 % of the largest displacement off the direct solve
+on the 110k face renumbered (0.17 % rms; see ``proxysolve``).  The direct solve orders its unknowns along a Morton curve
 first, so its cost does not depend on the numbering either.  ``bench/deform_scale.py``
 and ``bench/transfer.py`` print the measured times.
 

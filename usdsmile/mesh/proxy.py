@@ -17,8 +17,10 @@ P holds each fine vertex's barycentric coordinates on a nearby proxy triangle:
   (rows sum to 1: constants are reproduced exactly, linear functions up to the clip).
 
 Nothing here depends on the vertex numbering but the decimation's own tie-breaking, and the
-cost is linear in the number of points (decimation ~1 s per million triangles on the bench
-machine, P a few vectorised passes).  Pure numpy/scipy plus ``fast_simplification``.
+cost is linear in the number of points (the decimation, single-threaded, most of it: ~1 s
+of CPU for the 220k triangles of a 110k-point face on the bench machine; P a few vectorised
+passes).  The last proxy built is kept in memory for the same inputs, so the default static
+mask, the anatomy's fields (:mod:`usdsmile.mesh.coarse`) and the basis decimate once.  Pure numpy/scipy plus ``fast_simplification``.
 """
 
 from __future__ import annotations

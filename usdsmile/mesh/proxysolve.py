@@ -11,10 +11,12 @@ it survived as is).
 
 Measured on MediaPipe's face Loop-subdivided to 109,758 points and renumbered at random,
 largest difference from the direct solve (same static set) in % of the largest
-displacement: 0.89 % max, 0.14 % rms with ``bench/deform_scale.py``'s smile (pupil rings as
-handles; the Loop path on the original numbering: 1.5 %); 1.8 % max, 0.24 % rms with the
-hero's ``knowing`` through ``bench/transfer.py`` (the largest at the free chin outline below
-the lowest key point; the Loop path there: 2.4 %); the ICT skin at 225k: 3.0 %, 0.74 %.
+displacement, with the hero's ``knowing`` through ``bench/transfer.py`` (the anatomy's static
+set: the jaw line and the chin held): 1.2 % max (0.19 % rms) with a 30k proxy, 0.63 %
+(0.17 %) with ``PROXY_TARGET`` = 40k, 0.62 % with 50k; the largest on the cheek, 4 cm from
+the nearest key point (a smooth error: a bigger proxy, not fine-level smoothing, reduces it).
+Before the anatomy (free chin outline): 1.8 %, 0.24 % rms at 30k; 0.89 % with
+``bench/deform_scale.py``'s smile; the ICT skin at 225k: 3.0 %, 0.74 %.
 Tried and dropped on the way: Jacobi-preconditioned projected-CG steps on the fine energy
 from the prolonged weights (the error was smooth, not interpolation noise), a two-level
 preconditioner with the proxy's factorisation (diverged), pyamg smoothed aggregation on the
