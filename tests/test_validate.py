@@ -294,3 +294,19 @@ def test_the_installed_command_exits_0_on_valid_assets_and_keeps_stdout_a_report
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines() == ["usdsmile validate: PASSED: 3 assets, 0 failed; 0 errors, 0 warnings"]
     assert proc.stderr == ""
+
+
+def test_the_shipped_samples_validate_clean_even_with_strict():
+    # issue 14: the samples warned (custom set names) and --strict failed them
+    result = validation.validate_paths([os.fspath(ROOT / "samples")], strict=True)
+    assert [f"{f.rule}: {f.message}" for f in result.findings] == []
+    assert result.exit_code == 0 and len(result.assets) >= 3
+
+
+def test_custom_set_names_pass_and_names_meaning_a_type_warn():
+    from usdsmile.validate.rules.smile import _near_type
+
+    assert _near_type("duchenne") is None and _near_type("paper_table4") is None
+    assert _near_type("studio_grin") is None
+    assert _near_type("knowng") == "knowing" and _near_type("Knowing smile") == "knowing"
+    assert _near_type("conspiratorial") == "knowing"

@@ -355,8 +355,8 @@ def d_custom_type(a: Asset):
 
     smile = a.rig.smiles["knowing"]
     rigwrite.remove_smile_set(a.rig_prim, "knowing")
-    rigwrite.write_smile_set(a.rig_prim, smile.with_(name="studioGrin"))
-    return "a set named studioGrin: a studio's own smile type, not one of Table 1's 32 (a warning)"
+    rigwrite.write_smile_set(a.rig_prim, smile.with_(name="knowng"))
+    return "a set named knowng: a typo of the type id knowing (a warning; a studio's own type name would pass)"
 
 
 def d_set_missing_row(a: Asset):

@@ -9,6 +9,7 @@ from typing import Iterator
 import numpy as np
 
 from usdsmile.core import catalogue
+from usdsmile.core.errors import SmileNameError
 from usdsmile.core.model import METHODS, MODES, ROTATION_ORDERS, SmileSet
 from usdsmile.usd.tokens import SET_PREFIX
 from usdsmile.usd.tokens import Set as S
@@ -19,25 +20,37 @@ from usdsmile.validate.rules.base import SetRule
 # ---- smile parameter sets
 
 
-_KNOWN_TYPES: frozenset[str] | None = None
+def _near_type(name: str) -> str | None:
+    """The catalogue type a set name was probably meant to be, or None for a studio's own type.
 
+    A spelling or adjective of a type (``Knowing smile``, ``conspiratorial``) means that type;
+    a name within a typo of a type id (``knowng``) was probably meant as it. Any other name
+    (``duchenne``, ``paper_table4``) is a custom type, which the schema allows.
+    """
+    import difflib
 
-def _known_smile(name: str) -> bool:
-    global _KNOWN_TYPES
-    if _KNOWN_TYPES is None:
-        _KNOWN_TYPES = frozenset(t.id for t in catalogue.types())
-    return name in _KNOWN_TYPES
+    try:
+        return catalogue.resolve(name)
+    except SmileNameError:
+        near = difflib.get_close_matches(name.lower(), [t.id for t in catalogue.types()], n=1, cutoff=0.8)
+        return near[0] if near else None
 
 
 class SmileTypeKnown(SetRule, name="smile-type-known",
                      category="smile",
                      severity="warning",
-                     description="each smile set is named for one of the 32 types of Li et al.'s Table 1 (custom types warn)"):
+                     description="each smile set is named by a Table 1 type id or is a custom type; "
+                                 "names that mean a type or are a typo of one warn"):
     def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
-        if not _known_smile(s.name):
-            yield self.finding(asset, f"smile set {s.name!r} is a custom type, not one of Table 1's 32",
-                               prim=rig.path, attribute=f"{SET_PREFIX}:{s.name}",
-                               hint="usdsmile catalogue lists the known type ids")
+        if s.name in {t.id for t in catalogue.types()}:
+            return
+        meant = _near_type(s.name)
+        if meant is None:
+            return  # a studio's own type (measure --custom): allowed
+        yield self.finding(asset, f"smile set {s.name!r} is not a Table 1 type id; it looks like {meant!r}",
+                           prim=rig.path, attribute=f"{SET_PREFIX}:{s.name}",
+                           hint=f"name the set {meant} (usdsmile catalogue lists the ids), or keep it as a "
+                                "custom type")
 
 
 class SmileComplete(SetRule, name="smile-complete",
