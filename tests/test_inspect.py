@@ -301,6 +301,8 @@ def test_cli_render_is_not_blank_and_is_the_size_asked(gl, tmp_path):
     for half in (img[:, :240], img[:, 240:]):  # neutral and smiling both drawn
         assert_not_blank(half)
     assert is_marker((img * 255).round()).sum() > 20
+    if not os.environ.get("DISPLAY"):  # headless: VTK goes straight to EGL, nothing on stderr
+        assert proc.stderr == "", proc.stderr
 
 
 def rendered_scene(face_path, smile, view="front", size=GOLDEN_SIZE, **kw):

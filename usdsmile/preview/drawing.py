@@ -83,12 +83,31 @@ def _faces(triangles: np.ndarray) -> np.ndarray:
     return np.hstack([np.full((len(tris), 1), 3, dtype=np.int64), tris]).ravel()
 
 
+def _pyvista():
+    """pyvista, with VTK told to render through EGL when there is no display.
+
+    Without a DISPLAY, VTK's default X window first fails (and prints a colour-coded
+    "bad X server connection" warning on stderr) before it falls back to EGL; choosing
+    EGL up front renders the same pixels with nothing on stderr. A user's own
+    ``VTK_DEFAULT_OPENGL_WINDOW`` is kept.
+    """
+    import os
+    import sys
+
+    if sys.platform.startswith("linux") and not os.environ.get("DISPLAY") \
+            and not os.environ.get("WAYLAND_DISPLAY"):
+        os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+    import pyvista
+
+    return pyvista
+
+
 LABEL_DEPTH = 0.25  # in ES behind O, seen from the camera: no label further back
 
 
 def _draw_panel(plotter, panel: Panel, font: int, show_labels: bool, title: str = "",
                 towards_camera: np.ndarray = np.array([0.0, 0.0, 1.0])) -> None:
-    import pyvista as pv
+    pv = _pyvista()
 
     surf = pv.PolyData(np.asarray(panel.points, dtype=np.float64), _faces(panel.triangles))
     if panel.scalars is not None:
@@ -188,7 +207,7 @@ def build_scene(panels: Sequence[Panel], *, size: tuple[int, int] = (1600, 900),
     ``title`` goes over the first viewport; ``caption`` (a contact-sheet label drawn by
     VTK when OpenImageIO has no font) over the last.
     """
-    import pyvista as pv
+    pv = _pyvista()
 
     if view not in VIEWS:
         raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
