@@ -17,8 +17,10 @@ P holds each fine vertex's barycentric coordinates on a nearby proxy triangle:
   (rows sum to 1: constants are reproduced exactly, linear functions up to the clip).
 
 Nothing here depends on the vertex numbering but the decimation's own tie-breaking, and the
-cost is linear in the number of points (decimation ~1 s per million triangles on the bench
-machine, P a few vectorised passes).  Pure numpy/scipy plus ``fast_simplification``.
+cost is linear in the number of points (the decimation, single-threaded, most of it: ~1 s
+of CPU for the 220k triangles of a 110k-point face on the bench machine; P a few vectorised
+passes).  The last proxy built is kept in memory for the same inputs, so the default static
+mask, the anatomy's fields (:mod:`usdsmile.mesh.coarse`) and the basis decimate once.  Pure numpy/scipy plus ``fast_simplification``.
 """
 
 from __future__ import annotations
@@ -50,10 +52,14 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
     """Decimate (points (n, 3), triangles (t, 3)) to about ``target`` vertices and map back.
 
     Vertices in no triangle get an all-zero row of P.  Raises ValueError if the decimation
-    returns nothing usable.
+    returns nothing usable.  The last proxy built is kept for the same inputs (the static
+    mask, the anatomy's fields and the basis of one face all solve on one proxy).
     """
     pts = np.ascontiguousarray(points, dtype=np.float64)
     tris = np.ascontiguousarray(triangles, dtype=np.int64)
+    digest = _digest(pts, tris, target, keep)
+    if _LAST and _LAST[0] == digest:
+        return _LAST[1]
     # decimate a canonical copy (vertices in spatial order, triangles sorted): the proxy,
     # hence the basis, is then the same for any numbering of the same mesh
     order = canonical_order(pts)
@@ -62,7 +68,24 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
     proxy = _build(pts[order], _canonical_triangles(inv[tris]), target,
                    None if keep is None else inv[np.asarray(keep, dtype=np.int64)])
     p_mat = proxy.prolongation[inv].tocsr()  # row i: the canonical copy's row inv[i]
-    return Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
+    built = Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
+    _LAST[:] = [digest, built]
+    return built
+
+
+#: (digest of the inputs, Proxy) of the last build_proxy call
+_LAST: list = []
+
+
+def _digest(pts: np.ndarray, tris: np.ndarray, target: int, keep) -> bytes:
+    import hashlib
+
+    h = hashlib.sha256(f"{pts.shape}|{tris.shape}|{int(target)}|".encode())
+    h.update(memoryview(pts).cast("B"))
+    h.update(memoryview(tris).cast("B"))
+    if keep is not None:
+        h.update(np.ascontiguousarray(keep, dtype=np.int64).tobytes())
+    return h.digest()
 
 
 def canonical_order(pts: np.ndarray) -> np.ndarray:
@@ -220,7 +243,8 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
     best_bary = np.zeros((len(fine), 3))
     best_score = np.full(len(fine), -np.inf)
     # one-ring candidates for everyone, then the two- and three-ring for those still outside
-    frames = _triangle_frames(pts_c, tris_c)
+    frames = np.ascontiguousarray(_triangle_frames(pts_c, tris_c).T)  # (13, t): one gather a column
+    at = np.ascontiguousarray(pts[fine].T)
     todo = np.arange(len(fine))
     vv = None
     for step in range(3):
@@ -241,8 +265,8 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
             live = counts > 0
             who = np.repeat(part, counts)
             tri = cand.indices.astype(np.int64)
-            bary = _barycentrics_in(pts[fine[who]], frames[tri])
-            score = bary.min(axis=1)
+            bary = _columns_barycentrics([col[who] for col in at], [col[tri] for col in frames])
+            score = np.minimum(np.minimum(bary[0], bary[1]), bary[2])
             # the best candidate of each vertex (candidates come grouped by vertex, in order)
             starts = cand.indptr[:-1][live]
             top = np.maximum.reduceat(score, starts)
@@ -253,7 +277,7 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
             w, pick = w[better], pick[better]
             best_score[w] = score[pick]
             best_tri[w] = tri[pick]
-            best_bary[w] = bary[pick]
+            best_bary[w] = np.column_stack([b[pick] for b in bary])
         todo = todo[best_score[todo] < -1e-3]
     if np.any(best_tri < 0):
         raise ValueError("a mesh vertex found no proxy triangle near it")
@@ -261,6 +285,17 @@ def _locate(pts: np.ndarray, fine: np.ndarray, root: np.ndarray, pts_c: np.ndarr
     sums = b.sum(axis=1, keepdims=True)
     b = np.where(sums > 0, b / np.where(sums > 0, sums, 1.0), 1.0 / 3.0)
     return best_tri, b
+
+
+def _columns_barycentrics(p: list, f: list) -> tuple:
+    """:func:`_barycentrics_in` (the same arithmetic) on columns: p the 3 coordinates, f the 13
+    frame columns (gathered per candidate); returns the 3 coordinates' columns."""
+    dx, dy, dz = p[0] - f[0], p[1] - f[1], p[2] - f[2]
+    r1 = dx * f[3] + dy * f[4] + dz * f[5]
+    r2 = dx * f[6] + dy * f[7] + dz * f[8]
+    v = f[9] * r1 + f[10] * r2 + f[12]
+    w = f[10] * r1 + f[11] * r2 + f[12]
+    return 1.0 - v - w, v, w
 
 
 def _plane_barycentrics(p: np.ndarray, pts_c: np.ndarray, tri: np.ndarray) -> np.ndarray:
