@@ -120,7 +120,7 @@ def write_face_asset(path: str | os.PathLike, face: FaceMesh, *, name: str = "Fa
         return None
     data = MeshData(str(mesh.GetPath()), np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64),
                     np.full(len(face.triangles), 3), face.triangles.ravel())
-    face_rig = build_rig(data, topology_profile("mediapipe468"), topology="mediapipe468")
+    face_rig = build_rig(data, topology_profile("mediapipe468"), binding_profile="mediapipe468")
     if eyes:
         face_rig = _add_eyes(stage, name, face_rig, placement)
     rigwrite.define_rig(stage, face_rig, f"/{name}/SmileRig")

@@ -20,7 +20,7 @@ def test_author_with_the_mediapipe_profile_rigs_a_bare_face(bare_face, capsys):
     assert "wrote" in capsys.readouterr().out
     rig = usdio.read_rig(usdio.open_stage(bare_face))
     assert rig.path == "/Face/SmileRig" and rig.mesh == "/Face/Face"
-    assert len(rig.keypoints) == 21 and rig.topology == "mediapipe468"
+    assert len(rig.keypoints) == 21 and rig.binding_profile == "mediapipe468"
     assert rig.keypoints["LA"].binding.vertex_indices == (336,)
     assert rig.keypoints["O"].binding.kind == "weights"
     assert np.allclose(rig.keypoints["O"].neutral, 0)

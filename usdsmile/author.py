@@ -102,16 +102,16 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
     return out
 
 
-def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
+def build_rig(mesh: MeshData, table: KeyPointTable, *, binding_profile: str = "",
               smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None,
               bound: dict[str, tuple[np.ndarray, Binding]] | None = None,
               file: str | None = None) -> FaceRig:
     """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
     ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted;
-    ``eyes`` as for :func:`bind`.  ``topology`` (a built-in profile's name) is verified on the
-    mesh first (:func:`check_topology`)."""
-    if topology:
-        check_topology(mesh, topology, file=file)
+    ``eyes`` as for :func:`bind`.  ``binding_profile`` (a built-in profile's name, recorded as the
+    rig's ``bindingProfile``) is verified on the mesh first (:func:`check_topology`)."""
+    if binding_profile:
+        check_topology(mesh, binding_profile, file=file)
     if bound is None:
         bound = bind(mesh, table, eyes=eyes)
     elif eyes:  # pupils found elsewhere, bound to eye prims
@@ -140,7 +140,7 @@ def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
     kp = dict(zip(labels, neutral))
     pivot = jaw.fit_pivot(face_frame.to_face(mesh.points, frame), kp) if jaw.has_jaw(kp) else None
     rig = FaceRig(keypoints=keypoints, frame=frame, mesh=mesh.path,
-                  profile="custom" if custom else "paper", topology=topology, jaw_pivot=pivot)
+                  profile="custom" if custom else "paper", binding_profile=binding_profile, jaw_pivot=pivot)
     if smiles:
         rig = rig.with_(smiles={n: refit(rig, s) for n, s in smiles.items()})
     return rig
@@ -176,7 +176,7 @@ def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = N
     """
     from pxr import Sdf
 
-    from usdsmile.usd.usdio import RIG_TYPE
+    from usdsmile.usd.usdio import is_rig
 
     if not Sdf.Path.IsValidPathString(rig_path) or not Sdf.Path(rig_path).IsAbsoluteRootOrPrimPath() \
             or Sdf.Path(rig_path) == Sdf.Path.absoluteRootPath:
@@ -186,7 +186,7 @@ def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = N
         raise UsageError(f"--rig {rig_path} is the mesh or one of its ancestors; a rig is a prim of its own",
                          file=file, prim=rig_path)
     existing = stage.GetPrimAtPath(rig)
-    if existing and existing.GetTypeName() != RIG_TYPE:
+    if existing and not is_rig(existing):
         kind = existing.GetTypeName() or "typeless prim"
         raise UsageError(f"--rig {rig_path} is an existing {kind}, not a SmileRig; author never removes it",
                          file=file, prim=rig_path, hint="name a new prim path, or an existing SmileRig to replace")

@@ -117,7 +117,7 @@ def build_rig(points, counts, indices, mesh_path="/Face/Head"):
     from usdsmile.usd.usdio import MeshData
 
     mesh = MeshData(mesh_path, np.asarray(points, dtype=np.float64), counts, indices)
-    return author_build_rig(mesh, topology_profile("mediapipe468"), topology="mediapipe468")
+    return author_build_rig(mesh, topology_profile("mediapipe468"), binding_profile="mediapipe468")
 
 
 class Asset:
@@ -259,7 +259,7 @@ def d_missing_keypoint(a: Asset):
 
 def d_unauthored_neutral(a: Asset):
     a.keypoint("RB").RemoveProperty("neutralPosition")
-    return "RB has no authored neutralPosition (the schema fallback (0, 0, 0) would be read)"
+    return "RB has no authored neutralPosition (a key point's position has no fallback)"
 
 
 def d_missing_origin(a: Asset):

@@ -77,18 +77,18 @@ def run(args) -> int:
         author.check_rig_path(stage, rig_path, args.mesh, file=str(args.face))
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
-        if existing and existing.GetTypeName() == usdio.RIG_TYPE:
+        if usdio.is_rig(existing):
             old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
         bound = None
         if args.auto:
             bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
             auto = autoauthor.summary(result, seconds)
-        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, bound=bound,
+        rig = author.build_rig(mesh, table, binding_profile=args.profile or "", smiles=old, bound=bound,
                                file=str(args.face))
         if eyes:  # the pupils' place needs the face frame: fit it, then bind them and fit again
             was = {l: rig.keypoints[l].neutral @ rig.frame[:3, :3] + rig.frame[3, :3] for l in ("LH", "RH")}
             pupils = parts.eye_pupils(stage, args.mesh, eyes, rig.frame, table, file=str(args.face), fallback=was)
-            rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, eyes=pupils, bound=bound,
+            rig = author.build_rig(mesh, table, binding_profile=args.profile or "", smiles=old, eyes=pupils, bound=bound,
                                    file=str(args.face))
         rig = rig.with_(path=rig_path, file=str(args.face))
         proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))

@@ -31,6 +31,11 @@ def check_smile_set(s, *, file: str | None = None, prim: str | None = None,
         return {"file": file, "prim": prim, "attribute": f"smileSet:{s.name}:{attr}", "hint": hint}
 
     name = f"smile set {s.name}"
+    from usdsmile.core.params import UNITS_VERSIONS
+
+    if s.units_version is not None and s.units_version not in UNITS_VERSIONS:
+        raise AssetError(f"{name}: unit definitions version {s.units_version} is unknown to this usdsmile (it "
+                         f"knows {', '.join(map(str, UNITS_VERSIONS))})", **at("unitsVersion"))
     if s.mode not in MODES:
         raise AssetError(f"{name}: mode {s.mode!r} is not one of {', '.join(MODES)}", **at("mode"))
     if s.rotation_order not in ROTATION_ORDERS:

@@ -133,6 +133,8 @@ class SmileSet:
     rotation_order: str = "XYZ"
     paper_fallbacks: tuple[str, ...] = ()  # "J.x", ...
     smiling: np.ndarray | None = None  # (n, 3), face frame, rotation removed
+    #: the version of the unit definitions the parameters use (params.UNITS_VERSION); None: the current one
+    units_version: int | None = None
     provenance: Provenance = field(default_factory=Provenance)
 
     def with_(self, **changes) -> "SmileSet":
@@ -148,7 +150,8 @@ class FaceRig:
     mesh: str | None = None  # prim path of the Mesh
     path: str | None = None  # prim path of the SmileRig
     profile: str = "paper"
-    topology: str = ""
+    #: the built-in binding profile the key points were bound with ("mediapipe468"), or ""
+    binding_profile: str = ""
     smiles: Mapping[str, SmileSet] = field(default_factory=dict)
     file: str | None = None  # the asset it was read from
     jaw_pivot: np.ndarray | None = None  # (3,) face frame: the jaw's hinge (authored), or None

@@ -60,6 +60,16 @@ from usdsmile.core.tolerances import TOLERANCES, Tolerances
 
 AXES = "xyz"
 
+#: The version of the unit definitions below (UNIT_DEFINITIONS, and which unit each region's axes
+#: use): every smile set records it (SmileSetAPI_1's ``unitsVersion``), so stored ``fapu``
+#: parameters never change meaning silently. Changing a definition means a new version here,
+#: in UNITS_VERSIONS, and in docs/schema-versions.md.
+UNITS_VERSION = 1
+#: the unit-definition versions this usdsmile reads (a set that records another is refused)
+UNITS_VERSIONS = (1,)
+#: what a version-0 smile set (SmileSetAPI, which recorded none) was measured with
+UNITS_VERSION_V0 = 1
+
 UNIT_DEFINITIONS = {
     "ES": "x distance between the eye centres ((LD+LF)/2 - (RD+RF)/2)",
     "MW": "mouth width LI.x - RI.x",

@@ -6,9 +6,7 @@ import os
 from pathlib import Path
 
 PLUGIN_NAME = "usdSmile"
-from usdsmile.usd.tokens import ATTACHMENT_TYPE, KEYPOINT_TYPE, RIG_TYPE, SET_API  # noqa: E402
-
-SCHEMA_TYPES = (RIG_TYPE, KEYPOINT_TYPE, SET_API, ATTACHMENT_TYPE)
+from usdsmile.usd.tokens import SCHEMA_TYPES  # noqa: E402,F401 (every version of every family)
 _registered = False
 
 

@@ -30,7 +30,8 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
     if rig.mesh:
         prim.CreateRelationship(R.MESH, custom=False).SetTargets([Sdf.Path(rig.mesh)])
     prim.CreateAttribute(R.PROFILE, Sdf.ValueTypeNames.Token, custom=False, variability=Sdf.VariabilityUniform).Set(rig.profile)
-    prim.CreateAttribute(R.TOPOLOGY, Sdf.ValueTypeNames.String, custom=False, variability=Sdf.VariabilityUniform).Set(rig.topology)
+    prim.CreateAttribute(R.BINDING_PROFILE, Sdf.ValueTypeNames.String, custom=False,
+                         variability=Sdf.VariabilityUniform).Set(rig.binding_profile)
     prim.CreateAttribute(R.FACE_FRAME, Sdf.ValueTypeNames.Matrix4d, custom=False, variability=Sdf.VariabilityUniform).Set(
         Gf.Matrix4d(*np.asarray(rig.frame, dtype=float).reshape(16).tolist()))
     if rig.jaw_pivot is not None:
@@ -40,9 +41,10 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
     for label in order:
         kp = rig.keypoints[label]
         child = stage.DefinePrim(f"{rig_path}/{label}", KEYPOINT_TYPE)
-        child.CreateAttribute(K.NEUTRAL, Sdf.ValueTypeNames.Point3d, custom=False).Set(Gf.Vec3d(*map(float, kp.neutral)))
         b = kp.binding
         u = Sdf.VariabilityUniform
+        child.CreateAttribute(K.NEUTRAL, Sdf.ValueTypeNames.Point3d, custom=False, variability=u).Set(
+            Gf.Vec3d(*map(float, kp.neutral)))
         child.CreateAttribute(K.BINDING, Sdf.ValueTypeNames.Token, custom=False, variability=u).Set(b.kind)
         if b.vertex_indices:
             child.CreateAttribute(K.VERTEX_INDICES, Sdf.ValueTypeNames.IntArray, custom=False, variability=u).Set(Vt.IntArray(list(b.vertex_indices)))
@@ -57,7 +59,11 @@ def define_rig(stage, rig: FaceRig, rig_path: str):
 
 
 def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
-    """Apply SmileSetAPI:<name> to the rig prim and author every attribute of the set.
+    """Apply SmileSetAPI_1:<name> to the rig prim and author every attribute of the set.
+
+    The set is written in the version that goes with the rig's (a version-0 SmileRig, not yet
+    upgraded, gets a version-0 set: SmileSetAPI, no unitsVersion; :func:`set_schema_for`), and
+    replaces any other version of the same set.
 
     The set is checked first (:func:`usdsmile.core.checks.check_smile_set`, against the rig's
     key points when it has them), so nothing validate would fail is written; ``check=False``
@@ -66,6 +72,7 @@ def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
 
     from usdsmile.core import checks
     from usdsmile.usd.usdio import keypoint_prims, stage_file
+    from usdsmile.usd.versions import smile_set_schemas
 
     if not Sdf.Path.IsValidIdentifier(smile.name):
         raise AssetError(f"smile set name {smile.name!r} is not a USD identifier", prim=str(rig.GetPath()))
@@ -73,13 +80,21 @@ def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
         labels = [c.GetName() for c in keypoint_prims(rig) if c.GetName() != "O"]
         checks.check_smile_set(smile, file=stage_file(rig.GetStage()), prim=str(rig.GetPath()),
                                keypoints=labels or None)
-    rig.ApplyAPI(SET_API, smile.name)
+    schema = set_schema_for(rig, smile)
+    for name, other in smile_set_schemas(rig).items():
+        if name == smile.name and other != schema:
+            rig.RemoveAPI(other, name)
+    rig.ApplyAPI(schema, smile.name)
     u = Sdf.VariabilityUniform
     T = Sdf.ValueTypeNames
 
     def put(name, type_name, value):
         rig.CreateAttribute(set_attr(name, smile.name), type_name, custom=False, variability=u).Set(value)
 
+    from usdsmile.core.params import UNITS_VERSION
+
+    if schema == SET_API:  # version 0 sets record no unit definitions (they are UNITS_VERSION_V0's)
+        put(S.UNITS_VERSION, T.Int, UNITS_VERSION if smile.units_version is None else int(smile.units_version))
     put(S.MODE, T.Token, smile.mode)
     put(S.KEY_POINTS, T.TokenArray, Vt.TokenArray(list(smile.labels)))
     put(S.PARAMETERS, T.Double3Array, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.parameters, dtype=np.float64)))
@@ -96,8 +111,28 @@ def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
     put(S.NOTES, T.String, p.notes)
 
 
+def set_schema_for(rig, smile: SmileSet) -> str:
+    """The SmileSetAPI version to write ``smile`` in on ``rig``: the current one, or version 0 on a
+    version-0 rig (refused when the set's unit definitions are not version 0's)."""
+    from usdsmile.core.params import UNITS_VERSION, UNITS_VERSION_V0
+    from usdsmile.usd.tokens import SET_FAMILY, family_version, identifier
+
+    if family_version(str(rig.GetTypeName()))[1] != 0:
+        return SET_API
+    units = UNITS_VERSION if smile.units_version is None else smile.units_version
+    if units != UNITS_VERSION_V0:
+        from usdsmile.usd.usdio import stage_file
+
+        raise AssetError(f"smile set {smile.name} uses unit definitions version {units}, which a version-0 "
+                         "SmileRig cannot record", file=stage_file(rig.GetStage()), prim=str(rig.GetPath()),
+                         attribute=f"smileSet:{smile.name}:unitsVersion", hint="run usdsmile upgrade on the asset first")
+    return identifier(SET_FAMILY, 0)
+
+
 def remove_smile_set(rig, name: str) -> None:
-    rig.RemoveAPI(SET_API, name)
+    from usdsmile.usd.versions import smile_set_schemas
+
+    rig.RemoveAPI(smile_set_schemas(rig).get(name, SET_API), name)
     for prop in list(rig.GetAuthoredPropertyNames()):
         if prop.startswith(set_namespace(name)):
             rig.RemoveProperty(prop)

@@ -16,7 +16,7 @@ from usdsmile.core.errors import DegenerateFaceError, KeyPointError, UsdSmileErr
 from usdsmile.core.model import FaceRig, SmileSet
 from usdsmile.core.tolerances import TOLERANCES, Tolerances
 from usdsmile.usd import usdio
-from usdsmile.usd.tokens import KEYPOINT_TYPE, RIG_TYPE, set_attr
+from usdsmile.usd.tokens import KEYPOINT_FAMILY, RIG_FAMILY, family_version, set_attr
 from usdsmile.usd.tokens import KeyPoint as K
 
 
@@ -258,14 +258,24 @@ class Asset:
     def prims(self, type_name: str) -> list:
         return self.by_type.get(type_name, [])
 
+    def family(self, family: str) -> list:
+        """The prims of every version of a usdSmile ``family`` (SmileRig, SmileRig_1, ...), in traversal order."""
+        names = [t for t in self.by_type if family_version(t)[0] == family]
+        if len(names) <= 1:
+            return list(self.by_type.get(names[0], [])) if names else []
+        from pxr import Usd
+
+        order = {p.GetPath(): i for i, p in enumerate(self.stage.Traverse(Usd.TraverseInstanceProxies()))}
+        return sorted((p for t in names for p in self.by_type[t]), key=lambda p: order.get(p.GetPath(), -1))
+
     @property
     def rigs(self) -> list[RigFacts]:
         if self._rigs is None:
-            rigs = self.prims(RIG_TYPE)
+            rigs = self.family(RIG_FAMILY)
             paths = [r.GetPath() for r in rigs]
             by_parent: dict = {p: [] for p in paths}
             strays: dict = {}
-            for kp in self.prims(KEYPOINT_TYPE):
+            for kp in self.family(KEYPOINT_FAMILY):
                 parent = kp.GetPath().GetParentPath()
                 lst = by_parent.get(parent)
                 if lst is not None:

@@ -24,6 +24,7 @@ from usdsmile.validate.rules.file import (
     Readable,
     RigPresent,
     SchemaRegistered,
+    SchemaVersion,
 )
 from usdsmile.validate.rules.geometry import (
     BindingDrift,
@@ -53,7 +54,7 @@ __all__ = ["Rule", "RigRule", "SetRule", "RULES", "RULES_BY_NAME", "select_rules
 #: Every rule, in report order. Names are an interface: never rename one.
 RULES: tuple[type[Rule], ...] = (
     Readable, Composition,
-    SchemaRegistered, KnownTypes, RigPresent, KeypointsComplete, OriginPresent,
+    SchemaRegistered, KnownTypes, SchemaVersion, RigPresent, KeypointsComplete, OriginPresent,
     KeypointsFinite, OriginAtEyeCorners, FaceFrame, JawPivot, MirrorSymmetry, BindingIndices, BindingDrift,
     MeshFinite,
     SmileTypeKnown, SmileComplete, SmileFinite, PaperDenominators, SmileMagnitude, SmileRotation,

@@ -8,7 +8,9 @@ from typing import Iterator
 from usdsmile.core.model import ORIGIN, PAPER_LABELS
 from usdsmile.usd import usdio
 from usdsmile.usd.plugin import SCHEMA_TYPES
+from usdsmile.usd.tokens import CURRENT, FAMILIES, RIG_TYPE, family_version, identifier, usdsmile_version
 from usdsmile.usd.tokens import KeyPoint as K
+from usdsmile.usd.tokens import Set as S
 from usdsmile.usd.tokens import Rig as R
 from usdsmile.validate.asset import Asset, RigFacts
 from usdsmile.validate.findings import Finding
@@ -70,8 +72,8 @@ class KnownTypes(Rule, name="known-types",
                  description="every typed prim has a type some registered schema defines (no missing plugin)"):
     def check(self, asset: Asset) -> Iterator[Finding]:
         for type_name, prims in asset.by_type.items():
-            if type_name in SCHEMA_TYPES or _type_known(type_name):
-                continue
+            if type_name in SCHEMA_TYPES or usdsmile_version(type_name) or _type_known(type_name):
+                continue  # a newer usdSmile version is schema-version's to report
             paths = [str(p.GetPath()) for p in prims]
             more = f" (and {len(paths) - 1} more)" if len(paths) > 1 else ""
             yield self.finding(asset, f"prim type {type_name} is not defined by any registered schema{more}",
@@ -91,7 +93,7 @@ class RigPresent(Rule, name="rig-present",
             what = f"a {prim.GetTypeName()}" if prim and prim.GetTypeName() else "an untyped prim"
             yield self.finding(asset, f"{len(labels)} SmileKeyPoint prims ({', '.join(labels[:4])}"
                                       f"{', ...' if len(labels) > 4 else ''}) sit under {what}, not a SmileRig",
-                               prim=parent, hint=f'make it a rig: def SmileRig "{parent.rsplit("/", 1)[-1]}"')
+                               prim=parent, hint=f'make it a rig: def {RIG_TYPE} "{parent.rsplit("/", 1)[-1]}"')
         if not rigs and not strays:
             yield self.finding(asset, "no SmileRig prim: the asset has no smile rig",
                                hint="usdsmile author adds one")
@@ -102,6 +104,41 @@ class RigPresent(Rule, name="rig-present",
             problem = usdio.instance_problem(rig.prim, asset.file)
             if problem is not None:
                 yield self.finding(asset, problem.message, prim=rig.path, hint=problem.hint)
+
+
+class SchemaVersion(Rule, name="schema-version",
+                    category="schema",
+                    description=("every usdSmile prim and smile set is a schema version this usdsmile reads, each set "
+                                 "records known unit definitions (unitsVersion), and older versions warn "
+                                 "(usdsmile upgrade migrates them)")):
+    def check(self, asset: Asset) -> Iterator[Finding]:
+        for family in FAMILIES:
+            for prim in asset.family(family):
+                problem = usdio.version_problem(str(prim.GetTypeName()), asset.file, str(prim.GetPath()), "typeName")
+                if problem is not None:
+                    yield self.finding(asset, problem.message, prim=problem.prim, attribute=problem.attribute,
+                                       hint=problem.hint)
+        for rig in asset.rigs:
+            older = set()
+            for name, kind in ((str(rig.prim.GetTypeName()), "typeName"),
+                               *((api, "apiSchemas") for api in usdio.smile_set_schemas(rig.prim).values()),
+                               *((str(rig.children[l].GetTypeName()), "typeName") for l in rig.keypoints
+                                 if l in rig.children)):
+                family, version = family_version(name)
+                problem = usdio.version_problem(name, asset.file, rig.path, kind) if kind == "apiSchemas" else None
+                if problem is not None:
+                    yield self.finding(asset, problem.message, prim=rig.path, attribute=kind, hint=problem.hint)
+                elif version < CURRENT[family]:
+                    older.add(name)
+            for problem in rig.model.problems:
+                if str(problem.attribute or "").endswith(":" + S.UNITS_VERSION):
+                    yield self.finding(asset, problem.message, prim=rig.path, attribute=problem.attribute,
+                                       hint=problem.hint)
+            if older:
+                newer = sorted({identifier(family_version(n)[0]) for n in older})
+                yield self.finding(asset, f"the rig is written in older schema versions ({', '.join(sorted(older))}); "
+                                          f"the current ones are {', '.join(newer)}", prim=rig.path,
+                                   severity="warning", hint="usdsmile upgrade migrates the asset, losing nothing")
 
 
 class KeypointsComplete(RigRule, name="keypoints-complete",
@@ -135,8 +172,8 @@ class KeypointsComplete(RigRule, name="keypoints-complete",
         for label in rig.unauthored:
             if label == ORIGIN:
                 continue  # origin-present reports O
-            yield self.finding(asset, f"{label} has no authored neutralPosition (the fallback (0, 0, 0) would "
-                                      "be read)", prim=rig.kp_path(label), attribute=K.NEUTRAL)
+            yield self.finding(asset, f"{label} has no authored neutralPosition (a key point's position has no "
+                                      "fallback)", prim=rig.kp_path(label), attribute=K.NEUTRAL)
 
 
 class OriginPresent(RigRule, name="origin-present",

@@ -8,7 +8,7 @@ from typing import Iterator
 import numpy as np
 
 from usdsmile.core.model import SmileSet
-from usdsmile.usd.usdio import RIG_TYPE
+from usdsmile.usd.tokens import RIG_FAMILY
 from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.findings import Finding
 from usdsmile.validate.rules.base import Rule, SetRule
@@ -42,7 +42,7 @@ class DefaultPrim(Rule, name="default-prim",
             yield self.finding(asset, f"defaultPrim {layer.defaultPrim!r} names no prim", attribute="defaultPrim")
             return
         root = prim.GetPath()
-        for rig in asset.prims(RIG_TYPE):
+        for rig in asset.family(RIG_FAMILY):
             if not rig.GetPath().HasPrefix(root):
                 yield self.finding(asset, f"the rig is outside the default prim {root}: a reference to the asset "
                                           "drops it", prim=str(rig.GetPath()))
