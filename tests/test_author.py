@@ -177,7 +177,7 @@ def test_author_dry_run_and_rig_path(bare_face, capsys):
     assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
                  "--rig", "/Face/Rigs/Smile", "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "would write" in out and 'def SmileRig "Smile"' in out
+    assert "would write" in out and 'def SmileRig_1 "Smile"' in out
     assert digest(bare_face) == before
     assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
                  "--rig", "/Face/Rigs/Smile", "--json"]) == 0

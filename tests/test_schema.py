@@ -53,24 +53,36 @@ FRESH = textwrap.dedent("""
     assert 'usdsmile' not in sys.modules
     stage = Usd.Stage.Open(sys.argv[1])
     rig = stage.GetPrimAtPath('/Hero/SmileRig')
-    rigType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig')
-    kpType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileKeyPoint')
-    assert rigType, 'SmileRig unknown'
-    assert rig.IsA(rigType)
+    rigType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig_1')
+    kpType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileKeyPoint_1')
+    assert rigType, 'SmileRig_1 unknown'
+    assert rig.IsA(rigType) and rig.IsInFamily('SmileRig')
     assert stage.GetPrimAtPath('/Hero/SmileRig/LA').IsA(kpType)
-    assert rig.HasAPI('SmileSetAPI', 'knowing')
-    assert not rig.HasAPI('SmileSetAPI', 'warm')
+    assert rig.HasAPI('SmileSetAPI_1', 'knowing')
+    assert not rig.HasAPI('SmileSetAPI_1', 'warm')
     # fallbacks come from the schema, not from the file
     assert rig.GetAttribute('smileSet:knowing:rotationOrder').Get() == 'XYZ'
+    assert rig.GetAttribute('smileSet:knowing:unitsVersion').Get() == 1
     new = Usd.Stage.CreateInMemory()
-    p = new.DefinePrim('/R', 'SmileRig')
+    p = new.DefinePrim('/R', 'SmileRig_1')
     assert p.GetAttribute('profile').Get() == 'paper'
-    assert p.GetAttribute('topology').Get() == ''
-    k = new.DefinePrim('/R/LA', 'SmileKeyPoint')
+    assert p.GetAttribute('bindingProfile').Get() == ''
+    assert not p.GetAttribute('topology')
+    k = new.DefinePrim('/R/LA', 'SmileKeyPoint_1')
     assert k.GetAttribute('binding').Get() == 'none'
     assert k.GetAttribute('faceIndex').Get() == -1
-    p.ApplyAPI('SmileSetAPI', 'warm')
+    neutral = k.GetAttribute('neutralPosition')
+    assert neutral.Get() is None, 'neutralPosition has no fallback'
+    assert neutral.GetVariability() == Sdf.VariabilityUniform
+    p.ApplyAPI('SmileSetAPI_1', 'warm')
     assert p.GetAttribute('smileSet:warm:mode').Get() == 'fapu'
+    assert p.GetAttribute('smileSet:warm:unitsVersion').Get() is None, 'unitsVersion has no fallback'
+    # version 0 (the layout before versioning) stays defined, with its own fallbacks
+    old = new.DefinePrim('/Old', 'SmileRig')
+    assert old.GetAttribute('topology').Get() == '' and not old.GetAttribute('bindingProfile')
+    assert new.DefinePrim('/Old/LA', 'SmileKeyPoint').GetAttribute('neutralPosition').Get() == (0, 0, 0)
+    info = Usd.SchemaRegistry.FindSchemaInfo('SmileRig_1')
+    assert (info.family, info.version) == ('SmileRig', 1)
     assert 'usdsmile' not in sys.modules
     print('ok')
 """)

@@ -98,7 +98,7 @@ def test_stored_smiling_positions_use_the_same_maths_as_params_apply():
 
 def test_rule_names_are_the_documented_stable_ids():
     assert [r.name for r in validation.RULES] == [
-        "readable", "composition", "schema-registered", "known-types", "rig-present", "keypoints-complete",
+        "readable", "composition", "schema-registered", "known-types", "schema-version", "rig-present", "keypoints-complete",
         "origin-present", "keypoints-finite", "origin-at-eye-corners", "face-frame", "jaw-pivot", "mirror-symmetry",
         "binding-indices", "binding-drift", "mesh-finite", "smile-type-known", "smile-complete", "smile-finite",
         "paper-denominators", "smile-magnitude", "smile-rotation", "smile-provenance", "smile-consistent",

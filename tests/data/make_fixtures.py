@@ -240,12 +240,22 @@ def d_no_rig(a: Asset):
 
 def d_untyped_rig(a: Asset):
     a.rig_prim.SetTypeName("")
-    return "the rig prim lost its type (def \"SmileRig\" with no SmileRig type): its key points float"
+    return "the rig prim lost its type (def \"SmileRig\" with no SmileRig_1 type): its key points float"
 
 
 def d_unknown_type(a: Asset):
     a.stage.DefinePrim("/Face/Extra", "FooBarUnknown")
     return "a prim of type FooBarUnknown, which no registered schema defines (a missing plugin)"
+
+
+def d_units_version_missing(a: Asset):
+    a.rig_prim.RemoveProperty("smileSet:knowing:unitsVersion")
+    return "a SmileSetAPI_1 set records no unitsVersion (which unit definitions its parameters use)"
+
+
+def d_future_version(a: Asset):
+    a.rig_prim.SetTypeName("SmileRig_2")
+    return "the rig is a SmileRig_2, a schema version newer than this usdsmile reads"
 
 
 def d_missing_keypoint(a: Asset):
@@ -306,10 +316,7 @@ def d_upside_down(a: Asset):
         local = kp.neutral @ a.rig.frame[:3, :3] + a.rig.frame[3, :3]
         a.keypoint(label).GetAttribute("neutralPosition").Set(
             Gf.Vec3d(*map(float, to_face(local[None], frame)[0])))
-    a.rig_prim.RemoveAPI("SmileSetAPI", "knowing")
-    for prop in a.rig_prim.GetAuthoredPropertyNames():
-        if prop.startswith("smileSet:"):
-            a.rig_prim.RemoveProperty(prop)
+    rigwrite.remove_smile_set(a.rig_prim, "knowing")
     return "the face frame is upside down (+Y points to the chin): brows below the lips"
 
 
@@ -516,6 +523,8 @@ DEFECTS: dict[str, tuple[Callable, list[str], dict]] = {
     "no_rig.usda": (d_no_rig, ["rig-present"], {}),
     "untyped_rig.usda": (d_untyped_rig, ["rig-present"], {}),
     "unknown_prim_type.usda": (d_unknown_type, ["known-types"], {}),
+    "units_version_missing.usda": (d_units_version_missing, ["schema-version"], {}),
+    "future_schema_version.usda": (d_future_version, ["schema-version"], {}),
     "missing_keypoint.usda": (d_missing_keypoint, ["keypoints-complete"], {}),
     "unauthored_neutral.usda": (d_unauthored_neutral, ["keypoints-complete"], {}),
     "missing_origin.usda": (d_missing_origin, ["origin-present"], {}),

@@ -29,6 +29,8 @@ def register(sub, help_text: str) -> None:
                    help="attach mesh PATH as surface, eye, rigid, jaw or static, overriding the proposal "
                         "(repeatable); the other meshes of the asset are proposed by name and geometry")
     p.add_argument("--no-attach", action="store_true", help="attach no other mesh")
+    p.add_argument("--guides", action="store_true", help="add guide-purpose preview prims under the rig (key "
+                   "points, face frame) so a viewport shows it with guides on; kept and refreshed by later authoring")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (with --auto: per-point confidence)")
@@ -92,10 +94,15 @@ def run(args) -> int:
                                    file=str(args.face))
         rig = rig.with_(path=rig_path, file=str(args.face))
         proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))
+        from usdsmile.usd import guides
+
+        had_guides = guides.present(stage, rig_path)
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         rigwrite.define_rig(stage, rig, rig_path)
         parts.write(stage, rig, rig_path, proposals)
+        if args.guides or had_guides:  # the key points moved: guides follow them
+            guides.write(stage, rig)
     bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
         "asset": str(args.face), "written": None if args.dry_run else str(edit.target),

@@ -81,7 +81,7 @@ def read_units_version(rig, name: str, schema: str, file: str, problems: list | 
     else:
         _fail(problems, AssetError(f"smile set {name} records no unitsVersion (the version of the unit "
                                    "definitions its parameters were measured with)", **where,
-                                   hint="re-measure or re-transfer the set, or run usdsmile upgrade"))
+                                   hint="re-measure or re-transfer the set"))
         return None
     if value not in params.UNITS_VERSIONS:
         _fail(problems, AssetError(f"smile set {name}: unit definitions version {value} is unknown to this "

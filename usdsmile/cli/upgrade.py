@@ -1,0 +1,37 @@
+"""``usdsmile upgrade FACE [-o OUT] [--dry-run] [--json]``."""
+
+from __future__ import annotations
+
+
+def register(sub, help_text: str) -> None:
+    p = sub.add_parser("upgrade", help=help_text, description=help_text + ". Each rig, its key points and its "
+                       "smile sets move to the current version of their schema family (SmileRig_1, "
+                       "SmileKeyPoint_1, SmileSetAPI_1); nothing else changes, and nothing is written unless "
+                       "the upgraded asset reads the same numbers as before. Without -o the asset is edited in "
+                       "place, atomically; with -o a new layer sublayers it.",
+                       epilog="An asset already current is left untouched (exit 0). A schema version newer than "
+                              "this usdsmile is refused (exit 1). See docs/schema-versions.md.")
+    p.add_argument("face", help="the face asset (.usd, .usda, .usdc)")
+    p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
+    p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import json
+
+    from usdsmile.upgrade import upgrade
+
+    from . import report
+
+    result = upgrade(args.face, args.output, dry_run=args.dry_run)
+    summary = result.summary()
+    if not result.changes:
+        if args.json:
+            print(json.dumps(summary, indent=2))
+        else:
+            print(f"{args.face}: already current ({', '.join(summary['current'].values())}); nothing written")
+        return 0
+    report(args, result.edit, summary, f"{result.target}: " + "; ".join(result.changes))
+    return 0
