@@ -94,7 +94,7 @@ def read_units_version(rig, name: str, schema: str, file: str, problems: list | 
 def smile_set_schemas(rig) -> dict[str, str]:
     """Instance name -> the SmileSetAPI version applied for it (``{"knowing": "SmileSetAPI_1"}``)."""
     sets: dict[str, str] = {}
-    for schema in rig.GetAppliedSchemas():
+    for schema in rig.GetPrimTypeInfo().GetAppliedAPISchemas():  # authored, registered or not (a newer version)
         base, _, instance = str(schema).partition(":")
         if instance and family_version(base)[0] == SET_FAMILY:
             sets.setdefault(instance, base)
