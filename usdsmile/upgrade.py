@@ -68,7 +68,7 @@ def upgrade(face: str | os.PathLike, out: str | os.PathLike | None = None, *, dr
 
 
 #: how the schema renamed properties, old -> new, when an asset is upgraded
-RENAMED = {"topology": "bindingProfile"}
+RENAMED = {"topology": "bindingProfile"}  # tokens.Rig.TOPOLOGY -> tokens.Rig.BINDING_PROFILE
 _SKIP_METADATA = {"typeName", "apiSchemas", "specifier", "variability"}
 
 

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 
+DESCRIPTION = (
+    "Each rig, its key points and its smile sets move to the current version of their schema family "
+    "(SmileRig_1, SmileKeyPoint_1, SmileSetAPI_1); nothing else changes, and nothing is written unless the "
+    "upgraded asset reads the same numbers as before. Without -o the asset is edited in place, atomically; "
+    "with -o a new layer sublayers it."
+)
+EPILOG = ("An asset already current is left untouched (exit 0). A schema version newer than this usdsmile is "
+          "refused (exit 1). See docs/schema-versions.md.")
+
+
 def register(sub, help_text: str) -> None:
-    p = sub.add_parser("upgrade", help=help_text, description=help_text + ". Each rig, its key points and its "
-                       "smile sets move to the current version of their schema family (SmileRig_1, "
-                       "SmileKeyPoint_1, SmileSetAPI_1); nothing else changes, and nothing is written unless "
-                       "the upgraded asset reads the same numbers as before. Without -o the asset is edited in "
-                       "place, atomically; with -o a new layer sublayers it.",
-                       epilog="An asset already current is left untouched (exit 0). A schema version newer than "
-                              "this usdsmile is refused (exit 1). See docs/schema-versions.md.")
+    p = sub.add_parser("upgrade", help=help_text, description=f"{help_text}. {DESCRIPTION}", epilog=EPILOG)
     p.add_argument("face", help="the face asset (.usd, .usda, .usdc)")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
