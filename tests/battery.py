@@ -45,7 +45,7 @@ def _points(value: str) -> Callable[[str], str]:
 def _keypoint(label: str, attr_pattern: str, repl: str) -> Callable[[str], str]:
     """Edit an attribute line inside the SmileKeyPoint ``label``."""
     def mutate(text: str) -> str:
-        start = text.index(f'def SmileKeyPoint "{label}"')
+        start = text.index(f'def SmileKeyPoint_1 "{label}"')
         end = text.index("}", start)
         block, n = re.subn(attr_pattern, repl, text[start:end], count=1, flags=re.M)
         assert n, (label, attr_pattern)
@@ -55,7 +55,7 @@ def _keypoint(label: str, attr_pattern: str, repl: str) -> Callable[[str], str]:
 
 def _drop_keypoint(label: str) -> Callable[[str], str]:
     def mutate(text: str) -> str:
-        start = text.index(f'def SmileKeyPoint "{label}"')
+        start = text.index(f'def SmileKeyPoint_1 "{label}"')
         end = text.index("}", start) + 1
         return text[:start] + text[end:]
     return mutate
@@ -106,7 +106,7 @@ MUTATIONS: dict[str, Callable[[str], str]] = {
     "kp_missing_J": _drop_keypoint("J"),
     "kp_neutral_nan": _keypoint("LB", r"neutralPosition = \([^)]*\)", "neutralPosition = (nan, 0, 0)"),
     "kp_neutral_inf": _keypoint("K", r"neutralPosition = \([^)]*\)", "neutralPosition = (0, -inf, 0)"),
-    "kp_neutral_deleted": _keypoint("LC", r"^\s*point3d neutralPosition = .*$\n", ""),
+    "kp_neutral_deleted": _keypoint("LC", r"^\s*uniform point3d neutralPosition = .*$\n", ""),
     "kp_vertex_past": _keypoint("LA", r"vertexIndices = \[336\]", "vertexIndices = [9999999]"),
     "kp_vertex_negative": _keypoint("LA", r"vertexIndices = \[336\]", "vertexIndices = [-1]"),
     "kp_vertex_empty": _keypoint("LA", r"vertexIndices = \[336\]", "vertexIndices = []"),
@@ -139,11 +139,17 @@ MUTATIONS: dict[str, Callable[[str], str]] = {
     "set_smiling_short": _set_attr("smilingPositions", "[(0, 0, 0)]"),
     "set_smiling_nan": _sub(r"(smileSet:knowing:smilingPositions = \[\()[^,]+", r"\g<1>nan"),
     "set_fallbacks_bad": _set_attr("paperFallbacks", '["J.w", "nothing"]'),
-    "set_schema_dangling": _sub(r'"SmileSetAPI:knowing"', '"SmileSetAPI:knowing", "SmileSetAPI:ghost"'),
-    "rig_type_wrong": _sub(r'def SmileRig "SmileRig"', 'def Xform "SmileRig"'),
-    "rig_twice": lambda t: t.replace('def SmileRig "SmileRig"', 'def SmileRig "SmileRig2" (\n'
-                                     '        prepend apiSchemas = ["SmileSetAPI:knowing"]\n    )\n    {\n'
-                                     '        rel mesh = </Hero/Face>\n    }\n\n    def SmileRig "SmileRig"', 1),
+    "set_schema_dangling": _sub(r'"SmileSetAPI_1:knowing"', '"SmileSetAPI_1:knowing", "SmileSetAPI_1:ghost"'),
+    "set_schema_future": _sub(r'"SmileSetAPI_1:knowing"', '"SmileSetAPI_4:knowing"'),
+    "set_units_deleted": _sub(r"^\s*uniform int smileSet:knowing:unitsVersion = .*$\n", ""),
+    "set_units_unknown": _set_attr("unitsVersion", "9"),
+    "set_units_string": _set_type("unitsVersion", 'string NAME = "1"'),
+    "rig_type_wrong": _sub(r'def SmileRig_1 "SmileRig"', 'def Xform "SmileRig"'),
+    "rig_type_future": _sub(r'def SmileRig_1 "SmileRig"', 'def SmileRig_2 "SmileRig"'),
+    "kp_type_future": _sub(r'def SmileKeyPoint_1 "LI"', 'def SmileKeyPoint_2 "LI"'),
+    "rig_twice": lambda t: t.replace('def SmileRig_1 "SmileRig"', 'def SmileRig_1 "SmileRig2" (\n'
+                                     '        prepend apiSchemas = ["SmileSetAPI_1:knowing"]\n    )\n    {\n'
+                                     '        rel mesh = </Hero/Face>\n    }\n\n    def SmileRig_1 "SmileRig"', 1),
     "latin1_doc": lambda t: t.replace('doc = "usdsmile sample hero', 'doc = "caf\udce9 hero', 1),
     "garbage_middle": _sub(r'def Xform "LeftEye"', 'def Xform "LeftEye" %$#@{'),
     "unclosed_brace": lambda t: t[: t.rindex("}")],

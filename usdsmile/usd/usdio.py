@@ -11,12 +11,12 @@ measured with unit definitions ``params.UNITS_VERSION_V0``); a newer version is 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cached_property
+import contextlib
+import os
 
 import numpy as np
 
-from usdsmile.core.errors import AssetError, KeyPointError
+from usdsmile.core.errors import AssetError, InputError, KeyPointError
 from usdsmile.core.model import (
     BINDINGS,
     Binding,
@@ -49,39 +49,120 @@ from usdsmile.usd.tokens import Rig as R
 from usdsmile.usd.tokens import Set as S
 from usdsmile.usd.rigchecks import check_bindings, check_read_rig  # noqa: F401 (check_bindings: usdio's API)
 
-from usdsmile.usd.stageopen import (  # noqa: F401,E402 (usdio's API: the one reader opens stages too)
-    USD_SUFFIXES,
-    file_alias,
-    open_stage,
-    original_file,
-    stage_file,
-)
+from usdsmile.usd.meshread import MeshData, read_mesh  # noqa: E402,F401 (usdio's API)
+
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
 
-@dataclass(frozen=True)
-class MeshData:
-    path: str
-    points: np.ndarray  # (n, 3) float64, mesh-local
-    face_vertex_counts: np.ndarray  # (f,) int
-    face_vertex_indices: np.ndarray  # (m,) int
+def open_stage(path: str | os.PathLike, *, load_all: bool = True):
+    """Open a USD stage, or raise :class:`InputError` with one clear line."""
+    import stat
 
-    @cached_property
-    def _fan(self) -> tuple[np.ndarray, np.ndarray]:
-        counts, idx = self.face_vertex_counts, self.face_vertex_indices
-        if counts.size and np.all(counts == 3):  # a view of USD's own array, no copy
-            return idx.reshape(-1, 3), np.arange(len(counts))
-        from usdsmile.mesh.topology import triangulate
+    file = original_file(os.fspath(path))  # messages name the asset, not a working copy
+    path = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        if os.path.islink(path):
+            raise InputError(f"dangling symbolic link (to {os.readlink(path)})", file=file) from None
+        resolved = _resolve_identifier(path)
+        if resolved is None:
+            raise InputError("no such file", file=file) from None
+        if not os.path.exists(resolved):  # a resolver identifier that is no local file: USD's to open
+            return _open(path, file, load_all)
+        path, st = resolved, os.stat(resolved)
+    except OSError as exc:
+        raise InputError(f"cannot stat: {exc.strerror or exc}", file=file) from None
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError("is a folder, not a USD file", file=file)
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError("is not a regular file (a FIFO, device or socket); usdsmile reads regular files only",
+                         file=file)
+    if not path.lower().endswith(USD_SUFFIXES):
+        raise InputError(f"not a USD file (expected {', '.join(USD_SUFFIXES)})", file=file)
+    if st.st_size == 0:
+        raise InputError("empty file, not a USD layer", file=file)
+    if not os.access(path, os.R_OK):
+        raise InputError("cannot read the file (permission denied)", file=file)
+    return _open(path, file, load_all)
 
-        return triangulate(counts, idx)
 
-    @property
-    def triangles(self) -> np.ndarray:
-        """Fan triangulation (t, 3) of the faces (:func:`usdsmile.mesh.topology.triangulate`)."""
-        return self._fan[0]
+def _resolve_identifier(path: str) -> str | None:
+    """What USD's asset resolver makes of a name that is no file here, or None."""
+    from pxr import Ar
 
-    def triangle_faces(self) -> np.ndarray:
-        """For each fan triangle, the index of the face it comes from."""
-        return self._fan[1]
+    try:
+        resolved = str(Ar.GetResolver().Resolve(path))
+    except Exception:  # noqa: BLE001 - a resolver's own failure: treat as "no such file"
+        return None
+    return resolved or None
+
+
+def _open(path: str, file: str, load_all: bool):
+    from pxr import Sdf, Tf, Usd
+
+    from usdsmile.usd.inputs import check_layer_tree
+
+    try:
+        cached = Sdf.Layer.Find(path)
+        if cached is not None and not cached.dirty:
+            cached.Reload()  # another handle may hold a stale copy of a file changed on disk
+        layers = check_layer_tree(path, file=file)  # noqa: F841 - held so the stage reuses them
+        stage = Usd.Stage.Open(path, Usd.Stage.LoadAll if load_all else Usd.Stage.LoadNone)
+    except InputError:
+        raise
+    except Tf.ErrorException as exc:
+        raise InputError(f"cannot open as USD: {_first_error(exc).replace(path, file)}", file=file,
+                         hint="is the file truncated or corrupt, or not USD at all?") from None
+    except Exception as exc:  # noqa: BLE001 - anything else the USD bindings raise
+        raise InputError(f"cannot open as USD: {type(exc).__name__}: {exc}", file=file) from None
+    if stage is None:
+        raise InputError("cannot open as USD", file=file)
+    return stage
+
+
+def _first_error(exc: Exception) -> str:
+    """The useful part of a Tf.ErrorException: the quoted commentary of its first error."""
+    import re
+
+    try:
+        text = " ".join(str(exc).split())
+    except UnicodeDecodeError:  # USD's message quotes the bad bytes of a non-UTF-8 text layer
+        return "the text layer is not UTF-8 (USD's .usda files are UTF-8 text)"
+    start = text.find(" : '")
+    if start >= 0:
+        end = text.find("'", start + 4)
+        if end > start:
+            text = text[start + 4:end]
+    return re.sub(r"pxrInternal_v[0-9_]+__pxrReserved__::", "", text)[:300]
+
+
+_ALIASES: dict[str, str] = {}
+
+
+@contextlib.contextmanager
+def file_alias(working_copy: str | os.PathLike, shown_as: str | os.PathLike):
+    """Name ``shown_as`` in messages about a stage opened from ``working_copy``."""
+    key = os.path.realpath(working_copy)
+    _ALIASES[key] = str(shown_as)
+    try:
+        yield
+    finally:
+        _ALIASES.pop(key, None)
+
+
+def original_file(path: str) -> str:
+    """The asset a working copy stands for (see :func:`file_alias`), else ``path`` itself."""
+    return _ALIASES.get(os.path.realpath(path), path)
+
+
+def stage_file(stage) -> str:
+    """The file a stage's messages should name (the asset, not a working copy or edit layer)."""
+    root = stage.GetRootLayer()
+    if root.anonymous and root.subLayerPaths:
+        return str(root.subLayerPaths[0])
+    path = root.realPath or root.identifier
+    return _ALIASES.get(os.path.realpath(path), path) if root.realPath else path
 
 
 def find_rigs(stage) -> list:
@@ -280,54 +361,3 @@ def read_rig(stage, rig_path: str | None = None, *, editable: bool = False) -> F
     strictly; ``editable``: the command will edit it (refuse a rig inside an instance)."""
     prim = rig_prim(stage, rig_path, editable=editable)
     return read_rig_prim(prim, stage_file(stage))
-
-
-def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True,
-              problems: list | None = None) -> MeshData | None:
-    """Points and topology of the Mesh at ``mesh_path`` (mesh-local space).
-
-    ``topology=False`` reads the points only (``face_vertex_counts``/``indices`` empty).
-    Strict (``problems`` None, the commands): the first problem raises. Tolerant (validate):
-    problems are appended to ``problems``; None when there is no usable mesh at all, else the
-    mesh as read (its defects recorded).
-    """
-    from pxr import Usd, UsdGeom
-
-    file = stage_file(stage)
-    if not mesh_path:
-        return _fail(problems, AssetError("the rig names no mesh", file=file, attribute=R.MESH))
-    prim = stage.GetPrimAtPath(mesh_path)
-    if not prim:
-        return _fail(problems, AssetError("no prim there", file=file, prim=mesh_path))
-    if not prim.IsA(UsdGeom.Mesh):
-        return _fail(problems, AssetError(f"is a {prim.GetTypeName() or 'typeless prim'}, not a Mesh", file=file,
-                                          prim=mesh_path))
-    mesh = UsdGeom.Mesh(prim)
-    t = Usd.TimeCode.Default() if time is None else time
-    points = mesh.GetPointsAttr().Get(t)
-    if points is None or len(points) == 0:
-        return _fail(problems, AssetError("mesh has no points", file=file, prim=mesh_path, attribute="points"))
-    if isinstance(points, str):  # points authored as another type
-        return _fail(problems, AssetError("not numeric", file=file, prim=mesh_path, attribute="points"))
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    finite = np.isfinite(pts).all(axis=1)
-    if not finite.all():
-        bad = np.nonzero(~finite)[0]
-        _fail(problems, AssetError(f"point {int(bad[0])} is not finite ({len(bad)} of {len(pts)} points are not)",
-                                   file=file, prim=mesh_path, attribute="points"))
-    if not topology:
-        empty = np.zeros(0, np.int32)
-        return MeshData(mesh_path, pts, empty, empty)
-    # int32 views of USD's own arrays (no copy: a 1.75M-point face has 10M indices)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get() or np.zeros(0, np.int32))
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get() or np.zeros(0, np.int32))
-    if counts.size and counts.min() < 3:
-        _fail(problems, AssetError(f"face {int(np.argmin(counts))} has fewer than 3 vertices", file=file,
-                                   prim=mesh_path, attribute="faceVertexCounts"))
-    if counts.sum() != len(indices):
-        _fail(problems, AssetError(f"faceVertexCounts add up to {int(counts.sum())}, but there are {len(indices)} "
-                                   "faceVertexIndices", file=file, prim=mesh_path, attribute="faceVertexCounts"))
-    elif len(indices) and (indices.min() < 0 or indices.max() >= len(pts)):
-        _fail(problems, AssetError(f"faceVertexIndices reach {int(indices.max())}, past the {len(pts)} points",
-                                   file=file, prim=mesh_path, attribute="faceVertexIndices"))
-    return MeshData(mesh_path, pts, counts, indices)
