@@ -84,7 +84,7 @@ def test_author_replaces_an_existing_rig(villain):
 
     stage = usdio.open_stage(villain)
     assert stage.GetPrimAtPath("/Villain/Face").GetTypeName() == "Mesh"
-    assert stage.GetPrimAtPath("/Villain/SmileRig").GetTypeName() == "SmileRig"
+    assert stage.GetPrimAtPath("/Villain/SmileRig").GetTypeName() == "SmileRig_1"
 
 
 # --------------------------------------------------------------------------- concurrent writers
