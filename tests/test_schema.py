@@ -154,3 +154,29 @@ def test_after_the_schema_registry_was_built_the_pure_layers_import_and_the_usd_
     assert proc.returncode != 0
     assert "Import usdsmile.usd before opening any stage" in proc.stderr
     assert "PXR_PLUGINPATH_NAME" in proc.stderr
+
+
+def test_the_generated_schema_keeps_each_docs_essential_sentence():
+    """usdGenSchema keeps only a doc's first sentence (userDocBrief, what usdview shows): each one of
+    the current versions must say what matters on its own."""
+    from pxr import Sdf
+
+    from usdsmile.usd.tokens import CURRENT, identifier
+
+    layer = Sdf.Layer.FindOrOpen(str(usdsmile.usd.plugin.schema_path() / "generatedSchema.usda"))
+    brief = lambda spec: spec.customData.get("userDocBrief", "")  # noqa: E731
+    for family in CURRENT:
+        cls = layer.GetPrimAtPath(f"/{identifier(family)}")
+        assert cls, family
+        assert len(brief(cls)) > 80, (family, brief(cls))
+        for prop in cls.properties:
+            text = brief(prop)
+            assert len(text) > 30 and "see the prim" not in text, (family, prop.name, text)
+    kp = layer.GetPrimAtPath("/SmileKeyPoint_1")
+    for kind in ("'vertex'", "'barycentric'", "'weights'", "'eye'", "'none'"):
+        assert kind in brief(kp) and kind in brief(kp.properties["binding"]), kind
+    assert "no fallback" in brief(kp.properties["neutralPosition"])
+    rig = layer.GetPrimAtPath("/SmileRig_1")
+    assert "'paper'" in brief(rig.properties["profile"]) and "'custom'" in brief(rig.properties["profile"])
+    assert "binding profile" in brief(rig.properties["bindingProfile"])
+    assert "unit definitions" in brief(layer.GetPrimAtPath("/SmileSetAPI_1").properties["smileSet:__INSTANCE_NAME__:unitsVersion"])

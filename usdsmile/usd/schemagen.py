@@ -40,6 +40,37 @@ def _resolve_placeholders(plug_info: Path) -> None:
     plug_info.write_text(text)
 
 
+def _first_sentence(doc: str) -> str:
+    """usdGenSchema's brief of a doc: its first sentence (ending at ". " or ".\\n"), with its full stop."""
+    import re
+
+    text = re.split(r"\. |\.\n", doc, maxsplit=1)[0].strip()
+    return text if text.endswith(".") else text + "."
+
+
+def _restore_namespaced_briefs(source: Path, generated: Path) -> None:
+    """Give the namespaced properties of multiple-apply API schemas (``provenance:created``) the
+    userDocBrief usdGenSchema drops: it looks them up by their last name component only."""
+    from pxr import Sdf
+
+    src, gen = Sdf.Layer.FindOrOpen(str(source)), Sdf.Layer.FindOrOpen(str(generated))
+    changed = False
+    for cls in src.rootPrims:
+        data = cls.customData
+        if data.get("apiSchemaType") != "multipleApply":
+            continue
+        target = gen.GetPrimAtPath(f"/{cls.name}")
+        for prop in cls.properties:
+            if ":" not in prop.name or not prop.documentation:
+                continue
+            spec = target.properties.get(f"{data['propertyNamespacePrefix']}:__INSTANCE_NAME__:{prop.name}")
+            if spec is not None and "userDocBrief" not in spec.customData:
+                spec.customData = {**spec.customData, "userDocBrief": _first_sentence(prop.documentation)}
+                changed = True
+    if changed:
+        gen.Save()
+
+
 def generate(schema_dir: Path, out_dir: Path) -> list[Path]:
     """Run usdGenSchema on ``schema_dir/schema.usda`` into ``out_dir``."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -53,6 +84,7 @@ def generate(schema_dir: Path, out_dir: Path) -> list[Path]:
         if proc.returncode != 0 or not (work / "plugInfo.json").is_file():
             raise RuntimeError(f"usdGenSchema failed:\n{proc.stderr or proc.stdout}")
         _resolve_placeholders(work / "plugInfo.json")
+        _restore_namespaced_briefs(work / "schema.usda", work / "generatedSchema.usda")
         written = []
         for name in GENERATED:
             shutil.copy(work / name, out_dir / name)

@@ -10,7 +10,7 @@ import numpy as np
 
 from usdsmile.core import catalogue
 from usdsmile.core.model import METHODS, MODES, ROTATION_ORDERS, SmileSet
-from usdsmile.usd.tokens import SET_PREFIX
+from usdsmile.usd.tokens import SET_API, SET_PREFIX
 from usdsmile.usd.tokens import Set as S
 from usdsmile.validate.asset import Asset, RigFacts, _f
 from usdsmile.validate.findings import Finding
@@ -53,9 +53,9 @@ class SmileComplete(SetRule, name="smile-complete",
                 if len(parts) >= 3 and parts[0] == "smileSet" and parts[1] not in applied:
                     orphans.add(parts[1])
             for name in sorted(orphans):
-                yield self.finding(asset, f"smileSet:{name}:* attributes are authored but SmileSetAPI:{name} is "
+                yield self.finding(asset, f"smileSet:{name}:* attributes are authored but {SET_API}:{name} is "
                                           "not applied", prim=rig.path,
-                                   hint=f'add "SmileSetAPI:{name}" to the prim\'s apiSchemas, or remove them')
+                                   hint=f'add "{SET_API}:{name}" to the prim\'s apiSchemas, or remove them')
 
     def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
         p = rig.path
