@@ -90,6 +90,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"usdsmile {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    shown = parser.add_mutually_exclusive_group()
+    shown.add_argument("--progress", action="store_true",
+                       help="always draw progress bars on stderr (default: only on a terminal; "
+                            "USDSMILE_PROGRESS=auto|always|never)")
+    shown.add_argument("--no-progress", action="store_true", help="never draw progress bars")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module, help_text in COMMANDS:
         mod = importlib.import_module(f"{__name__}.{module}")
@@ -133,6 +138,10 @@ def main(argv: list[str] | None = None) -> int:
 
         max_input_bytes()  # a bad USDSMILE_MAX_INPUT_BYTES is a usage error before any work
         deadline.arm(deadline.seconds_from_env(), f"usdsmile {args.command}")
+        from usdsmile.core import progress
+
+        progress.configure("always" if args.progress else "never" if args.no_progress
+                           else progress.mode_from_env())
         return int(args.func(args) or EXIT_OK)
     except UsdSmileError as exc:
         if args.debug:
@@ -158,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_FAILURE
     finally:
         deadline.disarm()
+        from usdsmile.core import progress
+
+        progress.configure("never")  # main() called in-process leaves the library quiet
 
 
 def run() -> None:

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Mapping
 
+from usdsmile.core.progress import bar
 from usdsmile.preview.drawing import build_scene, screenshot, show, turntable
 from usdsmile.preview.extras import require_inspect
 from usdsmile.preview.scene import (
@@ -204,15 +205,17 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
             result.warnings.append("OpenImageIO has no font: tile labels drawn by VTK instead")
         tw, th = contact.tile_size(len(names), (width, height))
         tiles = []
-        for name in names:
-            panels, title = _panels(face, name, other, pose)
-            label = title.replace("\n", ": ", 1).replace("\n", ", ")
-            scene = build_scene(panels, size=(tw, th), view=view, labels=labels,
-                                title="" if sheet_labels else title, caption=None)
-            try:
-                tiles.append((screenshot(scene), label))
-            finally:
-                scene.close()
+        with bar(len(names), "contact sheet") as shown:
+            for name in names:
+                panels, title = _panels(face, name, other, pose)
+                label = title.replace("\n", ": ", 1).replace("\n", ", ")
+                scene = build_scene(panels, size=(tw, th), view=view, labels=labels,
+                                    title="" if sheet_labels else title, caption=None)
+                try:
+                    tiles.append((screenshot(scene), label))
+                finally:
+                    scene.close()
+                shown.advance()
         what = f"{face.name} vs {other.name}" if other is not None else face.name
         image = contact.sheet(tiles, (width, height), labels=sheet_labels,
                               header=f"{what}: {len(tiles)} smile sets, {view} view")
@@ -227,8 +230,10 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         if interactive:
             show(scene)
         elif turntable_frames:
-            for target, image in zip(targets, turntable(scene, turntable_frames)):
-                result.written.append(str(contact.write_image(target, image, description=title)))
+            with bar(turntable_frames, "turntable") as shown:
+                for target, image in zip(targets, turntable(scene, turntable_frames)):
+                    result.written.append(str(contact.write_image(target, image, description=title)))
+                    shown.advance()
         else:
             result.written.append(str(contact.write_image(out, screenshot(scene),
                                                           description=title.replace("\n", ": "))))

@@ -201,16 +201,14 @@ def validate_paths(paths: Iterable[str], rules: Sequence[type[Rule]] | None = No
         jobs = min(os.cpu_count() or 1, 8) if len(files) >= PARALLEL_MIN_FILES else 1
     jobs = 1 if jobs is None else jobs
     jobs = max(1, min(int(jobs), len(files) or 1))
-    if jobs == 1:
-        with quiet_usd():
-            for f in files:
-                res = validate_file(f, rules, tol)
-                results.append(res)
-                if progress is not None:
-                    progress(res)
-    else:
-        for res in _validate_parallel(files, rules, tol, jobs):
+    from usdsmile.core.progress import bar
+
+    with bar(len(files), "validate") as shown:  # a terminal's bar (the CLI's choice; off in the library)
+        checked = (_validate_serial(files, rules, tol) if jobs == 1
+                   else _validate_parallel(files, rules, tol, jobs))
+        for res in checked:
             results.append(res)
+            shown.advance()
             if progress is not None:
                 progress(res)
     results.sort(key=lambda r: r.file)
@@ -219,6 +217,12 @@ def validate_paths(paths: Iterable[str], rules: Sequence[type[Rule]] | None = No
 
 #: below this many files validation stays in one process (a worker costs ~0.3 s to start)
 PARALLEL_MIN_FILES = 200
+
+
+def _validate_serial(files: list[str], rules, tol: Tolerances):
+    with quiet_usd():
+        for f in files:
+            yield validate_file(f, rules, tol)
 
 
 def _validate_chunk(job: tuple[list[str], tuple[str, ...], Tolerances]) -> list[AssetResult]:

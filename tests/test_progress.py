@@ -1,0 +1,83 @@
+"""Progress bars: drawn on a terminal (a real pseudo-terminal here), never into a pipe or a
+log unless forced, never from the library unless asked."""
+
+from __future__ import annotations
+
+import io
+import os
+import pty
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT, SAMPLES, run_cli
+from usdsmile.core import progress
+from usdsmile.core.errors import UsageError
+
+
+@pytest.fixture
+def many(tmp_path):
+    folder = tmp_path / "assets"
+    folder.mkdir()
+    for i in range(12):
+        shutil.copy(SAMPLES / "villain.usda", folder / f"v{i:02d}.usda")
+    return folder
+
+
+def test_a_bar_counts_to_the_total_with_an_eta_and_ends_its_line():
+    progress.configure("always")
+    try:
+        out = io.StringIO()
+        with progress.bar(4, "bake", stream=out, delay=0.0) as bar:
+            for _ in range(4):
+                bar.advance()
+        text = out.getvalue()
+        assert text.endswith("\n") and "bake [" in text and "4/4" in text
+        assert "\r" in text
+    finally:
+        progress.configure("never")
+
+
+def test_the_library_is_quiet_and_auto_draws_only_on_a_terminal():
+    out = io.StringIO()
+    with progress.bar(3, "x", stream=out, delay=0.0) as bar:  # default mode: never
+        bar.advance(3)
+    assert out.getvalue() == ""
+    progress.configure("auto")
+    try:
+        with progress.bar(3, "x", stream=out, delay=0.0) as bar:  # StringIO is no terminal
+            bar.advance(3)
+        assert out.getvalue() == ""
+    finally:
+        progress.configure("never")
+    with pytest.raises(UsageError, match="USDSMILE_PROGRESS"):
+        progress.mode_from_env({"USDSMILE_PROGRESS": "sometimes"})
+
+
+def test_validate_of_many_files_draws_a_bar_on_a_terminal_and_nothing_into_a_pipe(many):
+    piped = run_cli("validate", "-q", many)
+    assert piped.returncode == 0 and piped.stderr == ""
+    forced = run_cli("--progress", "validate", "-q", many)
+    assert forced.returncode == 0 and "validate [" in forced.stderr and "12/12" in forced.stderr
+    assert run_cli("--no-progress", "validate", "-q", many).stderr == ""
+    # a real terminal: stderr on a pseudo-terminal, USDSMILE_PROGRESS unset (auto)
+    leader, follower = pty.openpty()
+    env = {k: v for k, v in os.environ.items() if k != "USDSMILE_PROGRESS"}
+    env.update(PYTHONPATH=str(ROOT), USDSMILE_PROGRESS_DELAY="0")  # draw however fast the run
+    proc = subprocess.run([sys.executable, "-m", "usdsmile", "validate", "-q", str(many)], stdout=subprocess.PIPE,
+                          stderr=follower, env=env, timeout=300)
+    os.close(follower)
+    seen = b""
+    while True:
+        try:
+            chunk = os.read(leader, 65536)
+        except OSError:
+            break
+        if not chunk:
+            break
+        seen += chunk
+    os.close(leader)
+    assert proc.returncode == 0
+    assert b"validate [" in seen and b"12/12" in seen, seen[-300:]

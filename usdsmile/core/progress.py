@@ -1,0 +1,139 @@
+"""Progress of long work on stderr: a bar with counts, elapsed time and ETA.
+
+Shown only where someone watches: on a terminal (stderr is a TTY), never in a log, a
+pipe or CI, and never from the library unless asked. The ``usdsmile`` command sets the
+mode from ``--progress`` / ``--no-progress`` or ``USDSMILE_PROGRESS`` (``auto``, the
+default; ``always``; ``never``). On a terminal a bar appears only once its work has run
+for :data:`DELAY` seconds (``USDSMILE_PROGRESS_DELAY``), so quick runs print nothing;
+forced on, it is drawn from the start. It is redrawn at most ten times a second. Pure Python; no dependency.
+
+    with progress.bar(len(files), "validate") as bar:
+        for f in files:
+            ...
+            bar.advance()
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from usdsmile.core.errors import UsageError
+
+MODES = ("auto", "always", "never")
+ENV = "USDSMILE_PROGRESS"
+DELAY = 1.0  # seconds of work before a bar is drawn on a terminal (USDSMILE_PROGRESS_DELAY)
+DELAY_ENV = "USDSMILE_PROGRESS_DELAY"
+
+
+def _delay() -> float:
+    try:
+        value = float(os.environ.get(DELAY_ENV, DELAY))
+    except ValueError:
+        return DELAY
+    return value if 0 <= value < 1e6 else DELAY
+
+WIDTH = 24
+
+_mode = "never"  # the library is quiet; the CLI calls configure()
+
+
+def mode_from_env(environ=os.environ) -> str:
+    text = environ.get(ENV, "").strip().lower() or "auto"
+    if text not in MODES:
+        raise UsageError(f"{ENV}={text[:20]!r}: expected one of {', '.join(MODES)}")
+    return text
+
+
+def configure(mode: str) -> None:
+    """Set the mode for this process (``auto``: only when stderr is a terminal)."""
+    global _mode
+    if mode not in MODES:
+        raise UsageError(f"progress mode {mode!r}: expected one of {', '.join(MODES)}")
+    _mode = mode
+
+
+def enabled(stream=None) -> bool:
+    stream = sys.stderr if stream is None else stream
+    if _mode == "always":
+        return True
+    if _mode == "never":
+        return False
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _clock(seconds: float) -> str:
+    seconds = int(round(seconds))
+    return f"{seconds // 60}:{seconds % 60:02d}" if seconds >= 60 else f"{seconds} s"
+
+
+class Bar:
+    """One line, redrawn in place: ``validate [#####-------] 12/40  3 s, ETA 7 s``."""
+
+    def __init__(self, total: int, what: str, *, stream=None, delay: float | None = None):
+        self.total, self.what, self.done = max(int(total), 0), what, 0
+        self.stream = sys.stderr if stream is None else stream
+        self.on = enabled(self.stream) and self.total > 0
+        self._own = None
+        if self.on and stream is None:  # a copy of fd 2: still the terminal while USD's output is captured
+            try:
+                self._own = self.stream = os.fdopen(os.dup(sys.stderr.fileno()), "w", buffering=1)
+            except (OSError, ValueError, AttributeError):
+                pass
+        # forced on (--progress): drawn from the start; on a terminal: after a delay, so quick runs stay quiet
+        delay = (0.0 if _mode == "always" else _delay()) if delay is None else delay
+        self.delay, self.start, self.drawn_at, self.width = delay, time.monotonic(), 0.0, 0
+
+    def advance(self, n: int = 1) -> None:
+        self.done = min(self.done + n, self.total)
+        if not self.on:
+            return
+        now = time.monotonic()
+        if now - self.start < self.delay or (now - self.drawn_at < 0.1 and self.done < self.total):
+            return
+        self.drawn_at = now
+        self._draw(now)
+
+    def _draw(self, now: float) -> None:
+        elapsed = now - self.start
+        frac = self.done / self.total
+        filled = int(WIDTH * frac)
+        eta = elapsed / frac - elapsed if frac > 0 else float("nan")
+        tail = f", ETA {_clock(eta)}" if self.done < self.total and frac > 0 else ""
+        line = (f"{self.what} [{'#' * filled}{'-' * (WIDTH - filled)}] {self.done}/{self.total}"
+                f"  {_clock(elapsed)}{tail}")
+        pad = max(self.width - len(line), 0)
+        self.width = len(line)
+        try:
+            self.stream.write("\r" + line + " " * pad)
+            self.stream.flush()
+        except (OSError, ValueError):
+            self.on = False
+
+    def close(self) -> None:
+        if self.on and self.width:  # drawn at least once: finish the line
+            self._draw(time.monotonic())
+            try:
+                self.stream.write("\n")
+                self.stream.flush()
+            except (OSError, ValueError):
+                pass
+        self.on = False
+        if self._own is not None:
+            self._own.close()
+            self._own = None
+
+    def __enter__(self) -> Bar:
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.close()
+        return False
+
+
+def bar(total: int, what: str, *, stream=None, delay: float | None = None) -> Bar:
+    return Bar(total, what, stream=stream, delay=delay)
