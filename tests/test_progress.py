@@ -81,3 +81,16 @@ def test_validate_of_many_files_draws_a_bar_on_a_terminal_and_nothing_into_a_pip
     os.close(leader)
     assert proc.returncode == 0
     assert b"validate [" in seen and b"12/12" in seen, seen[-300:]
+
+
+def test_a_cold_basis_build_says_what_it_is_doing_and_a_warm_transfer_says_nothing(tmp_path, hero, villain):
+    env = {"USDSMILE_CACHE_DIR": str(tmp_path / "cache")}
+    cold = run_cli("--progress", "transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "a.usda", env=env)
+    assert cold.returncode == 0, cold.stderr
+    assert "building the deformation basis of /Villain/Face (6,990 points" in cold.stderr
+    assert cold.stderr.rstrip().splitlines()[-1].split("\r")[-1].split(": done in ")[-1].endswith("s")
+    warm = run_cli("--progress", "transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "b.usda", env=env)
+    assert warm.returncode == 0 and "building" not in warm.stderr
+    piped = run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "c.usda",
+                    env={"USDSMILE_CACHE_DIR": str(tmp_path / "cache2")})
+    assert piped.returncode == 0 and piped.stderr == ""

@@ -137,3 +137,55 @@ class Bar:
 
 def bar(total: int, what: str, *, stream=None, delay: float | None = None) -> Bar:
     return Bar(total, what, stream=stream, delay=delay)
+
+
+class Working:
+    """For one long step that has no count (a basis build): ``transfer: building … 12 s``,
+    redrawn every half second from a background thread, finished with the time it took."""
+
+    def __init__(self, what: str, *, stream=None, delay: float | None = None):
+        import threading
+
+        self.bar = Bar(1, what, stream=stream, delay=delay)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._tick, daemon=True) if self.bar.on else None
+
+    def _tick(self) -> None:
+        bar = self.bar
+        if self._stop.wait(bar.delay):
+            return
+        while True:
+            line = f"{bar.what} ... {_clock(time.monotonic() - bar.start)}"
+            try:
+                bar.stream.write("\r" + line)
+                bar.stream.flush()
+            except (OSError, ValueError):
+                return
+            bar.width = len(line)
+            if self._stop.wait(0.5):
+                return
+
+    def __enter__(self) -> Working:
+        if self._thread is not None:
+            self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        bar = self.bar
+        if bar.on and bar.width:
+            try:
+                line = f"{bar.what}: {'done' if exc[0] is None else 'stopped'} in {_clock(time.monotonic() - bar.start)}"
+                bar.stream.write("\r" + line + " " * max(bar.width - len(line), 0) + "\n")
+                bar.stream.flush()
+            except (OSError, ValueError):
+                pass
+        bar.on = bar.width = 0
+        bar.close()
+        return False
+
+
+def working(what: str, *, stream=None, delay: float | None = None) -> Working:
+    return Working(what, stream=stream, delay=delay)

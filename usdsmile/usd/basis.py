@@ -42,8 +42,12 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
         warm = None if hit is None else warm_basis(rig, hit, points_only.points, balls, cache_dir)
         if warm is not None:
             return warm, points_only
+    from usdsmile.core.progress import working
+
     mesh = usdio.read_mesh(stage, rig.mesh)
-    face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir, eyeballs=balls)
+    with working(f"building the deformation basis of {rig.mesh} ({len(mesh.points):,} points; "
+                 "cached for the next run)"):
+        face_basis = basis(rig, mesh.points, mesh.triangles, cache_dir=cache_dir, eyeballs=balls)
     if alias is not None and face_basis.key:
         try:
             from usdsmile.core.atomic import write_text
