@@ -58,7 +58,7 @@ def follow(tmp: Path) -> None:
     from test_parts import SMILES
 
     from usdsmile.mesh import attach, shapes
-    from usdsmile.usd import attachments, usdio
+    from usdsmile.usd import anatomy, attachments, usdio
 
     print("| identity | mesh | on the skin: worst | all points: worst | all points: mean |")
     print("|---|---|---|---|---|")
@@ -68,6 +68,7 @@ def follow(tmp: Path) -> None:
         rig = usdio.read_rig(stage)
         skin, size = usdio.read_mesh(stage, rig.mesh), shapes.face_size(rig)
         atts = {a.mesh.rpartition("/")[2]: a for a in attachments.read_attachments(stage, rig)}
+        balls = anatomy.eyeballs(stage, rig)
         worst: dict = {}
         base = ict_points(identity)
         for shape in (*LID_SHAPES, *SMILES):
@@ -78,7 +79,8 @@ def follow(tmp: Path) -> None:
                     att, r = atts[kind + side], part_range(kind + side)
                     rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)[1]
                     on = attach.closest_triangles(skin.points, skin.triangles, rest)[3] <= attach.ROOT_DISTANCE * size
-                    ours = attach.evaluate_surface(att.binding, moved[s.start:s.stop]) - rest
+                    ours = attach.surface_offsets(att.binding, skin.points, moved[s.start:s.stop] - skin.points,
+                                                  balls, rig.frame)  # as transfer: kept off the eyeballs
                     foot = np.linalg.norm(np.einsum("mk,mkc->mc", att.binding.barycentric,
                                                     delta[s.start:s.stop][att.binding.vertices]), axis=1)
                     if foot[on].max() < 0.01:  # the other eye's shape

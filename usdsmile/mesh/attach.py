@@ -197,11 +197,21 @@ def evaluate_surface(binding: SurfaceBinding, skin_points) -> np.ndarray:
     return foot + np.einsum("mr,mrc->mc", binding.offsets, frames)
 
 
-def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets) -> np.ndarray:
-    """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3)."""
+def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets, eyeballs=(), frame=None) -> np.ndarray:
+    """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3);
+    with ``eyeballs`` (face frame, ``frame``: the rig's), each point near an eyeball ends no
+    deeper in it than on the neutral (:func:`usdsmile.mesh.eyeball.keep_no_deeper`: films on
+    the eyeball slide over it as the lids do)."""
     skin = np.asarray(skin_points, dtype=np.float64)
     rest = evaluate_surface(binding, skin)
-    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64)) - rest
+    moved = evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64))
+    if len(eyeballs) and len(rest):
+        from usdsmile.core.frame import to_face, vectors_to_mesh
+        from usdsmile.mesh.eyeball import keep_no_deeper
+
+        push = keep_no_deeper(eyeballs, to_face(rest, frame), to_face(moved, frame))
+        moved = moved + vectors_to_mesh(push, frame)
+    return moved - rest
 
 
 # ---------------------------------------------------------------- eyes

@@ -12,7 +12,10 @@ neutral face (outside it, within ``band`` of it, facing forward), with their thi
 :func:`keep_outside` moves each such point of a deformed face back out along the eyeball's
 radial direction until it is as thick as it was on the neutral, the push fading smoothly
 to zero over the outer half of the band (a point resting on the eye slides, a point far
-from it is untouched).  Pure numpy.
+from it is untouched).  Films on the eyeball (an eye occlusion, a lacrimal fluid: surface-
+attached meshes the lids carry) get the same rule from :func:`keep_no_deeper`: each point
+near an eyeball on the neutral ends no deeper in it than it was there (films may touch it or
+sit marginally inside it on the neutral).  Pure numpy.
 """
 
 from __future__ import annotations
@@ -97,8 +100,9 @@ class Eyeball:
 
 @dataclass(frozen=True)
 class LidLayer:
-    """The skin points resting on one eyeball: indices (m,), neutral thickness (m,) >= 0,
-    and the fade weight (m,) in [0, 1] of the push."""
+    """The points resting on one eyeball: indices (m,), neutral thickness (m,) (>= 0 for lid
+    skin; a film's may be negative: inside the eyeball on the neutral), and the fade weight
+    (m,) in [0, 1] of the push."""
 
     eyeball: Eyeball
     indices: np.ndarray
@@ -139,6 +143,34 @@ def keep_outside(layer: LidLayer, deformed: np.ndarray) -> np.ndarray:
     need = layer.eyeball.surface_radius(u) + layer.thickness - dist
     push = np.maximum(need, 0.0) * layer.fade
     out[layer.indices] = u * push[:, None]
+    return out
+
+
+#: films within this fraction of the eyeball's mean radius of it on the neutral are kept off it
+FILM_BAND = 0.2
+
+
+def keep_no_deeper(eyeballs, rest: np.ndarray, moved: np.ndarray, band: float = FILM_BAND) -> np.ndarray:
+    """(m, 3) displacement to add to ``moved`` (m, 3) so that each point of ``rest`` (m, 3,
+    the neutral; all in the eyeballs' space) less than ``band`` x the mean radius outside an
+    eyeball (or inside it) ends no deeper in it than on ``rest``: pushed out along the
+    eyeball's ray, faded to zero over the outer half of the band, as :func:`keep_outside`
+    keeps the lids; zero for every other point."""
+    rest = np.asarray(rest, dtype=np.float64).reshape(-1, 3)
+    moved = np.asarray(moved, dtype=np.float64).reshape(-1, 3)
+    out = np.zeros_like(moved)
+    for ball in eyeballs:
+        r = ball.mean_radius()
+        b = band * r
+        dist = np.linalg.norm(rest - ball.centre, axis=1)
+        cand = np.nonzero((dist < 1.6 * r + b) & (dist > 0.25 * r))[0]
+        if len(cand) == 0:
+            continue
+        gap = -ball.depth(rest[cand])
+        near = gap < b
+        idx, gap = cand[near], gap[near]
+        fade = 1.0 - _smoothstep((gap - 0.5 * b) / (0.5 * b))
+        out += keep_outside(LidLayer(ball, idx, gap, fade), moved + out)
     return out
 
 

@@ -59,16 +59,16 @@ def load_parts(stage, rig) -> list[Part]:
 
 
 def smiling(parts: list[Part], rig, smiling_keypoints: dict, skin_points, skin_triangles,
-            skin_offsets, jaw=None) -> list[np.ndarray]:
+            skin_offsets, jaw=None, eyeballs=()) -> list[np.ndarray]:
     """Each part's points (skin-local) on the smiling face (head turn not applied); ``jaw``:
-    the jaw's rigid motion (face frame, ``usdsmile.mesh.attach.jaw_transform``) or None."""
+    the jaw's rigid motion (face frame, ``usdsmile.mesh.attach.jaw_transform``) or None;
+    ``eyeballs`` (face frame) keep the surface-attached films off them, as transfer does."""
     out = []
-    moved = np.asarray(skin_points) + np.asarray(skin_offsets)
     for part in parts:
         att = part.attachment
         if att.mode == "surface" and att.binding is not None:
-            out.append(part.points + attach.evaluate_surface(att.binding, moved)
-                       - attach.evaluate_surface(att.binding, skin_points))
+            out.append(part.points + attach.surface_offsets(att.binding, skin_points, skin_offsets, eyeballs,
+                                                            rig.frame))
         elif att.mode == "jaw" and jaw is not None:
             off = attach.jaw_offsets(to_face(part.points, rig.frame), jaw, att.jaw_weights)
             out.append(part.points + vectors_to_mesh(off, rig.frame))

@@ -155,10 +155,15 @@ def bind(stage, rig, mesh_path: str, mode: str, key_point: str = "", *, skin=Non
     return Attachment(mesh_path, mode, binding=binding)
 
 
-def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=None) -> np.ndarray:
+def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=None, eyeballs=None) -> np.ndarray:
     """(m, 3) offsets of a surface-attached mesh, in its own local space, for skin offsets
-    ``skin_offsets`` (n, 3, skin-local)."""
-    moved = attach.surface_offsets(att.binding, skin.points, skin_offsets)
+    ``skin_offsets`` (n, 3, skin-local), kept no deeper in the rig's eyeballs than on the
+    neutral (``eyeballs``: :func:`usdsmile.usd.anatomy.eyeballs`, read if not given)."""
+    if eyeballs is None:
+        from usdsmile.usd import anatomy
+
+        eyeballs = anatomy.eyeballs(stage, rig)
+    moved = attach.surface_offsets(att.binding, skin.points, skin_offsets, eyeballs, rig.frame)
     m = to_skin(stage, rig.mesh, att.mesh, cache)
     return moved @ np.linalg.inv(m[:3, :3])
 
@@ -191,6 +196,10 @@ class AttachedShapes:
         self.surface = [a for a in self.attachments if a.mode == "surface"]
         self.jaw = [a for a in self.attachments if a.mode == "jaw"]
         self.skin = usdio.read_mesh(stage, rig.mesh) if self.surface else None
+        if self.surface:
+            from usdsmile.usd import anatomy
+
+            self.eyeballs = anatomy.eyeballs(stage, rig)
         self._cache = _xform_cache()
         file = rig.file or usdio.stage_file(stage)
         for att in self.surface + self.jaw:
@@ -215,7 +224,8 @@ class AttachedShapes:
     def offsets(self, skin_offsets, jaw=None) -> dict[str, np.ndarray]:
         """mesh path -> (m, 3) offsets in that mesh's local space: every surface mesh, and
         every jaw mesh when the jaw moves (``jaw``: its rigid motion, None: it does not)."""
-        out = {a.mesh: surface_offsets(self.stage, self.rig, a, self.skin, skin_offsets, cache=self._cache)
+        out = {a.mesh: surface_offsets(self.stage, self.rig, a, self.skin, skin_offsets, cache=self._cache,
+                                           eyeballs=self.eyeballs)
                for a in self.surface}
         if jaw is not None:
             out.update({a.mesh: jaw_offsets(self.stage, self.rig, a, jaw, cache=self._cache) for a in self.jaw})

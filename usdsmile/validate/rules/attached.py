@@ -122,6 +122,17 @@ class AttachmentValid(RigRule, name="attachment-valid",
             yield self.finding(asset, "barycentric weights do not sum to 1", prim=path, attribute="barycentric")
 
 
+def _eyeballs(asset, rig) -> list:
+    """The rig's eyeballs (what transfer keeps the films off), none where they cannot be read
+    (the eye rules report it)."""
+    from usdsmile.usd.anatomy import eyeballs
+
+    try:
+        return eyeballs(asset.stage, rig.model)
+    except Exception:  # noqa: BLE001 - attachment-valid / the eye rules report a broken eye prim
+        return []
+
+
 #: attachment-follows, as validate lists it
 FOLLOWS = ("a surface-attached mesh sits where its binding puts it on the skin, and every smile shape of "
            "the skin has a shape on it that follows the skin; a jaw-attached mesh rides rigidly on the jaw "
@@ -154,6 +165,7 @@ class AttachmentFollows(RigRule, name="attachment-follows", category="geometry",
             if shape is not None:
                 shapes[s.name] = shape
         yield from self._jaw(asset, rig, jaws, [s for s in rig.sets if s.name in shapes])
+        balls = _eyeballs(asset, rig) if prims and shapes else ()
         for prim in prims:
             path, mesh_path = str(prim.GetPath()), _mesh_target(prim)
             mesh = asset.stage.GetPrimAtPath(mesh_path) if mesh_path else None
@@ -178,7 +190,7 @@ class AttachmentFollows(RigRule, name="attachment-follows", category="geometry",
                 shape = yield from self._shape(asset, mesh_path, name, len(local), "the skin smiles")
                 if shape is None:
                     continue
-                want = attach.evaluate_surface(binding, skin.points + skin_off) - rest
+                want = attach.surface_offsets(binding, skin.points, skin_off, balls, rig.frame)
                 got = shape @ m[:3, :3]
                 foot = np.linalg.norm(np.einsum("mk,mkc->mc", bary, skin_off[verts]), axis=1)
                 err = np.linalg.norm(got - want, axis=1)
