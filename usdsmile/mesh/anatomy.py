@@ -251,6 +251,11 @@ def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residu
             also = touched[tris[:, 0]] | touched[tris[:, 1]] | touched[tris[:, 2]]
             also[check] = True
             check = np.nonzero(also)[0]
+        if memo is not None and memo.get("which") is not None:  # within the last round's set:
+            inside = np.zeros(len(tris), dtype=bool)  # test that set again (the others there
+            inside[memo["which"]] = True  # provably keep their side) and reuse its corners
+            if inside[check].all():
+                check = memo["which"]
         bad = check[folds.flipped(pts, disp, tris, check, memo)] if len(check) else check
     else:
         bad = flipped_triangles(pts, pts + disp, tris)
