@@ -77,24 +77,36 @@ FRESH = textwrap.dedent("""
     assert 'usdsmile' not in sys.modules
     stage = Usd.Stage.Open(sys.argv[1])
     rig = stage.GetPrimAtPath('/Hero/SmileRig')
-    rigType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig')
-    kpType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileKeyPoint')
-    assert rigType, 'SmileRig unknown'
-    assert rig.IsA(rigType)
+    rigType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileRig_1')
+    kpType = Usd.SchemaRegistry.GetTypeFromSchemaTypeName('SmileKeyPoint_1')
+    assert rigType, 'SmileRig_1 unknown'
+    assert rig.IsA(rigType) and rig.IsInFamily('SmileRig')
     assert stage.GetPrimAtPath('/Hero/SmileRig/LA').IsA(kpType)
-    assert rig.HasAPI('SmileSetAPI', 'knowing')
-    assert not rig.HasAPI('SmileSetAPI', 'warm')
+    assert rig.HasAPI('SmileSetAPI_1', 'knowing')
+    assert not rig.HasAPI('SmileSetAPI_1', 'warm')
     # fallbacks come from the schema, not from the file
     assert rig.GetAttribute('smileSet:knowing:rotationOrder').Get() == 'XYZ'
+    assert rig.GetAttribute('smileSet:knowing:unitsVersion').Get() == 1
     new = Usd.Stage.CreateInMemory()
-    p = new.DefinePrim('/R', 'SmileRig')
+    p = new.DefinePrim('/R', 'SmileRig_1')
     assert p.GetAttribute('profile').Get() == 'paper'
-    assert p.GetAttribute('topology').Get() == ''
-    k = new.DefinePrim('/R/LA', 'SmileKeyPoint')
+    assert p.GetAttribute('bindingProfile').Get() == ''
+    assert not p.GetAttribute('topology')
+    k = new.DefinePrim('/R/LA', 'SmileKeyPoint_1')
     assert k.GetAttribute('binding').Get() == 'none'
     assert k.GetAttribute('faceIndex').Get() == -1
-    p.ApplyAPI('SmileSetAPI', 'warm')
+    neutral = k.GetAttribute('neutralPosition')
+    assert neutral.Get() is None, 'neutralPosition has no fallback'
+    assert neutral.GetVariability() == Sdf.VariabilityUniform
+    p.ApplyAPI('SmileSetAPI_1', 'warm')
     assert p.GetAttribute('smileSet:warm:mode').Get() == 'fapu'
+    assert p.GetAttribute('smileSet:warm:unitsVersion').Get() is None, 'unitsVersion has no fallback'
+    # version 0 (the layout before versioning) stays defined, with its own fallbacks
+    old = new.DefinePrim('/Old', 'SmileRig')
+    assert old.GetAttribute('topology').Get() == '' and not old.GetAttribute('bindingProfile')
+    assert new.DefinePrim('/Old/LA', 'SmileKeyPoint').GetAttribute('neutralPosition').Get() == (0, 0, 0)
+    info = Usd.SchemaRegistry.FindSchemaInfo('SmileRig_1')
+    assert (info.family, info.version) == ('SmileRig', 1)
     assert 'usdsmile' not in sys.modules
     print('ok')
 """)
@@ -166,3 +178,29 @@ def test_after_the_schema_registry_was_built_the_pure_layers_import_and_the_usd_
     assert proc.returncode != 0
     assert "Import usdsmile.usd before opening any stage" in proc.stderr
     assert "PXR_PLUGINPATH_NAME" in proc.stderr
+
+
+def test_the_generated_schema_keeps_each_docs_essential_sentence():
+    """usdGenSchema keeps only a doc's first sentence (userDocBrief, what usdview shows): each one of
+    the current versions must say what matters on its own."""
+    from pxr import Sdf
+
+    from usdsmile.usd.tokens import CURRENT, identifier
+
+    layer = Sdf.Layer.FindOrOpen(str(usdsmile.usd.plugin.schema_path() / "generatedSchema.usda"))
+    brief = lambda spec: spec.customData.get("userDocBrief", "")  # noqa: E731
+    for family in CURRENT:
+        cls = layer.GetPrimAtPath(f"/{identifier(family)}")
+        assert cls, family
+        assert len(brief(cls)) > 80, (family, brief(cls))
+        for prop in cls.properties:
+            text = brief(prop)
+            assert len(text) > 30 and "see the prim" not in text, (family, prop.name, text)
+    kp = layer.GetPrimAtPath("/SmileKeyPoint_1")
+    for kind in ("'vertex'", "'barycentric'", "'weights'", "'eye'", "'none'"):
+        assert kind in brief(kp) and kind in brief(kp.properties["binding"]), kind
+    assert "no fallback" in brief(kp.properties["neutralPosition"])
+    rig = layer.GetPrimAtPath("/SmileRig_1")
+    assert "'paper'" in brief(rig.properties["profile"]) and "'custom'" in brief(rig.properties["profile"])
+    assert "binding profile" in brief(rig.properties["bindingProfile"])
+    assert "unit definitions" in brief(layer.GetPrimAtPath("/SmileSetAPI_1").properties["smileSet:__INSTANCE_NAME__:unitsVersion"])
