@@ -8,6 +8,8 @@ key-point file or a built-in topology profile (``mediapipe468``).
 from __future__ import annotations
 
 import json
+import os
+from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 
@@ -190,3 +192,133 @@ def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = N
         kind = existing.GetTypeName() or "typeless prim"
         raise UsageError(f"--rig {rig_path} is an existing {kind}, not a SmileRig; author never removes it",
                          file=file, prim=rig_path, hint="name a new prim path, or an existing SmileRig to replace")
+
+
+# ---------------------------------------------------------------- the command
+
+
+@dataclass
+class AuthorResult:
+    """What :func:`author` did (``usdsmile author``; ``to_json`` is its ``--json`` body)."""
+
+    asset: str
+    written: str | None
+    rig: FaceRig
+    rig_path: str
+    mesh: str
+    refitted: list[str]
+    attachments: list = field(default_factory=list)  # (Attachment, why)
+    auto: dict | None = None
+    review: str | None = None
+    diff: list[str] = field(default_factory=list)
+    target: str = ""  # the file written (or that would be)
+
+    @property
+    def bound(self) -> int:
+        return sum(1 for k in self.rig.keypoints.values() if k.binding.on_mesh)
+
+    @property
+    def unbound(self) -> list[str]:
+        return [l for l, k in self.rig.keypoints.items() if not k.binding.on_mesh and k.binding.kind != "eye"]
+
+    @property
+    def on_eye_prims(self) -> list[str]:
+        return [l for l, k in self.rig.keypoints.items() if k.binding.kind == "eye"]
+
+    def to_json(self) -> dict:
+        doc = {
+            "asset": self.asset, "written": self.written, "dry_run": self.written is None,
+            "rig": self.rig_path, "mesh": self.mesh, "keypoints": len(self.rig.keypoints), "bound": self.bound,
+            "unbound": self.unbound, "on_eye_prims": self.on_eye_prims,
+            "origin": [float(x) for x in self.rig.frame[3, :3]], "smile_sets_refitted": sorted(self.refitted),
+            "attachments": [{"mesh": a.mesh, "mode": a.mode, "key_point": a.key_point, "why": why}
+                            for a, why in self.attachments],
+        }
+        if self.auto is not None:
+            doc["auto"] = self.auto
+        if self.review is not None:
+            doc["review"] = self.review
+        return doc
+
+
+def _table(keypoints, profile, auto) -> KeyPointTable:
+    from usdsmile.core import keypoints_io
+
+    if [keypoints is not None, profile is not None, bool(auto)].count(True) != 1:
+        raise UsageError("give one of --keypoints FILE, --profile NAME and --auto")
+    if auto:
+        from usdsmile import autoauthor
+
+        return autoauthor.table()
+    return topology_profile(profile) if profile else keypoints_io.read(keypoints, allow_custom=True)
+
+
+def author(face: str | os.PathLike, mesh: str, *, keypoints: str | os.PathLike | None = None,
+           profile: str | None = None, auto: bool = False, rig: str | None = None,
+           eyes: str | None = None, attach=(), no_attach: bool = False,
+           out: str | os.PathLike | None = None, dry_run: bool = False,
+           review: str | os.PathLike | None = None) -> AuthorResult:
+    """``usdsmile author``: put a rig on ``mesh`` of ``face`` from one of ``keypoints`` (a file),
+    ``profile`` (a built-in topology binding) or ``auto``; ``rig`` is where (default: beside the
+    mesh); ``eyes`` ``"LEFT,RIGHT"`` eye prims; ``attach`` ``PATH=MODE`` overrides. Edits ``face``
+    in place, or writes ``out`` sublayering it; ``dry_run`` writes nothing; ``review`` (with
+    ``auto``) draws the placed key points to that image."""
+    from usdsmile.mesh.shapes import face_size
+    from usdsmile.usd import parts, rigwrite, usdio
+    from usdsmile.usd.edit import editing
+    from usdsmile.usd.rigpick import check_prim_path, instance_problem
+
+    check_prim_path(mesh, "--mesh")
+    if rig is not None:
+        check_prim_path(rig, "--rig")
+    if review and not auto:
+        raise UsageError("--review draws the key points --auto found: give --auto")
+    if review and dry_run:
+        raise UsageError("--review draws the written rig: leave out --dry-run (use -o OUT to keep the asset as it is)")
+    if review:
+        from usdsmile.preview.contact import check_output
+
+        check_output(review)
+    table = _table(keypoints, profile, auto)
+    overrides, eye_prims = parts.parse_attach(list(attach)), parts.parse_eyes(eyes)
+    if no_attach and overrides:
+        raise UsageError("--no-attach and --attach contradict each other")
+    file, topology, found = str(face), profile or "", None
+    with editing(face, out, dry_run=dry_run) as edit:
+        stage = edit.stage
+        mesh_data = usdio.read_mesh(stage, mesh)
+        problem = instance_problem(stage.GetPrimAtPath(mesh), file, "Mesh")
+        if problem is not None:
+            raise problem
+        rig_path = rig or default_rig_path(stage, mesh)
+        check_rig_path(stage, rig_path, mesh, file=file)
+        old = {}
+        existing = stage.GetPrimAtPath(rig_path)
+        if existing and existing.GetTypeName() == usdio.RIG_TYPE:
+            old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
+        bound = None
+        if auto:
+            from usdsmile import autoauthor
+
+            bound, fit, seconds = autoauthor.find(stage, mesh_data, file=file)
+            found = autoauthor.summary(fit, seconds)
+        made = build_rig(mesh_data, table, topology=topology, smiles=old, bound=bound, file=file)
+        if eye_prims:  # the pupils' place needs the face frame: fit it, then bind them and fit again
+            was = {l: made.keypoints[l].neutral @ made.frame[:3, :3] + made.frame[3, :3] for l in ("LH", "RH")}
+            pupils = parts.eye_pupils(stage, mesh, eye_prims, made.frame, table, file=file, fallback=was)
+            made = build_rig(mesh_data, table, topology=topology, smiles=old, eyes=pupils, bound=bound, file=file)
+        made = made.with_(path=rig_path, file=file)
+        proposals = [] if no_attach else parts.propose(stage, made, overrides, face_size=face_size(made))
+        if existing:
+            stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
+        rigwrite.define_rig(stage, made, rig_path)
+        parts.write(stage, made, rig_path, proposals)
+        diff = edit.diff() if dry_run else []
+    result = AuthorResult(file, None if dry_run else str(edit.target), made, rig_path, mesh, sorted(old),
+                          proposals, found, diff=diff, target=str(edit.target))
+    if review:
+        from usdsmile.preview.command import inspect
+
+        shot = inspect(edit.target, out=review, interactive=False, size=(1200, 900), rig=rig_path)
+        result.review = shot.written[0] if shot.written else None
+    return result

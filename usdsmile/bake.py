@@ -75,10 +75,15 @@ class BakeResult:
     pivot: list[float] = field(default_factory=list)  # face frame
     eyes: list[str] = field(default_factory=list)
     prims: dict[str, str] = field(default_factory=dict)  # role -> prim path
+    rig: str = ""
+    dry_run: bool = False
+    outputs: list[str] = field(default_factory=list)  # the files written, or that a dry run would write
+    diff: list[str] = field(default_factory=list)  # dry run of a USD mode: the new layer
 
     def to_json(self) -> dict:
-        return {"asset": self.asset, "mode": self.mode, "fps": self.fps,
-                "frames": list(self.frames), "written": self.written, "segments": self.segments,
+        return {"asset": self.asset, "rig": self.rig, "mode": self.mode, "fps": self.fps,
+                "frames": list(self.frames), "written": self.written, "dry_run": self.dry_run,
+                "outputs": self.outputs, "segments": self.segments,
                 "moving_points": self.moving_points, "pivot": self.pivot, "eyes": self.eyes,
                 "prims": self.prims}
 
@@ -176,16 +181,19 @@ def _check_flags(spec, frames, fps, as_, curve, onset, offset):
 def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: float = DEFAULT_FPS,
          curve: str | None = None, onset: float | None = None, offset: float | None = None,
          as_: str = "skel", pivot: str | None = None, out: str | os.PathLike | None = None,
-         cache_dir=None) -> BakeResult:
-    """``usdsmile bake``: see the module doc. ``frames`` is ``"A:B"`` or (A, B), inclusive."""
+         cache_dir=None, rig: str | None = None, dry_run: bool = False) -> BakeResult:
+    """``usdsmile bake``: see the module doc. ``frames`` is ``"A:B"`` or (A, B), inclusive.
+    ``rig``: the SmileRig to bake in a stage with several; ``dry_run``: write nothing (the
+    result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files)."""
     frames, fps = _check_flags(smiles_spec, frames, fps, as_, curve, onset, offset)
     asset = Path(face_path)
     if as_ == "keypoints":
-        return _bake_keypoints(asset, smiles_spec, frames, fps, curve, onset, offset, pivot, out)
+        return _bake_keypoints(asset, smiles_spec, frames, fps, curve, onset, offset, pivot, out, rig, dry_run)
     target = Path(out) if out is not None else default_output(asset)
-    with editing(asset, target) as edit:
+    rig_path = rig
+    with editing(asset, target, dry_run=dry_run) as edit:
         stage = edit.stage
-        rig = usdio.read_rig(stage, editable=True).with_(file=str(asset))
+        rig = usdio.read_rig(stage, rig_path, editable=True).with_(file=str(asset))
         tl = _timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
         pivot_face = parse_pivot(pivot, rig)
         mo = motion(rig, tl)
@@ -203,14 +211,18 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
         offsets = {name: shapes.mesh_offsets(rig, rig.smiles[name], face_basis) for name in tl.smiles}
         result = BakeResult(str(asset), as_, fps, (tl.start, tl.end),
                             segments=[s.to_json(fps) for s in tl.segments],
-                            pivot=[float(x) for x in pivot_face])
+                            pivot=[float(x) for x in pivot_face], rig=rig.path, dry_run=dry_run)
         write_time_metadata(stage, tl)
         head_mesh = mesh_rotations(rig, mo.head)
         pivot_mesh = face_frame.to_mesh(pivot_face[None], rig.frame)[0]
         writer = write_skel if as_ == "skel" else write_points
         writer(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result)
         write_eyes(stage, rig, mo, tl, head_mesh, pivot_mesh, result)
-    result.written.append(str(edit.target))
+        if dry_run:
+            result.diff = edit.diff()
+    result.outputs.append(str(edit.target))
+    if not dry_run:
+        result.written.append(str(edit.target))
     return result
 
 
@@ -254,7 +266,8 @@ def keypoints_csv(doc: dict) -> str:
     return buf.getvalue()
 
 
-def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot, out) -> BakeResult:
+def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot, out, rig_path,
+                    dry_run) -> BakeResult:
     from pxr import UsdGeom
 
     json_path, csv_path = keypoint_outputs(out, asset)
@@ -264,16 +277,18 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
             raise UsageError("output is the asset itself", file=str(p))
         check_not_input(p, (stage,))
         atomic.check_writable(p)
-    rig = usdio.read_rig(stage).with_(file=str(asset))
+    rig = usdio.read_rig(stage, rig_path).with_(file=str(asset))
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)
     mo = motion(rig, tl)
     doc = keypoints_document(rig, mo, pivot_face, asset=str(asset),
                              meters_per_unit=UsdGeom.GetStageMetersPerUnit(stage))
     text_json, text_csv = json.dumps(doc, indent=1) + "\n", keypoints_csv(doc)
-    with atomic.replacing(json_path) as tmp_json, atomic.replacing(csv_path) as tmp_csv:
-        tmp_json.write_text(text_json, encoding="utf-8")
-        tmp_csv.write_text(text_csv, encoding="utf-8")
-    result = BakeResult(str(asset), "keypoints", fps, (tl.start, tl.end), [str(json_path), str(csv_path)],
-                        segments=doc["segments"], pivot=doc["pivot"])
-    return result
+    outputs = [str(json_path), str(csv_path)]
+    if not dry_run:
+        with atomic.replacing(json_path) as tmp_json, atomic.replacing(csv_path) as tmp_csv:
+            tmp_json.write_text(text_json, encoding="utf-8")
+            tmp_csv.write_text(text_csv, encoding="utf-8")
+    return BakeResult(str(asset), "keypoints", fps, (tl.start, tl.end), [] if dry_run else list(outputs),
+                      segments=doc["segments"], pivot=doc["pivot"], rig=rig.path, dry_run=dry_run,
+                      outputs=outputs)

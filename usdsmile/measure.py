@@ -9,7 +9,8 @@ the head rotation.
 from __future__ import annotations
 
 import datetime as _dt
-from dataclasses import dataclass
+import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -50,13 +51,15 @@ def pose_from_table(path: str | Path) -> Pose:
     return Pose(labels, pos, str(path), table.rotation, table.rotation_order, smiling)
 
 
-def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple[Pose, FaceRig]:
-    """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own)."""
+def pose_from_asset(path: str | Path, reference: FaceRig | None = None, *,
+                    rig_path: str | None = None) -> tuple[Pose, FaceRig]:
+    """The key points of a rigged asset's mesh, in ``reference``'s face frame (default: its own);
+    ``rig_path``: the rig, in a stage that has several (``--pose-rig``)."""
     from usdsmile.usd.rigchecks import check_rest_pose
     from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
 
     stage = open_stage(path)
-    rig = read_rig(stage)
+    rig = read_rig(stage, rig_path, flag="--pose-rig")
     mesh = read_mesh(stage, rig.mesh)
     check_bindings(rig, mesh)
     if reference is None:  # the neutral pose: its mesh is the rig's rest pose
@@ -74,19 +77,22 @@ def pose_from_asset(path: str | Path, reference: FaceRig | None = None) -> tuple
     return Pose(labels, positions, str(path)), rig
 
 
-def load_poses(neutral: str | Path, smiling: str | Path | None) -> tuple[Pose, Pose]:
+def load_poses(neutral: str | Path, smiling: str | Path | None, *,
+               rig_path: str | None = None) -> tuple[Pose, Pose]:
+    """The neutral and smiling poses (``rig_path``: the rig in rigged pose assets that have several)."""
     if is_usd(neutral):
         if smiling is None:
             raise UsageError("a rigged neutral asset needs a SMILING pose")
-        n_pose, n_rig = pose_from_asset(neutral)
-        s_pose = pose_from_asset(smiling, reference=n_rig)[0] if is_usd(smiling) else pose_from_table(smiling)
+        n_pose, n_rig = pose_from_asset(neutral, rig_path=rig_path)
+        s_pose = pose_from_asset(smiling, reference=n_rig, rig_path=rig_path)[0] if is_usd(smiling) \
+            else pose_from_table(smiling)
         return n_pose, s_pose
     n_pose = pose_from_table(neutral)
     if smiling is None:
         if n_pose.smiling is None:
             raise UsageError(f"{neutral} holds one pose: give the SMILING pose too")
         return n_pose, Pose(n_pose.labels, n_pose.smiling, str(neutral), n_pose.rotation, n_pose.rotation_order)
-    s_pose = pose_from_asset(smiling)[0] if is_usd(smiling) else pose_from_table(smiling)
+    s_pose = pose_from_asset(smiling, rig_path=rig_path)[0] if is_usd(smiling) else pose_from_table(smiling)
     return n_pose, s_pose
 
 
@@ -133,3 +139,62 @@ def fit_to(rig: FaceRig, smile: SmileSet, source: Pose | None = None) -> SmileSe
         smile = smile.with_(parameters=parameters, paper_fallbacks=fallbacks)
     return refit(rig, smile)
 
+
+
+# ---------------------------------------------------------------- the command
+
+
+@dataclass
+class MeasureResult:
+    """What :func:`measure` did (``usdsmile measure``; ``to_json`` is its ``--json`` body)."""
+
+    asset: str
+    written: str | None
+    rig: str
+    smile: SmileSet
+    target: str = ""
+    diff: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        s = self.smile
+        return {"asset": self.asset, "written": self.written, "dry_run": self.written is None,
+                "rig": self.rig, "smile": s.name, "mode": s.mode, "keypoints": len(s.labels),
+                "rotation": [float(x) for x in s.rotation], "rotation_order": s.rotation_order,
+                "paper_fallbacks": list(s.paper_fallbacks), "source": s.provenance.source}
+
+
+def smile_name(smile: str, custom: bool = False) -> str:
+    """A catalogue type's id, or (``custom``) a studio type's name, which must be an identifier."""
+    from usdsmile.core import catalogue
+
+    if not custom:
+        return catalogue.resolve(smile)
+    from pxr import Sdf
+
+    if not Sdf.Path.IsValidIdentifier(smile):
+        raise UsageError(f"custom smile name {smile!r} must be an identifier (letters, digits, _)")
+    return smile
+
+
+def measure(neutral: str | os.PathLike, smiling: str | os.PathLike | None, smile: str, into: str | os.PathLike, *,
+            custom: bool = False, mode: str = "fapu", rotation=None, rotation_order: str | None = None,
+            posed: bool = False, strict_paper: bool = False, notes: str = "",
+            out: str | os.PathLike | None = None, dry_run: bool = False, rig: str | None = None,
+            pose_rig: str | None = None) -> MeasureResult:
+    """``usdsmile measure``: measure ``smile`` from the NEUTRAL and SMILING poses and store it on
+    the rig of ``into`` (``rig``: which, in a stage with several; ``pose_rig``: the same for rigged
+    poses), in place or in ``out`` sublayering it; ``dry_run`` writes nothing."""
+    from usdsmile.usd import rigwrite, usdio
+    from usdsmile.usd.edit import editing
+
+    name = smile_name(smile, custom)
+    n_pose, s_pose = load_poses(neutral, smiling, rig_path=pose_rig)
+    measured = measure_set(name, n_pose, s_pose, mode=mode, rotation=rotation, rotation_order=rotation_order,
+                           posed=posed, strict_paper=strict_paper, notes=notes)
+    with editing(into, out, dry_run=dry_run, inputs=(neutral, smiling)) as edit:
+        face = usdio.read_rig(edit.stage, rig, editable=True)
+        stored = fit_to(face, measured, n_pose)
+        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(face.path), stored)
+        diff = edit.diff() if dry_run else []
+    return MeasureResult(str(into), None if dry_run else str(edit.target), face.path, stored,
+                         target=str(edit.target), diff=diff)

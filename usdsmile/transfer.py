@@ -36,10 +36,14 @@ class TransferResult:
     shapes: dict[str, int] = field(default_factory=dict)  # smile -> moving points
     attached: dict[str, dict[str, int]] = field(default_factory=dict)  # smile -> attached mesh -> moving
     diff: list[str] = field(default_factory=list)
+    source_rig: str = ""
+    target_rig: str = ""
+    dry_run: bool = False
 
     def to_json(self) -> dict:
         return {
-            "source": self.source, "target": self.target, "written": self.written,
+            "source": self.source, "target": self.target, "written": self.written, "dry_run": self.dry_run,
+            "source_rig": self.source_rig, "target_rig": self.target_rig,
             "smiles": [{"name": s.name, "mode": s.mode, "keypoints": len(s.labels),
                         "rotation": [float(x) for x in s.rotation],
                         "paper_fallbacks": list(s.paper_fallbacks),
@@ -76,20 +80,25 @@ def transfer_set(src: FaceRig, dst: FaceRig, name: str, *, mode: str | None = No
 
 def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: str, *,
              mode: str | None = None, out: str | os.PathLike | None = None, dry_run: bool = False,
-             common: bool = False, mesh: bool = True, cache_dir=None, compact: bool = False) -> TransferResult:
-    """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"``."""
+             common: bool = False, mesh: bool = True, cache_dir=None, compact: bool = False,
+             src_rig: str | None = None, dst_rig: str | None = None) -> TransferResult:
+    """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"``. ``src_rig`` and
+    ``dst_rig`` name the rigs in stages that have several (a shot); with both, SRC and DST may
+    be one stage (from one character to another)."""
     src_path, dst_path = Path(src_path), Path(dst_path)
-    if same_file(src_path, dst_path):
-        raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path))
+    if same_file(src_path, dst_path) and not (src_rig and dst_rig and src_rig != dst_rig):
+        raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path),
+                         hint="two characters of one stage: name them with --src-rig and --dst-rig")
     src_stage = usdio.open_stage(src_path)
-    src = usdio.read_rig(src_stage)
+    src = usdio.read_rig(src_stage, src_rig, flag="--src-rig")
     if not src.smiles:
         raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
     names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
-    result = TransferResult(str(src_path), str(dst_path), None)
+    result = TransferResult(str(src_path), str(dst_path), None, source_rig=src.path, dry_run=dry_run)
     with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,)) as edit:
-        dst = usdio.read_rig(edit.stage, editable=True)
+        dst = usdio.read_rig(edit.stage, dst_rig, editable=True, flag="--dst-rig")
         dst = dst.with_(file=str(dst_path))
+        result.target_rig = dst.path
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
         face_basis = None
         if mesh:

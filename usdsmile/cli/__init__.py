@@ -35,17 +35,32 @@ COMMANDS: tuple[tuple[str, str], ...] = (
 )
 
 
-def report(args, edit, summary: dict, line: str) -> None:
-    """What an editing command prints: the dry-run diff, then ``line`` (or ``summary`` as JSON).
+#: version of every command's ``--json`` document, ``{"format": "usdsmile.<command>", "version": N,
+#: "tool": "usdsmile X.Y", ...}`` (validate's report has the same three keys: docs/validate.md).
+#: Additions keep the version; a removal or a change of meaning bumps it.
+JSON_VERSION = 1
+
+
+def json_document(command: str, body: dict) -> dict:
+    """``body`` under the versioned header of ``command``'s ``--json`` output."""
+    return {"format": f"usdsmile.{command}", "version": JSON_VERSION, "tool": f"usdsmile {__version__}", **body}
+
+
+def print_json(command: str, body: dict) -> None:
+    import json
+
+    print(json.dumps(json_document(command, body), indent=2, ensure_ascii=False))
+
+
+def report(args, diff: list[str], summary: dict, line: str) -> None:
+    """What an editing command prints: the dry-run ``diff``, then ``line`` (or ``summary`` as JSON).
 
     ``line`` starts after the verb: "wrote OUT: ..." / "would write OUT: ...".
     """
-    import json
-
     if args.dry_run and not args.json:
-        print("\n".join(edit.diff()))
+        print("\n".join(diff))
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print_json(args.command, summary)
     else:
         print(("would write " if args.dry_run else "wrote ") + line)
 

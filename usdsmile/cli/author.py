@@ -36,92 +36,23 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from pxr import Sdf
-
-    from usdsmile import author
-    from usdsmile.core import keypoints_io
-    from usdsmile.core.errors import UsageError
-    from usdsmile.mesh.shapes import face_size
-    from usdsmile.usd import parts, rigwrite, usdio
-    from usdsmile.usd.edit import editing
+    from usdsmile.author import author
 
     from . import report
 
-    for flag, value in (("--mesh", args.mesh), ("--rig", args.rig)):
-        if value is not None and not (Sdf.Path.IsValidPathString(value) and Sdf.Path(value).IsAbsoluteRootOrPrimPath()
-                                      and value != "/"):
-            raise UsageError(f"{flag} {value!r} is not an absolute prim path (e.g. /Head/Face)")
-    if args.review and not args.auto:
-        raise UsageError("--review draws the key points --auto found: give --auto")
-    if args.review and args.dry_run:
-        raise UsageError("--review draws the written rig: leave out --dry-run (use -o OUT to keep the asset as it is)")
-    if args.review:
-        from usdsmile.preview.contact import check_output
-
-        check_output(args.review)
-    if args.auto:
-        from usdsmile import autoauthor
-
-        table = autoauthor.table()
-    else:
-        table = (author.topology_profile(args.profile) if args.profile
-                 else keypoints_io.read(args.keypoints, allow_custom=True))
-    overrides, eyes = parts.parse_attach(args.attach), parts.parse_eyes(args.eyes)
-    if args.no_attach and overrides:
-        raise UsageError("--no-attach and --attach contradict each other")
-    auto = None
-    with editing(args.face, args.output, dry_run=args.dry_run) as edit:
-        stage = edit.stage
-        mesh = usdio.read_mesh(stage, args.mesh)
-        rig_path = args.rig or author.default_rig_path(stage, args.mesh)
-        author.check_rig_path(stage, rig_path, args.mesh, file=str(args.face))
-        old = {}
-        existing = stage.GetPrimAtPath(rig_path)
-        if existing and existing.GetTypeName() == usdio.RIG_TYPE:
-            old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
-        bound = None
-        if args.auto:
-            bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
-            auto = autoauthor.summary(result, seconds)
-        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, bound=bound,
-                               file=str(args.face))
-        if eyes:  # the pupils' place needs the face frame: fit it, then bind them and fit again
-            was = {l: rig.keypoints[l].neutral @ rig.frame[:3, :3] + rig.frame[3, :3] for l in ("LH", "RH")}
-            pupils = parts.eye_pupils(stage, args.mesh, eyes, rig.frame, table, file=str(args.face), fallback=was)
-            rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, eyes=pupils, bound=bound,
-                                   file=str(args.face))
-        rig = rig.with_(path=rig_path, file=str(args.face))
-        proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))
-        if existing:
-            stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
-        rigwrite.define_rig(stage, rig, rig_path)
-        parts.write(stage, rig, rig_path, proposals)
-    bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
-    summary = {
-        "asset": str(args.face), "written": None if args.dry_run else str(edit.target),
-        "rig": rig_path, "mesh": args.mesh, "keypoints": len(rig.keypoints), "bound": bound_count,
-        "unbound": [l for l, k in rig.keypoints.items() if not k.binding.on_mesh and k.binding.kind != "eye"],
-        "on_eye_prims": [l for l, k in rig.keypoints.items() if k.binding.kind == "eye"],
-        "origin": [float(x) for x in rig.frame[3, :3]], "smile_sets_refitted": sorted(old),
-        "attachments": [{"mesh": a.mesh, "mode": a.mode, "key_point": a.key_point, "why": why}
-                        for a, why in proposals],
-    }
-    if auto is not None:
-        summary["auto"] = auto
-    if args.review:
-        from usdsmile.preview.command import inspect
-
-        shot = inspect(edit.target, out=args.review, interactive=False, size=(1200, 900))
-        summary["review"] = shot.written[0] if shot.written else None
-    low = sorted(l for l, p in (auto or {}).get("points", {}).items() if p["confidence"] < 0.5)
-    report(args, edit, summary,
-           f"{edit.target}: rig {rig_path} on {args.mesh}, {len(rig.keypoints)} key points "
-           f"({bound_count} bound, unbound: {', '.join(summary['unbound']) or 'none'}"
-           + (f", on eye prims: {', '.join(summary['on_eye_prims'])}" if summary["on_eye_prims"] else "") + ")"
-           + (f", refitted sets: {', '.join(sorted(old))}" if old else "")
+    r = author(args.face, args.mesh, keypoints=args.keypoints, profile=args.profile, auto=args.auto,
+               rig=args.rig, eyes=args.eyes, attach=args.attach, no_attach=args.no_attach,
+               out=args.output, dry_run=args.dry_run, review=args.review)
+    auto = r.auto or {}
+    low = sorted(l for l, p in auto.get("points", {}).items() if p["confidence"] < 0.5)
+    report(args, r.diff, r.to_json(),
+           f"{r.target}: rig {r.rig_path} on {r.mesh}, {len(r.rig.keypoints)} key points "
+           f"({r.bound} bound, unbound: {', '.join(r.unbound) or 'none'}"
+           + (f", on eye prims: {', '.join(r.on_eye_prims)}" if r.on_eye_prims else "") + ")"
+           + (f", refitted sets: {', '.join(r.refitted)}" if r.refitted else "")
            + (f", found automatically in {auto['seconds']:.1f} s"
-              + (f" (low confidence: {', '.join(low)})" if low else "") if auto else "")
-           + (f", review {summary['review']}" if args.review else "")
+              + (f" (low confidence: {', '.join(low)})" if low else "") if r.auto else "")
+           + (f", review {r.review}" if args.review else "")
            + "".join(f"\n  attached {a.mesh}: {a.mode}{' (' + a.key_point + ')' if a.key_point else ''} -- {why}"
-                     for a, why in proposals))
+                     for a, why in r.attachments))
     return 0

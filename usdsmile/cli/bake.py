@@ -1,9 +1,8 @@
 """``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME]
-[--onset S] [--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [-o OUT] [--json]``."""
+[--onset S] [--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT]
+[--dry-run] [--json]``."""
 
 from __future__ import annotations
-
-import json
 
 
 def register(sub, help_text: str) -> None:
@@ -28,7 +27,10 @@ def register(sub, help_text: str) -> None:
                    help="centre of the head rotation in the face frame (default O)")
     p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
                    "keypoints the stem of OUT.json and OUT.csv")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--rig", metavar="PATH", help="the SmileRig to bake, in a stage with several (a shot): the "
+                   "rig or the character's root prim")
+    p.add_argument("--dry-run", action="store_true", help="print what would be written, write nothing")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (format usdsmile.bake)")
     p.set_defaults(func=run)
 
 
@@ -36,13 +38,18 @@ def run(args) -> int:
     from usdsmile.bake import bake
 
     result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
-                  onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output)
+                  onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output,
+                  rig=args.rig, dry_run=args.dry_run)
     if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+        from . import print_json
+
+        print_json("bake", result.to_json())
         return 0
-    for path in result.written:
-        print(f"wrote {path}: {args.as_} bake of {args.face}, frames {result.frames[0]}:{result.frames[1]} "
-              f"at {result.fps:g} fps")
+    if result.diff:
+        print("\n".join(result.diff))
+    for path in result.outputs:
+        print(f"{'would write' if args.dry_run else 'wrote'} {path}: {args.as_} bake of {args.face}:{result.rig}, "
+              f"frames {result.frames[0]}:{result.frames[1]} at {result.fps:g} fps")
     for seg in result.segments:
         moving = result.moving_points.get(seg["smile"])
         extra = f", {moving} moving points" if moving is not None else ""

@@ -48,6 +48,11 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
+    p.add_argument("--rig", metavar="PATH", help="the SmileRig to draw, in a stage with several (a shot): the "
+                   "rig or the character's root prim")
+    p.add_argument("--compare-rig", metavar="PATH", help="the SmileRig of --compare OTHER, likewise")
+    p.add_argument("--json", action="store_true", help="print what was drawn and written as JSON "
+                   "(format usdsmile.inspect) instead of the file names")
     p.set_defaults(func=run)
 
 
@@ -56,9 +61,16 @@ def run(args) -> int:
 
     result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
                      compare=args.compare, pose=args.pose, labels=args.labels,
-                     turntable_frames=args.turntable)
+                     turntable_frames=args.turntable, rig=args.rig, compare_rig=args.compare_rig)
     for warning in result.warnings:
         print(f"usdsmile inspect: warning: {warning}", file=sys.stderr)
+    if args.json:
+        from . import print_json
+
+        print_json("inspect", {"asset": str(args.face), "compare": args.compare, "written": result.written,
+                               "smiles": result.smiles, "warnings": result.warnings,
+                               "interactive": result.interactive, "seconds": round(result.seconds, 3)})
+        return 0
     for path in result.written:
         print(path)
     return 0

@@ -20,6 +20,9 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--custom", action="store_true", help="the smile is a studio type not in the catalogue")
     p.add_argument("--mode", choices=["fapu", "paper"], default="fapu", help="parameter mode (default fapu)")
     p.add_argument("--into", required=True, metavar="FACE", help="rigged asset to store the set on")
+    p.add_argument("--rig", metavar="PATH", help="the SmileRig of FACE to store the set on, in a stage with "
+                   "several (a shot): the rig or the character's root prim")
+    p.add_argument("--pose-rig", metavar="PATH", help="the rig of rigged NEUTRAL/SMILING assets that have several")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--rotation", type=_angles, metavar="RX,RY,RZ", help="head rotation in degrees")
     p.add_argument("--rotation-order", choices=["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
@@ -28,42 +31,22 @@ def register(sub, help_text: str) -> None:
                    help="paper mode: fail on near-zero neutral coordinates instead of the recorded fallback")
     p.add_argument("--notes", default="", help="provenance notes")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (format usdsmile.measure)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from usdsmile.core import catalogue
-    from usdsmile.core.errors import UsageError
-    from usdsmile.measure import fit_to, load_poses, measure_set
-    from usdsmile.usd import rigwrite, usdio
-    from usdsmile.usd.edit import editing
+    from usdsmile.measure import measure
 
     from . import report
 
-    if args.custom:
-        from pxr import Sdf
-
-        if not Sdf.Path.IsValidIdentifier(args.smile):
-            raise UsageError(f"custom smile name {args.smile!r} must be an identifier (letters, digits, _)")
-        name = args.smile
-    else:
-        name = catalogue.resolve(args.smile)
-    neutral, smiling = load_poses(args.neutral, args.smiling)
-    smile = measure_set(name, neutral, smiling, mode=args.mode, rotation=args.rotation,
-                        rotation_order=args.rotation_order, posed=args.posed,
-                        strict_paper=args.strict_paper, notes=args.notes)
-    with editing(args.into, args.output, dry_run=args.dry_run,
-                 inputs=(args.neutral, args.smiling)) as edit:
-        rig = usdio.read_rig(edit.stage, editable=True)
-        stored = fit_to(rig, smile, neutral)
-        rigwrite.write_smile_set(edit.stage.GetPrimAtPath(rig.path), stored)
-    summary = {"asset": str(args.into), "written": None if args.dry_run else str(edit.target),
-               "rig": rig.path, "smile": name, "mode": stored.mode, "keypoints": len(stored.labels),
-               "rotation": [float(x) for x in stored.rotation],
-               "paper_fallbacks": list(stored.paper_fallbacks), "source": stored.provenance.source}
-    fb = f", paper fallbacks {' '.join(stored.paper_fallbacks)}" if stored.paper_fallbacks else ""
-    report(args, edit, summary,
-           f"{edit.target}: smile set {name} ({stored.mode}, {len(stored.labels)} key points, "
-           f"rotation {tuple(round(float(x), 3) for x in stored.rotation)}{fb}) on {rig.path}")
+    r = measure(args.neutral, args.smiling, args.smile, args.into, custom=args.custom, mode=args.mode,
+                rotation=args.rotation, rotation_order=args.rotation_order, posed=args.posed,
+                strict_paper=args.strict_paper, notes=args.notes, out=args.output, dry_run=args.dry_run,
+                rig=args.rig, pose_rig=args.pose_rig)
+    s = r.smile
+    fb = f", paper fallbacks {' '.join(s.paper_fallbacks)}" if s.paper_fallbacks else ""
+    report(args, r.diff, r.to_json(),
+           f"{r.target}: smile set {s.name} ({s.mode}, {len(s.labels)} key points, "
+           f"rotation {tuple(round(float(x), 3) for x in s.rotation)}{fb}) on {r.rig}")
     return 0

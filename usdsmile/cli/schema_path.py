@@ -7,11 +7,17 @@ def register(sub, help_text: str) -> None:
     p = sub.add_parser("schema-path", help=help_text, description=help_text + ". DCCs "
                        "(Maya, Houdini, usdview, usdchecker) then know the usdSmile types "
                        "without importing usdsmile.")
+    p.add_argument("--json", action="store_true", help="print it as JSON (format usdsmile.schema-path)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from usdsmile.usd.plugin import schema_path
 
+    if args.json:
+        from . import print_json
+
+        print_json("schema-path", {"path": str(schema_path())})
+        return 0
     print(schema_path())
     return 0

@@ -48,6 +48,8 @@ def run(args) -> int:
         return EXIT_OK
     if not args.paths:
         raise UsageError("give at least one PATH (or --list-rules)")
+    if args.json and args.junit == "-":
+        raise UsageError("--json and --junit - both print to stdout: write the JUnit report to a file")
     if args.junit and args.junit != "-":
         from usdsmile.core.atomic import check_writable
         from usdsmile.usd.usdio import USD_SUFFIXES

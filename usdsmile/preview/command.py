@@ -144,8 +144,11 @@ def _panels(face: Face, name: str | None, other: Face | None, pose: bool) -> tup
 def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str | os.PathLike | None = None,
             size: tuple[int, int] = (1600, 900), view: str = "front",
             compare: str | os.PathLike | None = None, pose: bool = True, labels: bool = True,
-            turntable_frames: int = 0, interactive: bool | None = None) -> InspectResult:
+            turntable_frames: int = 0, interactive: bool | None = None, rig: str | None = None,
+            compare_rig: str | None = None) -> InspectResult:
     """``usdsmile inspect``: draw FACE (and OTHER) and write ``out`` or open a window.
+
+    ``rig`` and ``compare_rig`` name the SmileRig to draw in stages that have several.
 
     ``interactive=None`` means: a window if there is a display and no ``out``. Errors
     in the arguments (image type, unwritable output, no display) are raised before
@@ -162,6 +165,8 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         raise UsageError(f"--size {width}x{height}: each side must be 16..{MAX_SIDE} pixels")
     if view not in VIEWS:
         raise UsageError(f"--view must be one of {', '.join(VIEWS)}, got {view!r}")
+    if compare_rig is not None and compare is None:
+        raise UsageError("--compare-rig names the rig of --compare OTHER: give --compare")
     if interactive is None:
         interactive = out is None and has_display()
     if interactive and (turntable_frames or smile == "all"):
@@ -183,8 +188,8 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
 
         raise OutputError(problem)
     result = InspectResult(interactive=interactive)
-    face = load_face(face_path)
-    other = load_face(compare) if compare is not None else None
+    face = load_face(face_path, rig_path=rig)
+    other = load_face(compare, rig_path=compare_rig, flag="--compare-rig") if compare is not None else None
     if face.rig is None:
         if other is not None:
             raise AssetError("no SmileRig: cannot compare a smile", file=face.file)

@@ -131,9 +131,10 @@ def _eyes(stage, mesh_path: str) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
-    """Read an asset for drawing. An asset without a SmileRig gives ``rig=None`` and
-    its first Mesh (see :attr:`Face.rig`); any other defect raises as usual."""
+def load_face(path: str | os.PathLike, *, rig_path: str | None = None, flag: str = "--rig") -> Face:
+    """Read an asset for drawing (``rig_path``: its rig, in a stage with several; ``flag``: the
+    option that names it). An asset without a SmileRig gives ``rig=None`` and its first Mesh (see
+    :attr:`Face.rig`); any other defect raises as usual."""
     from pxr import UsdGeom
 
     from usdsmile.core.errors import AssetError
@@ -142,7 +143,7 @@ def load_face(path: str | os.PathLike, *, rig_path: str | None = None) -> Face:
     file = str(path)
     rig = None
     if rig_path or usdio.find_rigs(stage):
-        rig = usdio.read_rig(stage, rig_path).with_(file=file)
+        rig = usdio.read_rig(stage, rig_path, flag=flag).with_(file=file)
         mesh = usdio.read_mesh(stage, rig.mesh)
         frame = np.asarray(rig.frame, dtype=np.float64)
     else:

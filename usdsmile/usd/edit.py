@@ -152,7 +152,7 @@ def _new_layer(asset: Path, target: Path, dry_run: bool, inputs) -> Iterator[Edi
         return
     # the new layer lives in a temporary file beside OUT from the start, so its
     # relative sublayer path resolves while we edit; it is renamed over OUT at the end
-    with atomic.replacing(target) as tmp:
+    with atomic.replacing(target) as tmp, usdio.file_alias(tmp, asset):  # messages name the asset
         edit = _over_layer(stage, asset, target, tmp, dry_run=False)
         yield edit
         if not edit.layer.Save(force=True):

@@ -30,6 +30,7 @@ from usdsmile.usd.tokens import KeyPoint as K
 from usdsmile.usd.tokens import Rig as R
 from usdsmile.usd.tokens import Set as S
 from usdsmile.usd.rigchecks import check_bindings, check_read_rig  # noqa: F401 (check_bindings: usdio's API)
+from usdsmile.usd.rigpick import find_rigs, instance_problem, rig_prim, rigs_problem  # noqa: F401 (usdio's API)
 
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 
@@ -124,6 +125,8 @@ def _open(path: str, file: str, load_all: bool):
         raise InputError(f"cannot open as USD: {type(exc).__name__}: {exc}", file=file) from None
     if stage is None:
         raise InputError("cannot open as USD", file=file)
+    if len(_GIVEN) < 4096:
+        _GIVEN.setdefault(os.path.realpath(path), file)
     return stage
 
 
@@ -162,19 +165,20 @@ def original_file(path: str) -> str:
     return _ALIASES.get(os.path.realpath(path), path)
 
 
+_GIVEN: dict[str, str] = {}  # real path -> the path as a caller gave it to open_stage (for messages)
+
+
+def _shown(path: str) -> str:
+    real = os.path.realpath(path)
+    return _ALIASES.get(real) or _GIVEN.get(real, path)
+
+
 def stage_file(stage) -> str:
-    """The file a stage's messages should name (the asset, not a working copy or edit layer)."""
+    """The file a stage's messages should name (the asset as given, not a working copy or edit layer)."""
     root = stage.GetRootLayer()
     if root.anonymous and root.subLayerPaths:
-        return str(root.subLayerPaths[0])
-    path = root.realPath or root.identifier
-    return _ALIASES.get(os.path.realpath(path), path) if root.realPath else path
-
-
-def find_rigs(stage) -> list:
-    from pxr import Usd
-
-    return [p for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.GetTypeName() == RIG_TYPE]
+        return _shown(str(root.subLayerPaths[0]))
+    return _shown(root.realPath) if root.realPath else root.identifier
 
 
 def _fail(problems: list | None, error: Exception) -> None:
@@ -182,45 +186,6 @@ def _fail(problems: list | None, error: Exception) -> None:
     if problems is None:
         raise error
     problems.append(error)
-
-
-def rigs_problem(rigs: list, file: str) -> AssetError | None:
-    """Why an asset with these SmileRig prims has no one rig to work on (None: it has one)."""
-    if not rigs:
-        return AssetError(f"no {RIG_TYPE} prim: the asset has no smile rig", file=file,
-                          hint="usdsmile author adds one")
-    if len(rigs) > 1:
-        paths = ", ".join(str(r.GetPath()) for r in rigs)
-        return AssetError(f"several {RIG_TYPE} prims ({paths})", file=file, hint="name one with --rig")
-    return None
-
-
-def instance_problem(prim, file: str) -> AssetError | None:
-    """Why the rig at ``prim`` cannot be edited: it sits inside an instance (None: it can)."""
-    if prim.IsInstanceProxy():
-        return AssetError(f"the {RIG_TYPE} is inside an instance (an instanceable reference): USD cannot "
-                          "edit it there", file=file, prim=str(prim.GetPath()),
-                          hint="set instanceable = false on the reference, or edit the referenced asset")
-    return None
-
-
-def rig_prim(stage, rig_path: str | None = None, *, editable: bool = False):
-    """The SmileRig prim at ``rig_path``, or the asset's only one; ``editable``: one a command can edit."""
-    file = stage_file(stage)
-    if rig_path:
-        prim = stage.GetPrimAtPath(rig_path)
-        if not prim or prim.GetTypeName() != RIG_TYPE:
-            raise AssetError(f"no {RIG_TYPE} prim there", file=file, prim=rig_path)
-    else:
-        rigs = find_rigs(stage)
-        problem = rigs_problem(rigs, file)
-        if problem is not None:
-            raise problem
-        prim = rigs[0]
-    problem = instance_problem(prim, file) if editable else None
-    if problem is not None:
-        raise problem
-    return prim
 
 
 def _get(prim, name: str, schema: str, key: str | None = None):
@@ -353,10 +318,11 @@ def read_rig_prim(prim, file: str, *, keypoints: list | None = None, tolerant: b
     return rig if tolerant else check_read_rig(prim, rig)  # strict: refuse what validate would fail
 
 
-def read_rig(stage, rig_path: str | None = None, *, editable: bool = False) -> FaceRig:
-    """The :class:`FaceRig` of an asset (its only SmileRig, or the one at ``rig_path``), read
-    strictly; ``editable``: the command will edit it (refuse a rig inside an instance)."""
-    prim = rig_prim(stage, rig_path, editable=editable)
+def read_rig(stage, rig_path: str | None = None, *, editable: bool = False, flag: str = "--rig") -> FaceRig:
+    """The :class:`FaceRig` of an asset (its only SmileRig, or the one ``rig_path`` names: see
+    :mod:`usdsmile.usd.rigpick`), read strictly; ``editable``: the command will edit it (refuse a
+    rig inside an instance); ``flag``: the option that names it, for messages."""
+    prim = rig_prim(stage, rig_path, editable=editable, flag=flag)
     return read_rig_prim(prim, stage_file(stage))
 
 

@@ -81,8 +81,8 @@ class KnownTypes(Rule, name="known-types",
 
 class RigPresent(Rule, name="rig-present",
                  category="schema",
-                 description=("the asset has one SmileRig prim, outside any instance, and every SmileKeyPoint is a child "
-                              "of one")):
+                 description=("the asset has a SmileRig prim, one per face mesh, outside any instance, and every "
+                              "SmileKeyPoint is a child of one")):
     def check(self, asset: Asset) -> Iterator[Finding]:
         rigs = asset.rigs
         strays = asset.strays
@@ -95,13 +95,19 @@ class RigPresent(Rule, name="rig-present",
         if not rigs and not strays:
             yield self.finding(asset, "no SmileRig prim: the asset has no smile rig",
                                hint="usdsmile author adds one")
-        if len(rigs) > 1:  # every command refuses it (without --rig), with this message
-            problem = usdio.rigs_problem([r.prim for r in rigs], asset.file)
-            yield self.finding(asset, problem.message, hint=problem.hint)
+        by_mesh: dict[str, list] = {}
+        for rig in rigs:  # a shot's characters have a rig each (commands take --rig); one mesh, one rig
+            if rig.mesh_path:
+                by_mesh.setdefault(rig.mesh_path, []).append(rig.path)
+        for mesh, paths in by_mesh.items():
+            if len(paths) > 1:
+                yield self.finding(asset, f"several SmileRig prims ({', '.join(paths)}) bind one mesh", prim=mesh,
+                                   hint="one rig per face mesh: remove the others (their shapes would collide)")
         for rig in rigs:  # the commands that edit it refuse it, with this message
-            problem = usdio.instance_problem(rig.prim, asset.file)
+            mesh = asset.stage.GetPrimAtPath(rig.mesh_path) if rig.mesh_path else None
+            problem = usdio.instance_problem(rig.prim, asset.file) or usdio.instance_problem(mesh, asset.file, "Mesh")
             if problem is not None:
-                yield self.finding(asset, problem.message, prim=rig.path, hint=problem.hint)
+                yield self.finding(asset, problem.message, prim=problem.prim, hint=problem.hint)
 
 
 class KeypointsComplete(RigRule, name="keypoints-complete",
