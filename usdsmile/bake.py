@@ -89,8 +89,12 @@ class BakeResult:
 
 
 def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
-    """``<stem>.bake.usda`` beside the asset (``<stem>.bake.json`` for keypoints)."""
-    asset = Path(asset)
+    """``<stem>.bake.usda`` beside the asset (``<stem>.bake.json`` for keypoints); for a file inside a
+    package (``pkg.usdz[face.usda]``), beside the package."""
+    from pxr import Ar
+
+    text = os.fspath(asset)
+    asset = Path(Ar.SplitPackageRelativePathOuter(text)[0] if Ar.IsPackageRelativePath(text) else text)
     return asset.with_name(f"{asset.stem}{BAKE_SUFFIX}{'.json' if mode == 'keypoints' else '.usda'}")
 
 

@@ -46,10 +46,35 @@ def json_document(command: str, body: dict) -> dict:
     return {"format": f"usdsmile.{command}", "version": JSON_VERSION, "tool": f"usdsmile {__version__}", **body}
 
 
+def add_rig_flag(p, flag: str = "--rig", whose: str = "FACE's", more: str = "") -> None:
+    """``--rig PATH`` (or ``flag``): which SmileRig, in a stage with several (usdsmile.usd.rigpick)."""
+    p.add_argument(flag, metavar="PATH", help=f"{whose} SmileRig, in a stage with several (a shot): the rig "
+                   f"or the character's root prim{more}")
+
+
+def add_json_flag(p, command: str, what: str = "the summary") -> None:
+    p.add_argument("--json", action="store_true", help=f"print {what} as JSON (versioned: format usdsmile.{command})")
+
+
+def add_dry_run_flag(p, what: str = "what would change") -> None:
+    p.add_argument("--dry-run", action="store_true", help=f"print {what}, write nothing")
+
+
 def print_json(command: str, body: dict) -> None:
     import json
 
     print(json.dumps(json_document(command, body), indent=2, ensure_ascii=False))
+
+
+def json_or_diff(args, body: dict, diff: list[str]) -> bool:
+    """With ``--json``: print ``body`` (versioned) and return True; else print a dry run's ``diff``
+    (the text lines follow) and return False."""
+    if args.json:
+        print_json(args.command, body)
+        return True
+    if getattr(args, "dry_run", False) and diff:
+        print("\n".join(diff))
+    return False
 
 
 def report(args, diff: list[str], summary: dict, line: str) -> None:
@@ -57,11 +82,7 @@ def report(args, diff: list[str], summary: dict, line: str) -> None:
 
     ``line`` starts after the verb: "wrote OUT: ..." / "would write OUT: ...".
     """
-    if args.dry_run and not args.json:
-        print("\n".join(diff))
-    if args.json:
-        print_json(args.command, summary)
-    else:
+    if not json_or_diff(args, summary, diff):
         print(("would write " if args.dry_run else "wrote ") + line)
 
 

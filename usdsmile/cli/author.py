@@ -4,6 +4,8 @@ from __future__ import annotations
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_dry_run_flag, add_json_flag
+
     p = sub.add_parser("author", help=help_text, description=help_text + ". Key points are "
                        "vertex indices or mesh-local positions (snapped to the surface and bound "
                        "barycentrically), or found on the mesh itself with --auto; the face frame "
@@ -30,8 +32,8 @@ def register(sub, help_text: str) -> None:
                         "(repeatable); the other meshes of the asset are proposed by name and geometry")
     p.add_argument("--no-attach", action="store_true", help="attach no other mesh")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
-    p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON (with --auto: per-point confidence)")
+    add_dry_run_flag(p)
+    add_json_flag(p, "author", "the summary (with --auto: per-point confidence)")
     p.set_defaults(func=run)
 
 

@@ -1,11 +1,12 @@
-"""``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME]
-[--onset S] [--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT]
-[--dry-run] [--json]``."""
+"""``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME] [--onset S]
+[--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT] [--dry-run] [--json]``."""
 
 from __future__ import annotations
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_dry_run_flag, add_json_flag, add_rig_flag
+
     p = sub.add_parser("bake", help=help_text, description=help_text + ". The animation goes into a "
                        "new layer that sublayers FACE (default FACE's stem + .bake.usda beside it); "
                        "FACE itself is never rewritten. See docs/bake.md.")
@@ -27,10 +28,9 @@ def register(sub, help_text: str) -> None:
                    help="centre of the head rotation in the face frame (default O)")
     p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
                    "keypoints the stem of OUT.json and OUT.csv")
-    p.add_argument("--rig", metavar="PATH", help="the SmileRig to bake, in a stage with several (a shot): the "
-                   "rig or the character's root prim")
-    p.add_argument("--dry-run", action="store_true", help="print what would be written, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON (format usdsmile.bake)")
+    add_rig_flag(p)
+    add_dry_run_flag(p, "what would be written (the new layer)")
+    add_json_flag(p, "bake")
     p.set_defaults(func=run)
 
 
@@ -40,13 +40,10 @@ def run(args) -> int:
     result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
                   onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output,
                   rig=args.rig, dry_run=args.dry_run)
-    if args.json:
-        from . import print_json
+    from . import json_or_diff
 
-        print_json("bake", result.to_json())
+    if json_or_diff(args, result.to_json(), result.diff):
         return 0
-    if result.diff:
-        print("\n".join(result.diff))
     for path in result.outputs:
         print(f"{'would write' if args.dry_run else 'wrote'} {path}: {args.as_} bake of {args.face}:{result.rig}, "
               f"frames {result.frames[0]}:{result.frames[1]} at {result.fps:g} fps")

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_json_flag
+
     p = sub.add_parser("catalogue", help=help_text, description=help_text + ". NAME may be a "
                        "type in any spelling (knowing, 'Knowing smile', 17) or an adjective "
                        "(conspiratorial); an ambiguous or unknown name exits 1.")
     p.add_argument("name", nargs="?", help="a smile type or adjective to resolve")
-    p.add_argument("--json", action="store_true", help="print JSON (format usdsmile.catalogue)")
+    add_json_flag(p, "catalogue", "the types")
     p.set_defaults(func=run)
 
 

@@ -24,6 +24,8 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_json_flag, add_rig_flag
+
     p = sub.add_parser(
         "inspect", help=help_text,
         description=help_text + ". Left: the neutral face with its key points, O and the face-frame "
@@ -48,11 +50,9 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
-    p.add_argument("--rig", metavar="PATH", help="the SmileRig to draw, in a stage with several (a shot): the "
-                   "rig or the character's root prim")
-    p.add_argument("--compare-rig", metavar="PATH", help="the SmileRig of --compare OTHER, likewise")
-    p.add_argument("--json", action="store_true", help="print what was drawn and written as JSON "
-                   "(format usdsmile.inspect) instead of the file names")
+    add_rig_flag(p)
+    add_rig_flag(p, "--compare-rig", "OTHER's")
+    add_json_flag(p, "inspect", "what was drawn and written (instead of the file names)")
     p.set_defaults(func=run)
 
 

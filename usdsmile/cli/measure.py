@@ -11,6 +11,8 @@ def _angles(text: str):
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_dry_run_flag, add_json_flag, add_rig_flag
+
     p = sub.add_parser("measure", help=help_text, description=help_text + ". A pose is a rigged "
                        "asset or a key-point file in face-frame coordinates; a Table 4 style CSV "
                        "(label,X0,Y0,Z0,X1,Y1,Z1 with a Rotate row) holds both poses.")
@@ -20,9 +22,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--custom", action="store_true", help="the smile is a studio type not in the catalogue")
     p.add_argument("--mode", choices=["fapu", "paper"], default="fapu", help="parameter mode (default fapu)")
     p.add_argument("--into", required=True, metavar="FACE", help="rigged asset to store the set on")
-    p.add_argument("--rig", metavar="PATH", help="the SmileRig of FACE to store the set on, in a stage with "
-                   "several (a shot): the rig or the character's root prim")
-    p.add_argument("--pose-rig", metavar="PATH", help="the rig of rigged NEUTRAL/SMILING assets that have several")
+    add_rig_flag(p, whose="FACE's (--into)")
+    add_rig_flag(p, "--pose-rig", "the rigged NEUTRAL and SMILING assets'")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--rotation", type=_angles, metavar="RX,RY,RZ", help="head rotation in degrees")
     p.add_argument("--rotation-order", choices=["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX"])
@@ -30,8 +31,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--strict-paper", action="store_true",
                    help="paper mode: fail on near-zero neutral coordinates instead of the recorded fallback")
     p.add_argument("--notes", default="", help="provenance notes")
-    p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON (format usdsmile.measure)")
+    add_dry_run_flag(p)
+    add_json_flag(p, "measure")
     p.set_defaults(func=run)
 
 

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_json_flag
+
     p = sub.add_parser("schema-path", help=help_text, description=help_text + ". DCCs "
                        "(Maya, Houdini, usdview, usdchecker) then know the usdSmile types "
                        "without importing usdsmile.")
-    p.add_argument("--json", action="store_true", help="print it as JSON (format usdsmile.schema-path)")
+    add_json_flag(p, "schema-path", "the folder")
     p.set_defaults(func=run)
 
 

@@ -83,7 +83,21 @@ def check_not_input(target: str | os.PathLike, inputs, *, what: str = "output") 
         raise UsageError(f"{what} is one of the command's inputs; choose another file", file=str(target))
 
 
+def _local(asset) -> bool:
+    """Whether ``asset`` names a local file (or a file inside a local package), not a resolver identifier."""
+    from pxr import Ar
+
+    text = os.fspath(asset)
+    if Ar.IsPackageRelativePath(text):
+        text = Ar.SplitPackageRelativePathOuter(text)[0]
+    return os.path.lexists(text)
+
+
 def relative_sublayer(asset: Path, target: Path) -> str:
+    """How a new layer at ``target`` names ``asset``: a path relative to it, or a resolver's
+    identifier as given (the resolver resolves it again from the new layer)."""
+    if not _local(asset):
+        return os.fspath(asset)
     rel = os.path.relpath(Path(asset).resolve(), Path(target).resolve().parent)
     return rel if rel.startswith(".") else f"./{rel}"
 
@@ -99,21 +113,38 @@ def editing(asset: str | os.PathLike, out: str | os.PathLike | None = None, *,
     """
     asset = Path(asset)
     if out is None:
+        real = _in_place_file(asset)  # a dry run refuses what the edit would
         if dry_run:
             stage = open_stage(asset)
-            yield Edit(stage, asset, asset, True, True, stage.GetRootLayer().ExportToString())
+            yield Edit(stage, asset, real, True, True, stage.GetRootLayer().ExportToString())
             return
-        if not os.path.isfile(asset) or not os.access(asset, os.R_OK):
-            open_stage(asset)  # the one clear line for a missing, odd or unreadable asset
-        atomic.check_writable(asset, what="asset")
-        with atomic.locked(asset):
-            yield from _in_place(asset, compact)
+        atomic.check_writable(real, what="asset")
+        with atomic.locked(real):
+            yield from _in_place(real, compact, shown=asset)
         return
     yield from _new_layer(asset, Path(out), dry_run, inputs)
 
 
-def _in_place(asset: Path, compact: bool) -> Iterator[Edit]:
-    """The in-place branch of :func:`editing`, run under the asset's edit lock."""
+def _in_place_file(asset: Path) -> Path:
+    """The file an in-place edit of ``asset`` rewrites: the asset, or the local file USD's resolver
+    resolves its identifier to (a search-path asset path); refused when there is none."""
+    local = usdio.local_file(asset)
+    if local is None:
+        open_stage(asset)  # the one clear line for a missing asset
+        raise UsageError("resolves to no local file (a file inside a package, or a resolver's identifier): "
+                         "it cannot be edited in place", file=str(asset), hint="write a new layer with -o OUT")
+    if local.lower().endswith(".usdz"):
+        raise UsageError("is a .usdz package, which USD does not write: it cannot be edited in place",
+                         file=str(asset), hint="write a new layer with -o OUT")
+    if not os.path.isfile(local) or not os.access(local, os.R_OK):
+        open_stage(asset)  # the one clear line for an odd or unreadable asset
+    return Path(local)
+
+
+def _in_place(asset: Path, compact: bool, shown: Path | None = None) -> Iterator[Edit]:
+    """The in-place branch of :func:`editing`, run under the asset's edit lock (``shown``: the
+    asset as the caller named it, for messages)."""
+    shown = asset if shown is None else shown
     if compact:  # edit the asset's layer in memory, export it whole beside it, rename
         stage = open_stage(asset)
         edit = Edit(stage, asset, asset, True, False)
@@ -124,7 +155,7 @@ def _in_place(asset: Path, compact: bool) -> Iterator[Edit]:
     # edit a copy beside the asset and rename it over the asset: Save() of a crate file
     # appends only what changed (Export would rewrite every array), and relative asset
     # paths resolve the same from the same folder; messages about the copy name the asset
-    with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, asset):
+    with atomic.replacing(asset) as tmp, usdio.file_alias(tmp, shown):
         try:
             shutil.copyfile(asset, tmp)
         except (FileNotFoundError, PermissionError):
@@ -165,7 +196,7 @@ def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: 
 
     if tmp is None:
         layer = Sdf.Layer.CreateAnonymous(target.suffix)
-        sub = os.fspath(asset.resolve())
+        sub = os.fspath(asset.resolve()) if _local(asset) else os.fspath(asset)
     else:
         tmp.unlink(missing_ok=True)
         layer = Sdf.Layer.CreateNew(os.fspath(tmp))

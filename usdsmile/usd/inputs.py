@@ -43,13 +43,33 @@ def check_regular(path: str, *, file: str, referrer: str | None = None) -> None:
                      file=file)
 
 
-def _resolved(layer, asset_path: str) -> str | None:
+def check_package(identifier: str, *, file: str, referrer: str | None = None) -> None:
+    """For a path inside a package (``pkg.usdz[face.usda]``), :func:`check_regular` on the package
+    file itself. Call it before USD's resolver sees ``identifier``: Ar opens the package to resolve
+    inside it, and a FIFO there would block it."""
+    from pxr import Ar
+
+    if not Ar.IsPackageRelativePath(identifier):
+        return
+    outer = Ar.SplitPackageRelativePathOuter(identifier)[0]
+    try:
+        resolved = str(Ar.GetResolver().Resolve(outer)) or outer
+    except Exception:  # noqa: BLE001 - unresolvable: USD reports it
+        resolved = outer
+    check_regular(resolved, file=file, referrer=referrer)
+
+
+def _resolved(layer, asset_path: str, *, file: str, referrer: str) -> str | None:
     from pxr import Ar, Sdf
 
     if not asset_path:
         return None
     try:
         identifier = Sdf.ComputeAssetPathRelativeToLayer(layer, asset_path)
+    except Exception:  # noqa: BLE001 - an unresolvable identifier is USD's to report
+        return None
+    check_package(identifier, file=file, referrer=referrer)
+    try:
         resolved = str(Ar.GetResolver().Resolve(identifier))
     except Exception:  # noqa: BLE001 - an unresolvable identifier is USD's to report
         return None
@@ -114,7 +134,7 @@ def check_layer_tree(path: str, *, file: str) -> list:
         shown = file if layer is root else (layer.realPath or layer.identifier)
         deps = [p for p in layer.GetCompositionAssetDependencies()] + _clip_paths(layer, shown)
         for dep in deps:
-            resolved = _resolved(layer, dep)
+            resolved = _resolved(layer, dep, file=file, referrer=shown)
             if resolved is None or not os.path.exists(resolved):
                 continue
             check_regular(resolved, file=file, referrer=shown)

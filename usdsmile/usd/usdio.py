@@ -72,12 +72,12 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     except FileNotFoundError:
         if os.path.islink(path):
             raise InputError(f"dangling symbolic link (to {os.readlink(path)})", file=file) from None
-        resolved = _resolve_identifier(path)
+        resolved = _resolve_identifier(path, file=file)
         if resolved is None:
             raise InputError("no such file", file=file) from None
         if not os.path.exists(resolved):  # a resolver identifier that is no local file: USD's to open
             return _open(path, file, load_all)
-        path, st = resolved, os.stat(resolved)
+        path, st = resolved, os.stat(resolved)  # the checks below apply to the file USD will read
     except OSError as exc:
         raise InputError(f"cannot stat: {exc.strerror or exc}", file=file) from None
     if stat.S_ISDIR(st.st_mode):
@@ -94,15 +94,33 @@ def open_stage(path: str | os.PathLike, *, load_all: bool = True):
     return _open(path, file, load_all)
 
 
-def _resolve_identifier(path: str) -> str | None:
-    """What USD's asset resolver makes of a name that is no file here, or None."""
-    from pxr import Ar
+def _resolve_identifier(path: str, *, file: str | None = None) -> str | None:
+    """What USD's asset resolver makes of a name that is no file here (a search-path asset path, a
+    file inside a package, a studio resolver's identifier, an open anonymous layer), or None.
+    A package it would open must be a regular file (:class:`InputError` otherwise)."""
+    from pxr import Ar, Sdf
 
+    from usdsmile.usd.inputs import check_package
+
+    check_package(path, file=file or path)
     try:
         resolved = str(Ar.GetResolver().Resolve(path))
     except Exception:  # noqa: BLE001 - a resolver's own failure: treat as "no such file"
         return None
+    if not resolved and Sdf.Layer.IsAnonymousLayerIdentifier(path) and Sdf.Layer.Find(path) is not None:
+        return path  # an anonymous layer held in memory (a pipeline script's): USD opens it
     return resolved or None
+
+
+def local_file(path: str | os.PathLike) -> str | None:
+    """The local file an asset path or resolver identifier stands for: ``path`` itself if it exists,
+    else what USD's asset resolver makes of it when that is an existing file (None otherwise: a file
+    inside a package, a non-file identifier, nothing)."""
+    path = os.fspath(path)
+    if os.path.lexists(path):
+        return path
+    resolved = _resolve_identifier(path)
+    return resolved if resolved and os.path.exists(resolved) else None
 
 
 def _open(path: str, file: str, load_all: bool):

@@ -106,8 +106,8 @@ def collect(paths: Iterable[str]) -> tuple[list[str], list[AssetResult]]:
     problems: list[AssetResult] = []
     seen: set[str] = set()
 
-    def add(f: str) -> None:
-        key = os.path.normpath(f)
+    def add(f: str, identifier: bool = False) -> None:
+        key = f if identifier else os.path.normpath(f)
         if key not in seen:
             seen.add(key)
             files.append(key)
@@ -128,14 +128,29 @@ def collect(paths: Iterable[str]) -> tuple[list[str], list[AssetResult]]:
                    and not is_temporary(m)]
             for d in (m for m in matches if os.path.isdir(m)):
                 usd.extend(_walk(d, problems))
-            if not usd:
+            if not usd and _resolves(path):  # pkg.usdz[face.usda]: brackets, yet no pattern
+                add(path, identifier=True)
+            elif not usd:
                 problems.append(_unreadable(path, "the pattern matches no USD file"))
             for f in usd:
                 add(f)
+        elif _resolves(path):  # a resolver's identifier (a search-path asset path, ...): USD opens it
+            add(path, identifier=True)
         else:
             problems.append(_unreadable(path, "no such file or folder"))
     files.sort()
     return files, problems
+
+
+def _resolves(path: str) -> bool:
+    """Whether USD's asset resolver resolves ``path``, which names no local file or folder."""
+    from usdsmile.core.errors import InputError
+    from usdsmile.usd.usdio import _resolve_identifier
+
+    try:
+        return _resolve_identifier(path) is not None
+    except InputError:  # a package that is no regular file: validate reports it as unreadable
+        return True
 
 
 def _walk(top: str, problems: list[AssetResult]) -> list[str]:
