@@ -78,6 +78,11 @@ def transfer_set(src: FaceRig, dst: FaceRig, name: str, *, mode: str | None = No
     )
 
 
+def _same(dst_path) -> UsageError:
+    return UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path),
+                      hint="two characters of one stage: name them with --src-rig and --dst-rig")
+
+
 def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: str, *,
              mode: str | None = None, out: str | os.PathLike | None = None, dry_run: bool = False,
              common: bool = False, mesh: bool = True, cache_dir=None, compact: bool = False,
@@ -86,9 +91,9 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
     ``dst_rig`` name the rigs in stages that have several (a shot); with both, SRC and DST may
     be one stage (from one character to another)."""
     src_path, dst_path = Path(src_path), Path(dst_path)
-    if same_file(src_path, dst_path) and not (src_rig and dst_rig and src_rig != dst_rig):
-        raise UsageError("SRC and DST are the same file; a transfer needs two faces", file=str(dst_path),
-                         hint="two characters of one stage: name them with --src-rig and --dst-rig")
+    one_stage = same_file(src_path, dst_path)
+    if one_stage and not (src_rig and dst_rig):
+        raise _same(dst_path)
     src_stage = usdio.open_stage(src_path)
     src = usdio.read_rig(src_stage, src_rig, flag="--src-rig")
     if not src.smiles:
@@ -99,6 +104,8 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         dst = usdio.read_rig(edit.stage, dst_rig, editable=True, flag="--dst-rig")
         dst = dst.with_(file=str(dst_path))
         result.target_rig = dst.path
+        if one_stage and dst.path == src.path:
+            raise _same(dst_path)
         rig_prim = edit.stage.GetPrimAtPath(dst.path)
         face_basis = None
         if mesh:

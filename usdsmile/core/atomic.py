@@ -174,6 +174,8 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
         os.replace(tmp_path, path)
         if durable:
             _fsync_dir(path.parent)
+    except OutputError:
+        raise  # already names the output (an OSError too: not wrapped again)
     except OSError as exc:
         raise OutputError(f"could not write: {exc.strerror or exc}", file=str(path)) from exc
     finally:
@@ -211,10 +213,24 @@ def export_layer(layer, path: str | os.PathLike) -> Path:
     """Export an Sdf.Layer to ``path`` atomically (the format follows the suffix)."""
 
     def _export(tmp: Path) -> None:
-        if not layer.Export(os.fspath(tmp)):
+        try:
+            ok = layer.Export(os.fspath(tmp))
+        except Exception as exc:  # noqa: BLE001 - Tf.ErrorException (core imports no pxr): disk full, ...
+            raise OutputError(f"USD could not export the layer: {usd_reason(exc, tmp, path)}",
+                              file=str(path)) from None
+        if not ok:
             raise OutputError("USD could not export the layer", file=str(path))
 
     return write_with(path, _export)
+
+
+def usd_reason(exc: Exception, tmp: str | os.PathLike, path: str | os.PathLike) -> str:
+    """The gist of a USD write error, naming ``path`` where USD named the temporary ``tmp``."""
+    import re
+
+    text = " ".join(str(exc).split())
+    quoted = re.findall(r" : '([^']*)'", text)  # the commentary of each error, without USD's source lines
+    return ("; ".join(dict.fromkeys(quoted)) or text).replace(os.fspath(tmp), os.fspath(path))[:300]
 
 
 def _short(path: Path) -> str:

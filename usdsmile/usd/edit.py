@@ -164,8 +164,8 @@ def _in_place(asset: Path, compact: bool, shown: Path | None = None) -> Iterator
         stage = open_stage(tmp)
         edit = Edit(stage, asset, asset, True, False)
         yield edit
-        if stage.GetRootLayer().dirty and not stage.GetRootLayer().Save():
-            raise OutputError("USD could not save the layer", file=str(asset))
+        if stage.GetRootLayer().dirty:
+            _save(stage.GetRootLayer(), tmp, shown)
     edit.written = True
 
 
@@ -186,9 +186,19 @@ def _new_layer(asset: Path, target: Path, dry_run: bool, inputs) -> Iterator[Edi
     with atomic.replacing(target) as tmp, usdio.file_alias(tmp, asset):  # messages name the asset
         edit = _over_layer(stage, asset, target, tmp, dry_run=False)
         yield edit
-        if not edit.layer.Save(force=True):
-            raise OutputError("USD could not save the layer", file=str(target))
+        _save(edit.layer, tmp, target, force=True)
         edit.written = True
+
+
+def _save(layer, tmp: Path, shown: Path, *, force: bool = False) -> None:
+    """Save ``layer`` (held at ``tmp``); failures name ``shown``, never the temporary file."""
+    try:
+        ok = layer.Save(force=force)
+    except Exception as exc:  # noqa: BLE001 - Tf.ErrorException: a full disk, a size limit, ...
+        raise OutputError(f"USD could not save the layer: {atomic.usd_reason(exc, tmp, shown)}",
+                          file=str(shown)) from None
+    if not ok:
+        raise OutputError("USD could not save the layer", file=str(shown))
 
 
 def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: bool) -> Edit:
