@@ -469,6 +469,46 @@ FLAG_CASES: dict[str, tuple[tuple[str, ...], list[str]]] = {
 }
 
 
+FLAG_CASES.update({  # the rig flags, --dry-run and --json (issue 12's CLI sweep)
+    "transfer_src_rig_badpath": ((H, V), ["transfer", H, V, "--smile", "knowing", "--src-rig", "bad path",
+                                          "-o", "o.usda"]),
+    "transfer_dst_rig_missing": ((H, V), ["transfer", H, V, "--smile", "knowing", "--dst-rig", "/Villain/Nope",
+                                          "-o", "o.usda"]),
+    "transfer_dst_rig_mesh": ((H, V), ["transfer", H, V, "--smile", "knowing", "--dst-rig", "/Villain/Face"]),
+    "transfer_dst_rig_property": ((H, V), ["transfer", H, V, "--smile", "knowing", "--dst-rig",
+                                           "/Villain/SmileRig.faceFrame"]),
+    "transfer_dst_rig_root": ((H, V), ["transfer", H, V, "--smile", "knowing", "--dst-rig", "/"]),
+    "transfer_same_rig": ((H,), ["transfer", H, H, "--smile", "knowing", "--src-rig", "/Hero",
+                                 "--dst-rig", "/Hero/SmileRig"]),
+    "transfer_same_rig_dry": ((H,), ["transfer", H, H, "--smile", "knowing", "--src-rig", "/Hero/SmileRig",
+                                     "--dst-rig", "/Hero/SmileRig", "--dry-run", "--json"]),
+    "transfer_json_absent": ((H, V), ["transfer", H, V, "--smile", "warm", "--json"]),
+    "measure_rig_missing": ((V, "paper_table4.csv"), ["measure", "paper_table4.csv", "--smile", "warm", "--into", V,
+                                                      "--rig", "/Villain/Nope", "-o", "o.usda"]),
+    "measure_rig_badpath": ((V, "paper_table4.csv"), ["measure", "paper_table4.csv", "--smile", "warm", "--into", V,
+                                                      "--rig", "Villain", "--dry-run"]),
+    "measure_pose_rig_missing": ((H, V), ["measure", H, H, "--smile", "warm", "--into", V, "--pose-rig", "/Nope",
+                                          "-o", "o.usda"]),
+    "measure_dry_json_unknown": ((H, V), ["measure", H, H, "--smile", "grumpy", "--into", V, "--dry-run", "--json"]),
+    "bake_rig_badpath": ((H,), ["bake", H, "--smile", "knowing", "--rig", "Hero/SmileRig", "-o", "o.usda"]),
+    "bake_rig_missing": ((H,), ["bake", H, "--smile", "knowing", "--rig", "/Hero/Nope", "-o", "o.usda"]),
+    "bake_rig_eye": ((H,), ["bake", H, "--smile", "knowing", "--rig", "/Hero/LeftEye", "--dry-run"]),
+    "bake_dry_unknown_smile": ((H,), ["bake", H, "--smile", "grumpy", "--dry-run"]),
+    "bake_dry_keypoints_rig": ((H,), ["bake", H, "--smile", "knowing", "--as", "keypoints", "--rig", "/Nope",
+                                      "--dry-run", "--json"]),
+    "bake_dry_out_self": ((H,), ["bake", H, "--smile", "knowing", "-o", H, "--dry-run"]),
+    "inspect_rig_missing": ((H,), ["inspect", H, "--rig", "/Hero/Nope", "-o", "o.png"]),
+    "inspect_compare_rig_alone": ((H,), ["inspect", H, "--compare-rig", "/Hero/SmileRig", "-o", "o.png"]),
+    "inspect_compare_rig_missing": ((H, V), ["inspect", H, "--compare", V, "--compare-rig", "/Nope", "-o", "o.png"]),
+    "author_rig_property": ((V,), ["author", V, "--mesh", "/Villain/Face", "--profile", "mediapipe468",
+                                   "--rig", "/Villain/SmileRig.x", "--dry-run"]),
+    "validate_json_junit_stdout": ((H,), ["validate", H, "--json", "--junit", "-"]),
+    "validate_rig_flag": ((H,), ["validate", H, "--rig", "/Hero/SmileRig"]),
+    "catalogue_json_unknown": ((), ["catalogue", "grumpy", "--json"]),
+    "schema_path_json_extra": ((), ["schema-path", "--json", "extra"]),
+})
+
+
 def flag_cases() -> list[Case]:
     return [(f"flags-{name}", _with(*files, argv=argv)) for name, (files, argv) in FLAG_CASES.items()]
 
@@ -509,9 +549,86 @@ SAFETY: dict[str, Callable[[Path], list[str]]] = {
 }
 
 
+def _shot(folder: Path, name: str = "shot.usda", instanceable: bool = False) -> str:
+    """A shot: /World with /World/Hero and /World/Villain referenced, kind=component models."""
+    _copy(folder, H, V)
+    flag = "        instanceable = true\n" if instanceable else ""
+    chars = "".join(f'    def "{c}" (\n{flag}        prepend references = @./{a}@\n        kind = "component"\n'
+                    f"    )\n    {{\n    }}\n" for c, a in (("Hero", H), ("Villain", V)))
+    (folder / name).write_text('#usda 1.0\n(\n    defaultPrim = "World"\n    metersPerUnit = 0.01\n'
+                               '    upAxis = "Y"\n)\n\ndef Xform "World" (\n    kind = "assembly"\n)\n{\n'
+                               + chars + "}\n")
+    return name
+
+
+def _package(folder: Path) -> str:
+    import zipfile
+
+    _copy(folder, H)
+    with zipfile.ZipFile(folder / "pkg.usdz", "w", zipfile.ZIP_STORED) as z:
+        z.write(folder / H, H)
+    return "pkg.usdz"
+
+
+# several characters, instanced characters, packages and resolver identifiers (issue 11's composition)
+COMPOSITION: dict[str, Callable[[Path], list[str]]] = {
+    "shot_transfer_into": lambda d: ["transfer", H, _shot(d), "--smile", "knowing", "-o", "o.usda"],
+    "shot_transfer_into_place": lambda d: ["transfer", H, _shot(d), "--smile", "knowing"],
+    "shot_transfer_from": lambda d: ["transfer", _shot(d), V, "--smile", "knowing", "--dry-run"],
+    "shot_transfer_self": lambda d: ["transfer", _shot(d), "shot.usda", "--smile", "knowing"],
+    "shot_transfer_one_flag": lambda d: ["transfer", _shot(d), "shot.usda", "--smile", "knowing",
+                                         "--dst-rig", "/World/Villain"],
+    "shot_transfer_world": lambda d: ["transfer", H, _shot(d), "--smile", "knowing", "--dst-rig", "/World"],
+    "shot_measure_into": lambda d: (_copy(d, "paper_table4.csv"),
+                                    ["measure", "paper_table4.csv", "--smile", "warm", "--into", _shot(d)])[1],
+    "shot_measure_poses": lambda d: ["measure", _shot(d), "shot.usda", "--smile", "warm", "--into", V,
+                                     "-o", "o.usda"],
+    "shot_bake": lambda d: ["bake", _shot(d), "--smile", "knowing"],
+    "shot_bake_dry": lambda d: ["bake", _shot(d), "--smile", "knowing", "--dry-run", "--json"],
+    "shot_bake_keypoints": lambda d: ["bake", _shot(d), "--smile", "knowing", "--as", "keypoints"],
+    "shot_bake_villain": lambda d: ["bake", _shot(d), "--smile", "knowing", "--rig", "/World/Villain"],
+    "shot_inspect": lambda d: ["inspect", _shot(d), "-o", "o.png"],
+    "shot_inspect_compare": lambda d: ["inspect", H, "--compare", _shot(d), "-o", "o.png"],
+    "instanced_transfer_into": lambda d: ["transfer", H, _shot(d, instanceable=True), "--smile", "knowing",
+                                          "--dst-rig", "/World/Villain"],
+    "instanced_transfer_out": lambda d: ["transfer", H, _shot(d, instanceable=True), "--smile", "knowing",
+                                         "--dst-rig", "/World/Hero", "-o", "o.usda"],
+    "instanced_measure": lambda d: (_copy(d, "paper_table4.csv"),
+                                    ["measure", "paper_table4.csv", "--smile", "warm", "--into",
+                                     _shot(d, instanceable=True), "--rig", "/World/Hero", "--dry-run"])[1],
+    "instanced_bake": lambda d: ["bake", _shot(d, instanceable=True), "--smile", "knowing", "--rig", "/World/Hero"],
+    "instanced_author": lambda d: ["author", _shot(d, instanceable=True), "--mesh", "/World/Villain/Face",
+                                   "--profile", "mediapipe468", "--rig", "/World/VillainRig"],
+    "instanced_author_replace": lambda d: ["author", _shot(d, instanceable=True), "--mesh", "/World/Hero/Face",
+                                           "--profile", "mediapipe468", "--rig", "/World/Hero/SmileRig"],
+    "instanced_validate": lambda d: ["validate", _shot(d, instanceable=True)],
+    "usdz_transfer_in_place": lambda d: ["transfer", H, _package(d), "--smile", "knowing"],
+    "usdz_transfer_member_in_place": lambda d: (_package(d), ["transfer", H, "pkg.usdz[hero.usda]", "--smile",
+                                                              "knowing"])[1],
+    "usdz_measure_in_place": lambda d: (_copy(d, "paper_table4.csv"),
+                                        ["measure", "paper_table4.csv", "--smile", "warm", "--into", _package(d)])[1],
+    "usdz_author_in_place": lambda d: ["author", _package(d), "--mesh", "/Hero/Face", "--profile", "mediapipe468",
+                                       "--rig", "/Hero/Rig2", "--dry-run"],
+    "usdz_member_missing": lambda d: (_package(d), ["validate", "pkg.usdz[nothing.usda]"])[1],
+    "usdz_member_missing_transfer": lambda d: (_package(d), ["transfer", H, "pkg.usdz[nothing.usda]", "--smile",
+                                                             "knowing", "-o", "o.usda"])[1],
+    "usdz_fifo_member": lambda d: ["validate", f"{_fifo(d, 'p.usdz')}[hero.usda]"],
+    "usdz_fifo_bake": lambda d: ["bake", f"{_fifo(d, 'p.usdz')}[hero.usda]", "--smile", "knowing", "-o", "o.usda"],
+    "usdz_fifo_sublayer": lambda d: (_fifo(d, "p.usdz"), ["validate", _sublayering(d, "s.usda", "p.usdz[hero.usda]")])[1],
+    "identifier_unknown": lambda d: (_copy(d, H), ["transfer", H, "studio:/assets/villain", "--smile", "knowing",
+                                                   "-o", "o.usda"])[1],
+    "identifier_unknown_validate": lambda d: ["validate", "studio:/assets/villain"],
+    "identifier_anon": lambda d: ["validate", "anon:0x1234:face.usda"],
+}
+
+
+def composition_cases() -> list[Case]:
+    return [(f"compose-{name}", setup) for name, setup in COMPOSITION.items()]
+
+
 def safety_cases() -> list[Case]:
     return [(f"safety-{name}", setup) for name, setup in SAFETY.items()]
 
 
 def all_cases() -> list[Case]:
-    return asset_cases() + keypoint_cases() + flag_cases() + safety_cases()
+    return asset_cases() + keypoint_cases() + flag_cases() + safety_cases() + composition_cases()

@@ -58,6 +58,7 @@ def check_case(folder: Path, setup, may_succeed: bool = False) -> None:
     COUNT[f"exit{code}"] = COUNT.get(f"exit{code}", 0) + 1
     assert elapsed < 60, f"took {elapsed:.0f} s"
     assert "Traceback" not in err and "internal error" not in err, err
+    assert ".usdsmile-tmp-" not in err + out, f"a message names a temporary file: {err}"
     changed = [name for name, digest in before.items() if after.get(name) != digest]
     assert not changed, f"inputs changed: {changed}"
     for name, (vcode, vout, verr) in validations.items():
