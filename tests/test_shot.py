@@ -170,6 +170,18 @@ def test_bake_one_character_makes_its_model_root_the_skel_root(shot, capsys):
     assert rc == 0, out + err
 
 
+def test_author_in_a_shot_attaches_only_the_characters_own_meshes(shot, capsys):
+    out_layer = shot.parent / "rigged.usda"
+    rc, out, err = run(["author", shot, "--mesh", "/World/Villain/Face", "--profile", "mediapipe468",
+                        "-o", out_layer, "--json"], capsys)
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert doc["rig"] == VILLAIN_RIG
+    assert all(a["mesh"].startswith("/World/Villain/") for a in doc["attachments"]), doc["attachments"]
+    rc, out, err = run(["validate", out_layer], capsys)
+    assert rc == 0, out + err
+
+
 def test_validate_checks_every_character_of_a_shot(tmp_path, capsys):
     shot = write_shot(tmp_path)
     villain = tmp_path / "villain.usda"

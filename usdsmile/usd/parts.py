@@ -103,12 +103,16 @@ def eye_pupils(stage, skin_path: str, eyes: tuple[str, str], frame, table, *, fi
 
 
 def candidate_meshes(stage, rig) -> list[str]:
-    """Every Mesh of the asset's default prim (or the skin's top prim) but the skin."""
+    """Every Mesh of the skin's character -- its model root (nearest ``kind = "component"``
+    ancestor: in a shot, never another character's meshes), else the asset's default prim or the
+    skin's top prim -- but the skin."""
     from pxr import Sdf, Usd, UsdGeom
 
     skin = Sdf.Path(rig.mesh)
     default = stage.GetDefaultPrim()
-    top = default if default and skin.HasPrefix(default.GetPath()) else stage.GetPrimAtPath(skin.GetPrefixes()[0])
+    models = [stage.GetPrimAtPath(p) for p in reversed(skin.GetPrefixes()[:-1])]
+    top = next((m for m in models if Usd.ModelAPI(m).GetKind() == "component"), None) or (
+        default if default and skin.HasPrefix(default.GetPath()) else stage.GetPrimAtPath(skin.GetPrefixes()[0]))
     return [str(p.GetPath()) for p in Usd.PrimRange(top)
             if p.IsA(UsdGeom.Mesh) and p.GetPath() != skin and not p.GetPath().HasPrefix(Sdf.Path(rig.path or "/_"))]
 
