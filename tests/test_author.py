@@ -20,7 +20,7 @@ def test_author_with_the_mediapipe_profile_rigs_a_bare_face(bare_face, capsys):
     assert "wrote" in capsys.readouterr().out
     rig = usdio.read_rig(usdio.open_stage(bare_face))
     assert rig.path == "/Face/SmileRig" and rig.mesh == "/Face/Face"
-    assert len(rig.keypoints) == 21 and rig.topology == "mediapipe468"
+    assert len(rig.keypoints) == 21 and rig.binding_profile == "mediapipe468"
     assert rig.keypoints["LA"].binding.vertex_indices == (336,)
     assert rig.keypoints["O"].binding.kind == "weights"
     assert np.allclose(rig.keypoints["O"].neutral, 0)
@@ -177,7 +177,7 @@ def test_author_dry_run_and_rig_path(bare_face, capsys):
     assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
                  "--rig", "/Face/Rigs/Smile", "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "would write" in out and 'def SmileRig "Smile"' in out
+    assert "would write" in out and 'def SmileRig_1 "Smile"' in out
     assert digest(bare_face) == before
     assert main(["author", str(bare_face), "--mesh", "/Face/Face", "--profile", "mediapipe468",
                  "--rig", "/Face/Rigs/Smile", "--json"]) == 0

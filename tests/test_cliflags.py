@@ -47,6 +47,7 @@ JSON_COMMANDS = {
     "bake": ["bake", "hero.usda", "--smile", "knowing", "--dry-run", "--json"],
     "bake_keypoints": ["bake", "hero.usda", "--smile", "knowing", "--as", "keypoints", "--dry-run", "--json"],
     "validate": ["validate", "hero.usda", "--json"],
+    "upgrade": ["upgrade", "hero.usda", "--json"],
     "validate_rules": ["validate", "--list-rules", "--json"],
 }
 

@@ -104,16 +104,16 @@ def bind(mesh: MeshData, table: KeyPointTable, *, file: str | None = None,
     return out
 
 
-def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
+def build_rig(mesh: MeshData, table: KeyPointTable, *, binding_profile: str = "",
               smiles: dict[str, SmileSet] | None = None, eyes: dict | None = None,
               bound: dict[str, tuple[np.ndarray, Binding]] | None = None,
               file: str | None = None) -> FaceRig:
     """A :class:`FaceRig` for ``mesh`` from ``table`` (or from positions and bindings already
     ``bound``, as ``author --auto`` finds them); existing ``smiles`` are re-fitted;
-    ``eyes`` as for :func:`bind`.  ``topology`` (a built-in profile's name) is verified on the
-    mesh first (:func:`check_topology`)."""
-    if topology:
-        check_topology(mesh, topology, file=file)
+    ``eyes`` as for :func:`bind`.  ``binding_profile`` (a built-in profile's name, recorded as the
+    rig's ``bindingProfile``) is verified on the mesh first (:func:`check_topology`)."""
+    if binding_profile:
+        check_topology(mesh, binding_profile, file=file)
     if bound is None:
         bound = bind(mesh, table, eyes=eyes)
     elif eyes:  # pupils found elsewhere, bound to eye prims
@@ -142,7 +142,7 @@ def build_rig(mesh: MeshData, table: KeyPointTable, *, topology: str = "",
     kp = dict(zip(labels, neutral))
     pivot = jaw.fit_pivot(face_frame.to_face(mesh.points, frame), kp) if jaw.has_jaw(kp) else None
     rig = FaceRig(keypoints=keypoints, frame=frame, mesh=mesh.path,
-                  profile="custom" if custom else "paper", topology=topology, jaw_pivot=pivot)
+                  profile="custom" if custom else "paper", binding_profile=binding_profile, jaw_pivot=pivot)
     if smiles:
         rig = rig.with_(smiles={n: refit(rig, s) for n, s in smiles.items()})
     return rig
@@ -178,7 +178,7 @@ def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = N
     """
     from pxr import Sdf
 
-    from usdsmile.usd.usdio import RIG_TYPE
+    from usdsmile.usd.usdio import is_rig
 
     if not Sdf.Path.IsValidPathString(rig_path) or not Sdf.Path(rig_path).IsAbsoluteRootOrPrimPath() \
             or Sdf.Path(rig_path) == Sdf.Path.absoluteRootPath:
@@ -188,7 +188,7 @@ def check_rig_path(stage, rig_path: str, mesh_path: str, *, file: str | None = N
         raise UsageError(f"--rig {rig_path} is the mesh or one of its ancestors; a rig is a prim of its own",
                          file=file, prim=rig_path)
     existing = stage.GetPrimAtPath(rig)
-    if existing and existing.GetTypeName() != RIG_TYPE:
+    if existing and not is_rig(existing):
         kind = existing.GetTypeName() or "typeless prim"
         raise UsageError(f"--rig {rig_path} is an existing {kind}, not a SmileRig; author never removes it",
                          file=file, prim=rig_path, hint="name a new prim path, or an existing SmileRig to replace")
@@ -257,12 +257,13 @@ def author(face: str | os.PathLike, mesh: str, *, keypoints: str | os.PathLike |
            profile: str | None = None, auto: bool = False, rig: str | None = None,
            eyes: str | None = None, attach=(), no_attach: bool = False,
            out: str | os.PathLike | None = None, dry_run: bool = False,
-           review: str | os.PathLike | None = None) -> AuthorResult:
+           review: str | os.PathLike | None = None, guides: bool = False) -> AuthorResult:
     """``usdsmile author``: put a rig on ``mesh`` of ``face`` from one of ``keypoints`` (a file),
     ``profile`` (a built-in topology binding) or ``auto``; ``rig`` is where (default: beside the
     mesh); ``eyes`` ``"LEFT,RIGHT"`` eye prims; ``attach`` ``PATH=MODE`` overrides. Edits ``face``
     in place, or writes ``out`` sublayering it; ``dry_run`` writes nothing; ``review`` (with
-    ``auto``) draws the placed key points to that image."""
+    ``auto``) draws the placed key points to that image; ``guides`` adds guide-purpose preview prims
+    (kept and refreshed when the rig is re-authored)."""
     from usdsmile.mesh.shapes import face_size
     from usdsmile.usd import parts, rigwrite, usdio
     from usdsmile.usd.edit import editing
@@ -283,7 +284,7 @@ def author(face: str | os.PathLike, mesh: str, *, keypoints: str | os.PathLike |
     overrides, eye_prims = parts.parse_attach(list(attach)), parts.parse_eyes(eyes)
     if no_attach and overrides:
         raise UsageError("--no-attach and --attach contradict each other")
-    file, topology, found = str(face), profile or "", None
+    file, binding_profile, found = str(face), profile or "", None
     with editing(face, out, dry_run=dry_run) as edit:
         stage = edit.stage
         mesh_data = usdio.read_mesh(stage, mesh)
@@ -294,7 +295,7 @@ def author(face: str | os.PathLike, mesh: str, *, keypoints: str | os.PathLike |
         check_rig_path(stage, rig_path, mesh, file=file)
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
-        if existing and existing.GetTypeName() == usdio.RIG_TYPE:
+        if usdio.is_rig(existing):
             old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
         bound = None
         if auto:
@@ -302,17 +303,23 @@ def author(face: str | os.PathLike, mesh: str, *, keypoints: str | os.PathLike |
 
             bound, fit, seconds = autoauthor.find(stage, mesh_data, file=file)
             found = autoauthor.summary(fit, seconds)
-        made = build_rig(mesh_data, table, topology=topology, smiles=old, bound=bound, file=file)
+        made = build_rig(mesh_data, table, binding_profile=binding_profile, smiles=old, bound=bound, file=file)
         if eye_prims:  # the pupils' place needs the face frame: fit it, then bind them and fit again
             was = {l: made.keypoints[l].neutral @ made.frame[:3, :3] + made.frame[3, :3] for l in ("LH", "RH")}
             pupils = parts.eye_pupils(stage, mesh, eye_prims, made.frame, table, file=file, fallback=was)
-            made = build_rig(mesh_data, table, topology=topology, smiles=old, eyes=pupils, bound=bound, file=file)
+            made = build_rig(mesh_data, table, binding_profile=binding_profile, smiles=old, eyes=pupils,
+                             bound=bound, file=file)
         made = made.with_(path=rig_path, file=file)
         proposals = [] if no_attach else parts.propose(stage, made, overrides, face_size=face_size(made))
+        from usdsmile.usd import guides as guide_prims
+
+        had_guides = guide_prims.present(stage, rig_path)
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         rigwrite.define_rig(stage, made, rig_path)
         parts.write(stage, made, rig_path, proposals)
+        if guides or had_guides:  # the key points moved: guides follow them
+            guide_prims.write(stage, made)
         diff = edit.diff() if dry_run else []
     result = AuthorResult(file, None if dry_run else str(edit.target), made, rig_path, mesh, sorted(old),
                           proposals, found, diff=diff, target=str(edit.target))

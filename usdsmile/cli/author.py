@@ -31,6 +31,8 @@ def register(sub, help_text: str) -> None:
                    help="attach mesh PATH as surface, eye, rigid, jaw or static, overriding the proposal "
                         "(repeatable); the other meshes of the asset are proposed by name and geometry")
     p.add_argument("--no-attach", action="store_true", help="attach no other mesh")
+    p.add_argument("--guides", action="store_true", help="add guide-purpose preview prims under the rig (key "
+                   "points, face frame) so a viewport shows it with guides on; kept and refreshed by later authoring")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     add_dry_run_flag(p)
     add_json_flag(p, "author", "the summary (with --auto: per-point confidence)")
@@ -44,7 +46,7 @@ def run(args) -> int:
 
     r = author(args.face, args.mesh, keypoints=args.keypoints, profile=args.profile, auto=args.auto,
                rig=args.rig, eyes=args.eyes, attach=args.attach, no_attach=args.no_attach,
-               out=args.output, dry_run=args.dry_run, review=args.review)
+               out=args.output, dry_run=args.dry_run, review=args.review, guides=args.guides)
     auto = r.auto or {}
     low = sorted(l for l, p in auto.get("points", {}).items() if p["confidence"] < 0.5)
     report(args, r.diff, r.to_json(),

@@ -16,7 +16,8 @@ naming the instance and the file the rig comes from.
 from __future__ import annotations
 
 from usdsmile.core.errors import AssetError, UsageError
-from usdsmile.usd.tokens import RIG_TYPE
+from usdsmile.usd.tokens import RIG_FAMILY
+from usdsmile.usd.versions import is_rig
 
 
 def check_prim_path(value: str, flag: str = "--rig", *, file: str | None = None) -> str:
@@ -38,7 +39,7 @@ def find_rigs(stage, below=None) -> list:
     else:
         root = stage.GetPrimAtPath(below)
         prims = Usd.PrimRange(root, Usd.TraverseInstanceProxies()) if root else ()
-    return [p for p in prims if p.GetTypeName() == RIG_TYPE]
+    return [p for p in prims if is_rig(p)]
 
 
 def _listing(rigs: list) -> str:
@@ -48,10 +49,10 @@ def _listing(rigs: list) -> str:
 def rigs_problem(rigs: list, file: str, flag: str = "--rig") -> AssetError | None:
     """Why an asset with these SmileRig prims has no one rig to work on (None: it has one)."""
     if not rigs:
-        return AssetError(f"no {RIG_TYPE} prim: the asset has no smile rig", file=file,
+        return AssetError(f"no {RIG_FAMILY} prim: the asset has no smile rig", file=file,
                           hint="usdsmile author adds one")
     if len(rigs) > 1:
-        return AssetError(f"several {RIG_TYPE} prims ({_listing(rigs)})", file=file,
+        return AssetError(f"several {RIG_FAMILY} prims ({_listing(rigs)})", file=file,
                           hint=f"name one with {flag}")
     return None
 
@@ -75,7 +76,7 @@ def _source_layer(prim) -> str | None:
     return None
 
 
-def instance_problem(prim, file: str, what: str = RIG_TYPE) -> AssetError | None:
+def instance_problem(prim, file: str, what: str = RIG_FAMILY) -> AssetError | None:
     """Why ``prim`` (the rig, or ``what`` else) cannot be edited: it sits inside an instance
     (None: it can)."""
     if not prim or not prim.IsInstanceProxy():
@@ -98,14 +99,14 @@ def rig_prim(stage, rig_path: str | None = None, *, editable: bool = False, flag
     if rig_path:
         check_prim_path(rig_path, flag, file=file)
         prim = stage.GetPrimAtPath(rig_path)
-        if not prim or prim.GetTypeName() != RIG_TYPE:
+        if not is_rig(prim):
             below = find_rigs(stage, rig_path) if prim else []
             if len(below) > 1:
-                raise AssetError(f"several {RIG_TYPE} prims below it ({_listing(below)})", file=file,
+                raise AssetError(f"several {RIG_FAMILY} prims below it ({_listing(below)})", file=file,
                                  prim=rig_path, hint=f"name one with {flag}")
             if not below:
                 rigs = find_rigs(stage)
-                raise AssetError(f"no {RIG_TYPE} prim there", file=file, prim=rig_path,
+                raise AssetError(f"no {RIG_FAMILY} prim there", file=file, prim=rig_path,
                                  hint=f"the asset's rigs: {_listing(rigs)}" if rigs else
                                  "the asset has no smile rig; usdsmile author adds one")
             prim = below[0]
