@@ -59,6 +59,12 @@ def generate(folder: Path, count: int) -> list[Path]:
     return files
 
 
+def _is_rig(prim) -> bool:
+    """A SmileRig of any schema version (SmileRig, SmileRig_1, ...): plain usd-core, no usdsmile."""
+    name = str(prim.GetTypeName())
+    return name == "SmileRig" or (name.startswith("SmileRig_") and name[9:].isdigit())
+
+
 def floor(files: list[Path]) -> int:
     """The issue's floor: open each stage and read its rig prims (every authored attribute of
     each SmileRig and of its SmileKeyPoint children), nothing else."""
@@ -68,7 +74,7 @@ def floor(files: list[Path]) -> int:
     for f in files:
         stage = Usd.Stage.Open(os.fspath(f))
         for prim in stage.Traverse(Usd.TraverseInstanceProxies()):
-            if prim.GetTypeName() == "SmileRig":
+            if _is_rig(prim):
                 rigs += 1
                 for p in [prim, *prim.GetChildren()]:
                     for attr in p.GetAuthoredAttributes():
@@ -83,7 +89,7 @@ def open_only(files: list[Path]) -> int:
     rigs = 0
     for f in files:
         stage = Usd.Stage.Open(os.fspath(f))
-        rigs += sum(1 for p in stage.Traverse(Usd.TraverseInstanceProxies()) if p.GetTypeName() == "SmileRig")
+        rigs += sum(1 for p in stage.Traverse(Usd.TraverseInstanceProxies()) if _is_rig(p))
     return rigs
 
 
