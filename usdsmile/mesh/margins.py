@@ -28,6 +28,12 @@ STEP = 1.0 / 400.0
 GROOVE = 0.008
 #: re-find the inner eye corners on the mesh (else the template's)
 INNER_CORNERS = True
+#: the eye opening: surface this far (eye widths) behind a vertical closing this tall
+SOCKET_DEEP, SOCKET_SPAN = 0.08, 0.2
+#: the inner canthus crease: followed while deeper than CREASE_END (eye widths); when it
+#: gets deeper than CREASE_MIN somewhere, the corner is where it is still CREASE_KEEP of
+#: its deepest (else the opening's end)
+CREASE_END, CREASE_MIN, CREASE_KEEP = 0.001, 0.004, 0.8
 #: how far (eye widths) up and down the mouth's middle to look for its opening
 MOUTH_SEEK = 0.2
 
@@ -164,18 +170,29 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     return None
 
 
+def _socket(dm: DepthMap, ew: float) -> np.ndarray:
+    """What the front view sees through the lids: no surface, or a surface deep behind its
+    column's surroundings (a vertical grey closing ``SOCKET_SPAN`` tall fills any valley
+    narrower than that: the eye socket does, the broad fall of the temple or the nose's
+    side does not, so the mask does not leak out of the eye's corners)."""
+    z = np.where(dm.hit, dm.depth, (dm.depth[dm.hit].min() if dm.hit.any() else 0.0) - ew)
+    k = int(round(SOCKET_SPAN * ew / dm.step)) | 1
+    return ~dm.hit | (ndimage.grey_closing(z, size=(k, 1)) - z > SOCKET_DEEP * ew)
+
+
 def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     """An end of the eye opening, if the opening shows: the outer end (the lateral canthus),
-    or the inner end followed towards the nose while the lids' closed crease goes on (a
-    caruncle modelled as skin ends the opening short of the canthus)."""
+    or the inner end followed towards the nose along the lids' closed crease (a caruncle
+    modelled as skin ends the opening short of the canthus) to where the crease is still
+    nearly as deep as it gets (``CREASE_KEEP`` of its deepest)."""
     d, e, f, g = (guess_face[f"{side}{c}"] for c in "DEFG")
     sign = (1.0 if side == "L" else -1.0) * (-1.0 if inner else 1.0)  # + away from the nose
     corner = d if inner else f
     xm, yc = (d[0] + f[0]) / 2, (e[1] + g[1]) / 2
-    lo_x, hi_x = sorted((xm, corner[0] + sign * 0.08 * ew))
-    dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.1 * ew, yc + 0.1 * ew, STEP * ew,
+    lo_x, hi_x = sorted((xm, corner[0] + sign * 0.12 * ew))
+    dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.2 * ew, yc + 0.2 * ew, STEP * ew,
                 z_min=min(d[2], f[2]) - 0.5 * ew)
-    open_mask = _opening(dm, _plane(np.array([d, e, f, g])), ew)
+    open_mask = _socket(dm, ew)
     seed = _seed(open_mask, dm, xm, yc, int(0.08 * ew / dm.step))
     if seed is None:
         return None
@@ -183,7 +200,7 @@ def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     rows, cols = np.nonzero(lab == lab[seed])
     ext = cols.max() if sign > 0 else cols.min()
     h, w = open_mask.shape
-    if ext in (0, w - 1):
+    if ext in (0, w - 1) or rows.min() == 0 or rows.max() == h - 1:
         return None  # runs out of the window: not a closed opening
     row = int(np.median(rows[cols == ext]))
     step = 1 if sign > 0 else -1
@@ -191,20 +208,24 @@ def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     if inner:  # the crease beyond the opening's end
         gap = max(int(round(0.01 * ew / dm.step)), 2)
         depth = np.where(dm.hit, dm.depth, -np.inf)
-        r, c = row, col
+        r, c, path = row, col, []
         while 0 <= c + step < w:
             lo, hi = max(r - 1, gap), min(r + 1, h - 1 - gap)
             rr = lo + int(np.argmin(depth[lo:hi + 1, c + step]))
             around = (depth[rr - gap, c + step] + depth[rr + gap, c + step]) / 2
-            if not (np.isfinite(around) and around - depth[rr, c + step] > GROOVE * ew):
+            groove = around - depth[rr, c + step]
+            if not (np.isfinite(groove) and groove > CREASE_END * ew) or abs(c - col) * dm.step > 0.08 * ew:
                 break
             r, c = rr, c + step
-        row, col = r, c
+            path.append((groove, r, c))
+        deepest = max((p[0] for p in path), default=0.0)
+        if deepest > CREASE_MIN * ew:
+            _, row, col = [p for p in path if p[0] >= CREASE_KEEP * deepest][-1]
     hit = _pixel_point(dm, target.triangles, target.points, row, col)
     if hit is None:
         return None
     x, y = dm.xy(row, col)
-    if np.hypot(x - corner[0], y - corner[1]) > 0.06 * ew:
+    if np.hypot(x - corner[0], y - corner[1]) > 0.08 * ew:
         return None
     return hit
 
