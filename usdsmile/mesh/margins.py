@@ -31,9 +31,9 @@ INNER_CORNERS = True
 #: the eye opening: surface this far (eye widths) behind a vertical closing this tall
 SOCKET_DEEP, SOCKET_SPAN = 0.08, 0.2
 #: the inner canthus crease: followed while deeper than CREASE_END (eye widths); when it
-#: gets deeper than CREASE_MIN somewhere, the corner is where it is still CREASE_KEEP of
-#: its deepest (else the opening's end)
-CREASE_END, CREASE_MIN, CREASE_KEEP = 0.001, 0.004, 0.8
+#: gets deeper than CREASE_MIN somewhere, the corner is its groove-weighted middle (else
+#: the opening's end)
+CREASE_END, CREASE_MIN = 0.001, 0.004
 #: how far (eye widths) up and down the mouth's middle to look for its opening
 MOUTH_SEEK = 0.2
 
@@ -183,8 +183,8 @@ def _socket(dm: DepthMap, ew: float) -> np.ndarray:
 def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     """An end of the eye opening, if the opening shows: the outer end (the lateral canthus),
     or the inner end followed towards the nose along the lids' closed crease (a caruncle
-    modelled as skin ends the opening short of the canthus) to where the crease is still
-    nearly as deep as it gets (``CREASE_KEEP`` of its deepest)."""
+    modelled as skin ends the opening short of the canthus): the corner is the crease's
+    middle, weighted by its depth."""
     d, e, f, g = (guess_face[f"{side}{c}"] for c in "DEFG")
     sign = (1.0 if side == "L" else -1.0) * (-1.0 if inner else 1.0)  # + away from the nose
     corner = d if inner else f
@@ -219,8 +219,16 @@ def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
             r, c = rr, c + step
             path.append((groove, r, c))
         deepest = max((p[0] for p in path), default=0.0)
-        if deepest > CREASE_MIN * ew:
-            _, row, col = [p for p in path if p[0] >= CREASE_KEEP * deepest][-1]
+        if deepest > CREASE_MIN * ew:  # the crease's groove-weighted middle
+            wts = np.array([p[0] for p in path]) - CREASE_END * ew
+            mid = float(wts @ np.array([p[2] for p in path]) / wts.sum())
+            _, row, col = min(path, key=lambda p: (abs(p[2] - mid), p[2]))
+    else:  # out of the fold: on while the surface still rises steeply (over 63 degrees)
+        depth = np.where(dm.hit, dm.depth, -np.inf)
+        for _ in range(int(0.02 * ew / dm.step)):
+            if not (0 <= col + step < w and depth[row, col + step] - depth[row, col] > 2 * dm.step):
+                break
+            col += step
     hit = _pixel_point(dm, target.triangles, target.points, row, col)
     if hit is None:
         return None
