@@ -296,6 +296,16 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
     origin = (out["LD"].position + out["RD"].position) / 2
     face_pts = (target.points - origin) @ axes.T
     guess_face = {l: (out[l].position - origin) @ axes.T for l in labels}
+    for side in "LR":  # the corners first: the lid centres are midway between them
+        for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
+                                  (f"{side}D", True, "inner end of the eye opening and its crease")):
+            if inner and not INNER_CORNERS:
+                continue
+            corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
+            if corner is not None:
+                t, b, p = corner
+                out[label] = Found(p, t, b, 1.0, how)
+    guess_face.update({l: (out[l].position - origin) @ axes.T for l in ("LD", "LF", "RD", "RF")})
     jobs = [("LE", "LG", ("LD", "LF"), 0.15, 0.0), ("RE", "RG", ("RD", "RF"), 0.15, 0.0),
             ("J", "K", ("LI", "RI"), 0.12, MOUTH_SEEK)]
     for upper, lower, corners, reach, seek in jobs:
@@ -309,13 +319,4 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
         guess_face.update({l: (out[l].position - origin) @ axes.T for l in ("J", "K")})
         for label, (t, b, p) in _lip_corners(target, face_pts, guess_face, eye_width).items():
             out[label] = Found(p, t, b, 1.0, "end of the lip line")
-    for side in "LR":
-        for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
-                                  (f"{side}D", True, "inner end of the eye opening and its crease")):
-            if inner and not INNER_CORNERS:
-                continue
-            corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
-            if corner is not None:
-                t, b, p = corner
-                out[label] = Found(p, t, b, 1.0, how)
     return out
