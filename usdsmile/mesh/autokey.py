@@ -35,6 +35,7 @@ LABELS = ("LA", "LB", "LC", "RA", "RB", "RC", "LD", "LE", "LF", "LG", "RD", "RE"
 MAX_POSE_SCORE = 0.45  # similarity fit: mean truncated squared distance (see facefit.pose_score)
 MAX_RESIDUAL = 0.03  # non-rigid fit: median template-to-surface distance, in eye widths
 MAX_TILT_DEG = 45.0  # the face's up against the stage's up
+LIPS_CROSS = 0.02  # J may sit this far (eye widths) below K: closed lips pressed together
 
 
 @dataclass
@@ -223,7 +224,7 @@ def _check_order(p: dict[str, Placed], axes: np.ndarray, eye_width: float) -> No
             problems.append(f"{s}D inner corner not inside {s}F")
     if min(y["LG"], y["RG"], y["LD"], y["RD"]) <= max(y["LI"], y["RI"], y["J"], y["K"]):
         problems.append("eyes not above the lips")
-    if y["J"] < y["K"]:
+    if y["J"] < y["K"] - LIPS_CROSS * eye_width:  # pressed lips may cross a little
         problems.append("J upper lip below K")
     if not x["LI"] > x["RI"]:
         problems.append("lip corners swapped")

@@ -115,6 +115,8 @@ def _crease(dm: DepthMap, plane, col: int, row: int, reach: int):
     if not np.all(np.isfinite(rel)):
         return None
     k = int(np.argmin(rel))
+    if k in (0, len(rel) - 1):
+        return None  # no crease in reach: the surface only slopes
     return lo + k
 
 
@@ -139,7 +141,9 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     pts4 = np.array([guess_face[l] for l in (corners[0], upper, corners[1], lower)])
     plane = _plane(pts4)
     open_mask = _opening(dm, plane, ew)
-    reach = int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3
+    # (a closed mouth's inner-lip points may meet or cross: at least a few hundredths of an eye width)
+    gap_rows = max(abs(guess_face[upper][1] - guess_face[lower][1]), 0.03 * ew) / dm.step
+    reach = int(round(gap_rows)) + 3
     if seek_ew:
         reach = max(reach, int(round(seek_ew * ew / dm.step)))
     if seek_ew:  # between the corners only: the cheeks beyond them fall away behind the lips
@@ -160,8 +164,7 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
                 return up, lo, "margin above/below the opening"
     if seek_ew:  # no opening between the corners: look where the template's lips are
         return _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew)
-    near = max(int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3, 3)
-    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], near)
+    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], reach)
     if row is not None:
         up = _pixel_point(dm, tris, target.points, row + 1, col)
         lo = _pixel_point(dm, tris, target.points, row - 1, col)
