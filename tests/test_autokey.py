@@ -16,6 +16,7 @@ import pytest
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
+import ictfaces
 import samplefaces
 from usdsmile.cli import main
 from usdsmile.core import frame, params
@@ -61,8 +62,11 @@ def cluster_decimate(points, triangles, cell):
 
 
 def ict_face(identity=()):
-    """The whole ICT head (all 17 parts, one mesh) and its landmark key points."""
+    """The whole ICT head (all 17 parts, one mesh) of ``identity`` (a name of
+    ictfaces.IDENTITIES or (mode, standard deviations) pairs) and its landmark key points."""
     d = np.load(ICT)
+    if isinstance(identity, str):
+        identity = [(int(name[-3:]), w) for name, w in ictfaces.IDENTITIES[identity].items()]
     p = d["neutral"].astype(np.float64)
     for i, w in identity:
         p = p + w * d["identities"][i]
@@ -137,13 +141,32 @@ def villain_mesh():
     return mesh, truth
 
 
+#: the ICT heads built here: the neutral and identities of ICT's PCA modes, several at once
+#: (the named ones are tests/ictfaces.py's, every mode at +-3 standard deviations)
+ICT_FACES = {"neutral": (), "wide": "wide", "narrow": "narrow", "mixed": "mixed", "id0+2.5": ((0, 2.5),),
+             "id1-2.5,id2+2": ((1, -2.5), (2, 2.0)), "id3+3,id4-3": ((3, 3.0), (4, -3.0))}
+#: measured, not the goal (0.05 each, mean 0.02): the outer brows are 0.060-0.074 off on every ICT
+#: head and the narrow head's mean is 0.0215 (docs/author.md, "Where the goals are not met")
+BROWS_MEASURED = 0.08
+MEAN_MEASURED = {"narrow": 0.022}
+
+
 @pytest.fixture(scope="module")
-def ict_result():
-    p, t, truth = ict_face()
-    return autokey.place(p, t, Y_UP), truth
+def ict_placed():
+    """name -> (placement, truth) of an ICT head of ICT_FACES, placed once per module."""
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            p, t, truth = ict_face(ICT_FACES[name])
+            cache[name] = autokey.place(p, t, Y_UP), truth
+        return cache[name]
+
+    return get
 
 
 # ----------------------------------------------------------------------------- accuracy
+
 
 
 def test_hero_through_the_cli_every_point_close_with_json_confidence(hero, tmp_path, capsys):
@@ -175,6 +198,19 @@ def test_villain_z_up_metres_turned(villain_mesh):
     check_accuracy(result, truth)
 
 
+def test_decimated_renumbered_villain(villain_mesh):
+    # IRISD is left out: 2 mm cells reshape the villain's 5 mm-tall eye openings themselves
+    # (+15 % against the undecimated lids the truth is taken from)
+    mesh, truth = villain_mesh
+    p, t = cluster_decimate(mesh.points, mesh.triangles, 0.002)
+    assert len(p) < 0.8 * len(mesh.points)
+    stage = usdio.open_stage(SAMPLES / "villain.usda")
+    from usdsmile import autoauthor
+
+    check_accuracy(autokey.place(p, t, autoauthor.stage_up_in_mesh(stage, mesh.path)), truth,
+                   skip_units=("IRISD",))
+
+
 def test_decimated_renumbered_hero(hero_face):
     # a 2 mm cell: coarser loses the eye openings' shape (IRISD +14 % at 2.5 mm, on the mesh itself)
     p, t = cluster_decimate(hero_face.points, hero_face.triangles, 0.2)
@@ -182,21 +218,25 @@ def test_decimated_renumbered_hero(hero_face):
     check_accuracy(autokey.place(p, t, Y_UP), mp_truth(hero_face.points))
 
 
-def test_ict_head_all_parts_in_one_mesh(ict_result):
-    result, truth = ict_result
-    # goals missed here (measured, see docs/author.md): the brows (0.019-0.067: the template's
-    # brows sit lower over the eyes than the ICT head's Multi-PIE brows), the mean (0.020-0.024,
-    # goal 0.02) and the face depth FD (+3-16 %, goal 10 %: the inner corners LD/RD sit
-    # 1.5-2 mm off, which tilts the fitted frame)
-    err = check_accuracy(result, truth, mean=0.03, each_brows=0.075, skip_units=("FD",))
-    assert result.points["LH"].vertex is not None and err["LH"] < 0.05  # on the eyeball piece
+@pytest.mark.parametrize("name", list(ICT_FACES))
+def test_ict_heads_all_parts_in_one_mesh(ict_placed, name):
+    # every point but the brows within 0.05 |LF-RF|, the mean within 0.02 and all five facial
+    # units (FD included) within 10 % of the landmarks' rig, on heads built here
+    result, truth = ict_placed(name)
+    err = check_accuracy(result, truth, mean=MEAN_MEASURED.get(name, 0.02), each_brows=BROWS_MEASURED)
+    assert all(err[l] <= 0.02 for l in ("LD", "LF", "RD", "RF")), err  # the eye corners on the mesh
     assert result.points["LE"].how.startswith("margin") and err["LE"] < 0.02
+    assert result.points["LD"].how.startswith("inner end") and result.points["LF"].how.startswith("outer end")
+    assert result.points["LH"].vertex is not None and err["LH"] < 0.05  # on the eyeball piece
 
 
-@pytest.mark.parametrize("identity", [((0, 2.5),), ((1, -2.5), (2, 2.0))], ids=["id0+2.5", "id1-2.5,id2+2"])
-def test_ict_other_identities(identity):
-    p, t, truth = ict_face(identity)
-    check_accuracy(autokey.place(p, t, Y_UP), truth, mean=0.03, each_brows=0.075, skip_units=("FD",))
+@pytest.mark.xfail(strict=True, reason="goal not met (docs/author.md): ICT's Multi-PIE brows sit 0.035-0.05 "
+                   "eye widths above the brow ridge the template's brows land on; the outer brows are "
+                   "0.060-0.074 off")
+def test_ict_brows_within_the_goal(ict_placed):
+    worst = {name: max(errors(*ict_placed(name))[l] for l in ("LA", "LB", "LC", "RA", "RB", "RC"))
+             for name in ICT_FACES}
+    assert max(worst.values()) <= 0.05, worst
 
 
 # ------------------------------------------------------------------ invariance, rerun
