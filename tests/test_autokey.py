@@ -61,15 +61,19 @@ def cluster_decimate(points, triangles, cell):
     return snap(points, q, triangles)[2][order], np.argsort(order)[t]
 
 
-def ict_face(identity=()):
+def ict_face(identity=(), expression=None):
     """The whole ICT head (all 17 parts, one mesh) of ``identity`` (a name of
-    ictfaces.IDENTITIES or (mode, standard deviations) pairs) and its landmark key points."""
+    ictfaces.IDENTITIES or (mode, standard deviations) pairs) with ``expression`` weights
+    ({name: w}) and its landmark key points (moved with the expression)."""
     d = np.load(ICT)
     if isinstance(identity, str):
         identity = [(int(name[-3:]), w) for name, w in ictfaces.IDENTITIES[identity].items()]
     p = d["neutral"].astype(np.float64)
     for i, w in identity:
         p = p + w * d["identities"][i]
+    names = list(d["expression_names"])
+    for name, w in (expression or {}).items():
+        p = p + w * d["expressions"][names.index(name)]
     tris, _ = topology.triangulate(d["face_vertex_counts"], d["face_vertex_indices"])
     lm = d["landmarks68"]
     g = {"LA": 22, "LB": 24, "LC": 26, "RA": 21, "RB": 19, "RC": 17, "LD": 42, "LF": 45, "RD": 39, "RF": 36,
