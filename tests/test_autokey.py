@@ -150,7 +150,7 @@ def villain_mesh():
 ICT_FACES = {"neutral": (), "wide": "wide", "narrow": "narrow", "mixed": "mixed", "id0+2.5": ((0, 2.5),),
              "id1-2.5,id2+2": ((1, -2.5), (2, 2.0)), "id3+3,id4-3": ((3, 3.0), (4, -3.0))}
 #: measured, not the goal (0.05 each, mean 0.02): the outer brows are 0.060-0.074 off on every ICT
-#: head and the narrow head's mean is 0.0215 (docs/author.md, "Where the goals are not met")
+#: head and the narrow head's mean is 0.0212 (docs/author.md, "Where the goals are not met")
 BROWS_MEASURED = 0.08
 MEAN_MEASURED = {"narrow": 0.022}
 

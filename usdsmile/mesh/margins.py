@@ -92,6 +92,34 @@ def _pixel_point(dm: DepthMap, tris: np.ndarray, pts: np.ndarray, row: int, col:
     return t, b, b @ pts[tris[t]]
 
 
+def _margin_point(dm: DepthMap, tris, pts, face_pts, row: int, col: int, away: int, rows: int = 4):
+    """The margin exactly, not to the pixel: the lowest (``away`` +1, an upper margin) or the
+    highest (-1) point, in the pixel column's plane, of the triangles seen in the ``rows``
+    pixels from ``row`` away from the opening (the margin's surface is steep there, so a
+    pixel's depth alone could be anywhere on the lid's or lip's rounded edge)."""
+    x = dm.xy(row, col)[0]
+    seen = {int(dm.triangle[r, col]) for r in range(row, row + away * rows, away)
+            if 0 <= r < dm.depth.shape[0] and dm.triangle[r, col] >= 0}
+    best = None
+    for t in sorted(seen):
+        v = face_pts[tris[t]]
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            di, dj = v[i, 0] - x, v[j, 0] - x
+            if di * dj > 0 or di == dj:
+                continue  # the edge does not cross the column's plane
+            f = di / (di - dj)
+            y = v[i, 1] + f * (v[j, 1] - v[i, 1])
+            key = (away * y, t, i)
+            if best is None or key < best[0]:
+                bary = np.zeros(3)
+                bary[i], bary[j] = 1.0 - f, f
+                best = (key, t, bary)
+    if best is None or abs(best[0][0] * away - dm.xy(row, col)[1]) > 2 * dm.step:
+        return _pixel_point(dm, tris, pts, row, col)
+    _, t, bary = best
+    return t, bary, bary @ pts[tris[t]]
+
+
 def _seed(open_mask: np.ndarray, dm: DepthMap, x: float, y: float, reach: int):
     """The opening pixel nearest (x, y) in the column of x, within ``reach`` rows."""
     row, col = dm.cell(x, y)
@@ -158,8 +186,12 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
         edges = _column_edges(open_mask, comp, seed[1], seed[0]) if enclosed else None
         if edges is not None:
             top, bottom = edges
-            up = _pixel_point(dm, tris, target.points, top, seed[1])
-            lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
+            if seek_ew:  # the lips: thick and rounded, the pixel's surface point
+                up = _pixel_point(dm, tris, target.points, top, seed[1])
+                lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
+            else:  # the lids: thin and steep at the margin, the margin exactly
+                up = _margin_point(dm, tris, target.points, face_pts, top, seed[1], +1)
+                lo = _margin_point(dm, tris, target.points, face_pts, bottom, seed[1], -1)
             if up is not None and lo is not None:
                 return up, lo, "margin above/below the opening"
     if seek_ew:  # no opening between the corners: look where the template's lips are
