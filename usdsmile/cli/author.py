@@ -29,6 +29,8 @@ def register(sub, help_text: str) -> None:
                    help="attach mesh PATH as surface, eye, rigid, jaw or static, overriding the proposal "
                         "(repeatable); the other meshes of the asset are proposed by name and geometry")
     p.add_argument("--no-attach", action="store_true", help="attach no other mesh")
+    p.add_argument("--guides", action="store_true", help="add guide-purpose preview prims under the rig (key "
+                   "points, face frame) so a viewport shows it with guides on; kept and refreshed by later authoring")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
     p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (with --auto: per-point confidence)")
@@ -77,25 +79,30 @@ def run(args) -> int:
         author.check_rig_path(stage, rig_path, args.mesh, file=str(args.face))
         old = {}
         existing = stage.GetPrimAtPath(rig_path)
-        if existing and existing.GetTypeName() == usdio.RIG_TYPE:
+        if usdio.is_rig(existing):
             old = dict(usdio.read_rig(stage, rig_path, editable=True).smiles)
         bound = None
         if args.auto:
             bound, result, seconds = autoauthor.find(stage, mesh, file=str(args.face))
             auto = autoauthor.summary(result, seconds)
-        rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, bound=bound,
+        rig = author.build_rig(mesh, table, binding_profile=args.profile or "", smiles=old, bound=bound,
                                file=str(args.face))
         if eyes:  # the pupils' place needs the face frame: fit it, then bind them and fit again
             was = {l: rig.keypoints[l].neutral @ rig.frame[:3, :3] + rig.frame[3, :3] for l in ("LH", "RH")}
             pupils = parts.eye_pupils(stage, args.mesh, eyes, rig.frame, table, file=str(args.face), fallback=was)
-            rig = author.build_rig(mesh, table, topology=args.profile or "", smiles=old, eyes=pupils, bound=bound,
+            rig = author.build_rig(mesh, table, binding_profile=args.profile or "", smiles=old, eyes=pupils, bound=bound,
                                    file=str(args.face))
         rig = rig.with_(path=rig_path, file=str(args.face))
         proposals = [] if args.no_attach else parts.propose(stage, rig, overrides, face_size=face_size(rig))
+        from usdsmile.usd import guides
+
+        had_guides = guides.present(stage, rig_path)
         if existing:
             stage.RemovePrim(rig_path)  # the old spec on the edit target; sets were refitted
         rigwrite.define_rig(stage, rig, rig_path)
         parts.write(stage, rig, rig_path, proposals)
+        if args.guides or had_guides:  # the key points moved: guides follow them
+            guides.write(stage, rig)
     bound_count = sum(1 for k in rig.keypoints.values() if k.binding.on_mesh)
     summary = {
         "asset": str(args.face), "written": None if args.dry_run else str(edit.target),

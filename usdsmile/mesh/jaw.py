@@ -177,21 +177,33 @@ def _frame(keypoints: dict) -> tuple[float, float, float, float]:
 
 
 def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
-                handle_vertices: dict) -> np.ndarray:
+                handle_vertices: dict, coarse=None) -> np.ndarray:
     """(n,) harmonic jaw weights in [0, 1] (see the module doc).
 
     points (n, 3) face frame; triangles (t, 3); keypoints label -> neutral (3,);
-    handle_vertices label -> vertex indices of that key point's binding.
+    handle_vertices label -> vertex indices of that key point's binding; ``coarse`` a
+    :class:`usdsmile.mesh.coarse.Coarse` of a large mesh: solved there and carried back.
     """
-    from scipy.sparse.linalg import splu
-
-    from usdsmile.mesh.operators import cotangent_laplacian
-
     pts = np.asarray(points, dtype=np.float64)
+    if coarse is not None:  # solved on the coarse mesh; the fine fixed values imposed on the way back
+        hv = {l: coarse.vertices(idx) for l, idx in handle_vertices.items()}
+        d_c = _geodesic(coarse.points, coarse.triangles, hv["K"])
+        w_c = _harmonic(coarse.points, coarse.triangles, *_fixed(coarse.points, coarse.triangles, d_c,
+                                                                   keypoints, hv))
+        one, zero = _fixed(pts, triangles, coarse.distances(d_c), keypoints, handle_vertices)
+        w = np.asarray(coarse.prolong(w_c), dtype=np.float64)
+        w[one], w[zero] = 1.0, 0.0
+        return np.clip(w, 0.0, 1.0)
+    d_k = _geodesic(pts, triangles, np.asarray(handle_vertices["K"], dtype=np.int64))
+    return np.clip(_harmonic(pts, triangles, *_fixed(pts, triangles, d_k, keypoints, handle_vertices)), 0.0, 1.0)
+
+
+def _fixed(pts: np.ndarray, triangles, d_k: np.ndarray, keypoints: dict, handle_vertices: dict):
+    """(one, zero): the points whose jaw weight is fixed at 1 and at 0 (``d_k``: geodesic
+    distance from K)."""
     n = len(pts)
     _, mouth_y, height, width = _frame(keypoints)
     k_idx = np.asarray(handle_vertices["K"], dtype=np.int64)
-    d_k = _geodesic(pts, triangles, k_idx)
     used = np.zeros(n, bool)
     used[np.asarray(triangles).reshape(-1)] = True
     one = np.zeros(n, bool)
@@ -205,6 +217,15 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
     one &= ~zero
     one[k_idx] = True
     zero[k_idx] = False
+    return one, zero
+
+
+def _harmonic(pts: np.ndarray, triangles, one: np.ndarray, zero: np.ndarray) -> np.ndarray:
+    """The harmonic function (cotangent Laplacian) that is 1 on ``one`` and 0 on ``zero``."""
+    from scipy.sparse.linalg import splu
+
+    from usdsmile.mesh.operators import cotangent_laplacian
+
     fixed = one | zero
     w = one.astype(np.float64)
     free = np.nonzero(~fixed)[0]
@@ -217,33 +238,47 @@ def jaw_weights(points: np.ndarray, triangles: np.ndarray, keypoints: dict,
         from scipy.sparse import identity
 
         w[free] = splu((a + reg * identity(len(free), format="csc")).tocsc()).solve(np.asarray(rhs).ravel())
-    return np.clip(w, 0.0, 1.0)
+    return w
 
 
-def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handle_vertices: dict) -> np.ndarray:
+def jaw_static(points: np.ndarray, triangles: np.ndarray, keypoints: dict, handle_vertices: dict,
+               coarse=None) -> np.ndarray:
     """(n,) bool: the jaw line and the chin, held still (in the jaw-moved frame) by the lips'
     residual: below the lip corners and farther than ``STATIC_REACH`` mouth widths along the
-    skin from every lip key point, and a mask's outline below the lip corners (with a band)."""
+    skin from every lip key point, and a mask's outline below the lip corners (with a band).
+    ``coarse`` (a large mesh's :class:`usdsmile.mesh.coarse.Coarse`): the geodesic distances
+    are measured on it and carried back to every point."""
     from usdsmile.mesh.topology import boundary_loops
 
     pts = np.asarray(points, dtype=np.float64)
     _, mouth_y, height, width = _frame(keypoints)
     lips = np.concatenate([np.asarray(handle_vertices[l], dtype=np.int64) for l in LIPS if l in handle_vertices])
-    d = _geodesic(pts, triangles, lips, limit=4.0 * width)
+    on, on_tris, on_lips = pts, triangles, lips
+    if coarse is not None:
+        on, on_tris, on_lips = coarse.points, coarse.triangles, coarse.vertices(lips)
+    d = _geodesic(on, on_tris, on_lips, limit=4.0 * width)
+    if coarse is not None:
+        d = coarse.distances(d)
     static = (pts[:, 1] < mouth_y) & (d > STATIC_REACH * width)
     # a mask's outline below the mouth (its chin and jaw line): still, with a band as wide
     # as deform.STATIC_BAND of its distance to the lips (deform leaves it free for the jaw)
-    loops = boundary_loops(np.asarray(triangles))
+    loops = boundary_loops(np.asarray(on_tris))
     if loops:
         from usdsmile.mesh.settings import STATIC_BAND
 
-        perimeter = [np.linalg.norm(pts[lp] - pts[np.roll(lp, -1)], axis=1).sum() for lp in loops]
+        perimeter = [np.linalg.norm(on[lp] - on[np.roll(lp, -1)], axis=1).sum() for lp in loops]
         outer = np.unique(loops[int(np.argmax(perimeter))])
-        outer = outer[pts[outer, 1] < mouth_y]
+        outer = outer[on[outer, 1] < mouth_y]
         if len(outer):
-            d_out = _geodesic(pts, triangles, outer)
-            reach = d_out[lips][np.isfinite(d_out[lips])]
-            band = d_out < (STATIC_BAND * float(reach.min()) if reach.size else 0.0)
-            band[outer] = True
+            d_out = _geodesic(on, on_tris, outer)
+            reach = d_out[on_lips][np.isfinite(d_out[on_lips])]
+            limit = STATIC_BAND * float(reach.min()) if reach.size else 0.0
+            if coarse is None:
+                band = d_out < limit
+                band[outer] = True
+            else:  # the outline's own points carry back 0 (kept by the decimation, or Loop's
+                band = coarse.distances(d_out)  # boundary rules on zeros)
+                band = (band < limit) | (band <= 0.0)
             static |= band & (pts[:, 1] < mouth_y)
     return static
+
