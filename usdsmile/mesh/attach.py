@@ -6,13 +6,17 @@ deforms and other meshes that must go with it. Their attachment modes (``MODES``
 * ``surface`` -- lashes, eye occlusion, lacrimal fluid, eye blend, cards: each point is bound
   once to the skin's surface (:func:`bind_surface`): the three skin points of its closest
   triangle, the barycentric coordinates of the closest point there, and its offset from that
-  point in the surface's local frame (tangent, bitangent, interpolated normal). On the
+  point in that triangle's tangent frame (its first edge, the bitangent, its normal). On the
   deformed skin the frame is rebuilt and the point put back (:func:`evaluate_surface`), so
   a point on the skin stays on it and a lash standing off the lid turns with the lid.
 * ``eye`` -- an eyeball: rigid, turned by its pupil key point's gaze about the eyeball's
   centre (:func:`sphere_centre`, :func:`gaze_rotation`).
 * ``rigid`` -- moves with the head only (upper teeth).
-* ``jaw`` -- moves with the jaw (lower teeth, tongue); until the rig has a jaw this is rigid.
+* ``jaw`` -- moves with the jaw (lower teeth, tongue): the rigid motion of the jaw the
+  smile's anatomy turns (:func:`jaw_transform`), per point scaled by an optional jaw weight
+  (:func:`jaw_offsets`: 1 rides on the jaw, 0 stays with the skull, as ICT's gums and tongue
+  do in its own ``jawOpen``); a rig without a jaw, or a smile that opens none, moves it as
+  ``rigid``.
 * ``static`` -- not moved by the smile.
 
 Everything is in the skin mesh's local space.
@@ -24,13 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from usdsmile.mesh.topology import vertex_normals  # noqa: F401  (attach.vertex_normals)
 
 from usdsmile.mesh.surface import closest_on_triangles
 
 MODES = ("surface", "eye", "rigid", "jaw", "static")
 #: modes whose points the smile's deformation moves (and that get a BlendShape).
-DEFORMED = ("surface",)
+DEFORMED = ("surface", "jaw")
+#: skin points with at least this jaw weight go fully with the jaw (the lower lip, the chin):
+#: the jaw's rigid motion is fitted to the jaw turn there
+JAW_FULL = 0.999
 
 
 @dataclass(frozen=True)
@@ -112,15 +118,17 @@ def closest_triangles(points, triangles, query, *, candidates: int = 16):
     return tri, bary, foot, dist
 
 
-def surface_frames(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray,
+def surface_frames(points: np.ndarray, vertices: np.ndarray,
                    barycentric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(foot (m, 3), frames (m, 3, 3))``: the bound surface point and its local frame
-    (rows: tangent along the triangle's first edge, bitangent, interpolated unit normal)."""
+    """``(foot (m, 3), frames (m, 3, 3))``: the bound surface point and its triangle's tangent
+    frame (rows: the triangle's first edge, made tangent; the bitangent; the triangle's unit
+    normal).  The frame is the triangle's own, so it turns exactly as the triangle does; an
+    interpolated vertex normal would also turn with the triangles around it, which at a lid's
+    margin (where the eye socket folds in behind it) swing by tens of degrees while the lid
+    itself hardly turns."""
     corners = points[vertices]  # (m, 3, 3)
     foot = np.einsum("mk,mkc->mc", barycentric, corners)
-    n = np.einsum("mk,mkc->mc", barycentric, normals[vertices])
-    face_n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    n = np.where((np.linalg.norm(n, axis=1) > 1e-12)[:, None], n, face_n)  # unused normals
+    n = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
     t = corners[:, 1] - corners[:, 0]
     t = t - np.einsum("mc,mc->m", t, n)[:, None] * n
@@ -176,35 +184,24 @@ def bind_surface(skin_points, skin_triangles, points, triangles=None, *, root_di
         if len(rest):
             src[rest] = roots[cKDTree(p[roots]).query(p[rest])[1]]
     vertices, bary = tris[tri[src]], bary[src]
-    foot, frames = surface_frames(skin, vertex_normals(skin, tris), vertices, bary)
+    foot, frames = surface_frames(skin, vertices, bary)
     offsets = np.einsum("mrc,mc->mr", frames, p - foot)
     return SurfaceBinding(vertices, bary, offsets, dist)
 
 
-def evaluate_surface(binding: SurfaceBinding, skin_points, skin_triangles,
-                     normals: np.ndarray | None = None) -> np.ndarray:
-    """Positions (m, 3) of the bound points on the (deformed) skin ``skin_points``."""
+def evaluate_surface(binding: SurfaceBinding, skin_points) -> np.ndarray:
+    """Positions (m, 3) of the bound points on the (deformed) skin ``skin_points``: each bound
+    surface point plus its offset in the bound triangle's tangent frame there."""
     skin = np.asarray(skin_points, dtype=np.float64)
-    if normals is None:
-        normals = vertex_normals(skin, skin_triangles)
-    foot, frames = surface_frames(skin, normals, binding.vertices, binding.barycentric)
+    foot, frames = surface_frames(skin, binding.vertices, binding.barycentric)
     return foot + np.einsum("mr,mrc->mc", binding.offsets, frames)
 
 
-def surface_offsets(binding: SurfaceBinding, skin_points, skin_triangles, skin_offsets) -> np.ndarray:
+def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets) -> np.ndarray:
     """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3)."""
     skin = np.asarray(skin_points, dtype=np.float64)
-    rest = evaluate_surface(binding, skin, skin_triangles)
-    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64), skin_triangles) - rest
-
-
-def needed_skin_triangles(binding: SurfaceBinding, skin_triangles) -> np.ndarray:
-    """The skin triangles whose normals the binding reads (around its bound points), (t', 3):
-    evaluating with these instead of all triangles gives the same result, faster."""
-    tris = np.asarray(skin_triangles, dtype=np.int64).reshape(-1, 3)
-    used = np.zeros(int(tris.max()) + 1 if len(tris) else 0, dtype=bool)
-    used[np.unique(binding.vertices)] = True
-    return tris[used[tris].any(axis=1)]
+    rest = evaluate_surface(binding, skin)
+    return evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64)) - rest
 
 
 # ---------------------------------------------------------------- eyes
@@ -256,6 +253,60 @@ def rigid_fit(a, b) -> tuple[np.ndarray, np.ndarray]:
     return r, cb - ca @ r.T
 
 
+# ---------------------------------------------------------------- jaw
+
+
+def jaw_transform(face_basis, handle_displacements) -> tuple[np.ndarray, np.ndarray] | None:
+    """The jaw's rigid motion ``(R (3, 3) column vectors, t (3,))``, face frame, for a smile's
+    handle displacements (k, 3, face frame) on a face whose ``face_basis`` is a
+    ``usdsmile.mesh.anatomy.AnatomicalBasis``; None when the face has no jaw or the smile
+    opens none (then a jaw-attached mesh moves with the head only).
+
+    The anatomy turns the jaw about its hinge in the face's normalised frame; back in the face
+    frame that turn is exactly a rotation when the normalised frame scales y and z alike, and
+    a slightly elliptical one when not.  The jaw's motion is the rigid motion closest (least
+    squares) to that turn over the skin points that go fully with the jaw (weight >=
+    ``JAW_FULL``: the lower lip and the chin), so every jaw-attached mesh (teeth, gums, tongue)
+    moves by one and the same rigid motion, and by exactly the hinge turn on an evenly scaled
+    face."""
+    from usdsmile.mesh import jaw
+
+    anatomy = getattr(face_basis, "anatomy", None)
+    if anatomy is None or anatomy.weights is None or anatomy.pivot is None:
+        return None
+    scale = np.asarray(face_basis.scale, dtype=np.float64).reshape(3)
+    hd = np.asarray(handle_displacements, dtype=np.float64) * scale
+    angle, glide = jaw.opening(anatomy.keypoints, dict(zip(anatomy.labels, hd)), anatomy.pivot)
+    if angle == 0.0 and glide == 0.0:
+        return None
+    weights = np.asarray(anatomy.weights, dtype=np.float64)
+    full = weights >= JAW_FULL
+    if full.sum() < 3:
+        full = weights >= 0.5 * weights.max()
+    pts = np.asarray(face_basis.points, dtype=np.float64)[full]
+    moved = pts + jaw.jaw_motion(pts, np.ones(len(pts)), anatomy.pivot, angle, glide)
+    return rigid_fit(pts / scale, moved / scale)
+
+
+def jaw_offsets(points, motion, weights=None) -> np.ndarray:
+    """(m, 3) offsets of ``points`` (m, 3, face frame) riding on the jaw's rigid ``motion``
+    ``(R, t)`` (:func:`jaw_transform`), each scaled by its jaw weight (``weights`` (m,), None:
+    all 1); zeros for ``motion`` None."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if motion is None:
+        return np.zeros_like(p)
+    r, t = motion
+    off = p @ np.asarray(r).T + np.asarray(t) - p
+    if weights is not None:
+        off = off * np.asarray(weights, dtype=np.float64).reshape(-1, 1)
+    return off
+
+
+def rotation_angle(r) -> float:
+    """The angle (radians) of the rotation ``r`` (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(np.asarray(r)) - 1.0) / 2.0, -1.0, 1.0)))
+
+
 # ---------------------------------------------------------------- attachments and proposals
 
 #: a point within this fraction of the eye separation from the skin is on it (a root).
@@ -273,9 +324,11 @@ class Attachment:
     key_point: str = ""  # 'eye': the pupil (LH, RH)
     binding: SurfaceBinding | None = None  # 'surface'
     path: str | None = None  # prim path of the SmileAttachment
+    jaw_weights: np.ndarray | None = None  # 'jaw': (m,) per point in [0, 1]; None: all 1
 
     @property
     def moves_with_skin(self) -> bool:
+        """Gets a BlendShape of its own (surface: follows the skin; jaw: rides on the jaw)."""
         return self.mode in DEFORMED
 
     @property
