@@ -1,12 +1,12 @@
-"""``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME]
-[--onset S] [--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [-o OUT] [--json]``."""
+"""``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME] [--onset S]
+[--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT] [--dry-run] [--json]``."""
 
 from __future__ import annotations
 
-import json
-
 
 def register(sub, help_text: str) -> None:
+    from . import add_dry_run_flag, add_json_flag, add_rig_flag
+
     p = sub.add_parser("bake", help=help_text, description=help_text + ". The animation goes into a "
                        "new layer that sublayers FACE (default FACE's stem + .bake.usda beside it); "
                        "FACE itself is never rewritten. See docs/bake.md.")
@@ -28,7 +28,9 @@ def register(sub, help_text: str) -> None:
                    help="centre of the head rotation in the face frame (default O)")
     p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
                    "keypoints the stem of OUT.json and OUT.csv")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_rig_flag(p)
+    add_dry_run_flag(p, "what would be written (the new layer)")
+    add_json_flag(p, "bake")
     p.set_defaults(func=run)
 
 
@@ -36,13 +38,15 @@ def run(args) -> int:
     from usdsmile.bake import bake
 
     result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
-                  onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output)
-    if args.json:
-        print(json.dumps(result.to_json(), indent=2))
+                  onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output,
+                  rig=args.rig, dry_run=args.dry_run)
+    from . import json_or_diff
+
+    if json_or_diff(args, result.to_json(), result.diff):
         return 0
-    for path in result.written:
-        print(f"wrote {path}: {args.as_} bake of {args.face}, frames {result.frames[0]}:{result.frames[1]} "
-              f"at {result.fps:g} fps")
+    for path in result.outputs:
+        print(f"{'would write' if args.dry_run else 'wrote'} {path}: {args.as_} bake of {args.face}:{result.rig}, "
+              f"frames {result.frames[0]}:{result.frames[1]} at {result.fps:g} fps")
     for seg in result.segments:
         moving = result.moving_points.get(seg["smile"])
         extra = f", {moving} moving points" if moving is not None else ""

@@ -14,28 +14,28 @@ EPILOG = ("An asset already current is left untouched (exit 0). A schema version
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_dry_run_flag, add_json_flag
+
     p = sub.add_parser("upgrade", help=help_text, description=f"{help_text}. {DESCRIPTION}", epilog=EPILOG)
     p.add_argument("face", help="the face asset (.usd, .usda, .usdc)")
     p.add_argument("-o", "--output", metavar="OUT", help="write a new layer that sublayers FACE")
-    p.add_argument("--dry-run", action="store_true", help="print what would change, write nothing")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    add_dry_run_flag(p)
+    add_json_flag(p, "upgrade")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    import json
-
     from usdsmile.upgrade import upgrade
 
-    from . import report
+    from . import print_json, report
 
     result = upgrade(args.face, args.output, dry_run=args.dry_run)
     summary = result.summary()
     if not result.changes:
         if args.json:
-            print(json.dumps(summary, indent=2))
+            print_json("upgrade", summary)
         else:
             print(f"{args.face}: already current ({', '.join(summary['current'].values())}); nothing written")
         return 0
-    report(args, result.edit, summary, f"{result.target}: " + "; ".join(result.changes))
+    report(args, result.edit.diff() if args.dry_run else [], summary, f"{result.target}: " + "; ".join(result.changes))
     return 0
