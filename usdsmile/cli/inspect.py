@@ -24,6 +24,8 @@ def parse_size(text: str) -> tuple[int, int]:
 
 
 def register(sub, help_text: str) -> None:
+    from . import add_json_flag, add_rig_flag
+
     p = sub.add_parser(
         "inspect", help=help_text,
         description=help_text + ". Left: the neutral face with its key points, O and the face-frame "
@@ -48,6 +50,9 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
+    add_rig_flag(p)
+    add_rig_flag(p, "--compare-rig", "OTHER's")
+    add_json_flag(p, "inspect", "what was drawn and written (instead of the file names)")
     p.set_defaults(func=run)
 
 
@@ -56,9 +61,16 @@ def run(args) -> int:
 
     result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
                      compare=args.compare, pose=args.pose, labels=args.labels,
-                     turntable_frames=args.turntable)
+                     turntable_frames=args.turntable, rig=args.rig, compare_rig=args.compare_rig)
     for warning in result.warnings:
         print(f"usdsmile inspect: warning: {warning}", file=sys.stderr)
+    if args.json:
+        from . import print_json
+
+        print_json("inspect", {"asset": str(args.face), "compare": args.compare, "written": result.written,
+                               "smiles": result.smiles, "warnings": result.warnings,
+                               "interactive": result.interactive, "seconds": round(result.seconds, 3)})
+        return 0
     for path in result.written:
         print(path)
     return 0

@@ -28,6 +28,12 @@ STEP = 1.0 / 400.0
 GROOVE = 0.008
 #: re-find the inner eye corners on the mesh (else the template's)
 INNER_CORNERS = True
+#: the eye opening: surface this far (eye widths) behind a vertical closing this tall
+SOCKET_DEEP, SOCKET_SPAN = 0.08, 0.2
+#: the inner canthus crease: followed while deeper than CREASE_END (eye widths); when it
+#: gets deeper than CREASE_MIN somewhere, the corner is its groove-weighted middle (else
+#: the opening's end)
+CREASE_END, CREASE_MIN = 0.001, 0.004
 #: how far (eye widths) up and down the mouth's middle to look for its opening
 MOUTH_SEEK = 0.2
 
@@ -86,6 +92,34 @@ def _pixel_point(dm: DepthMap, tris: np.ndarray, pts: np.ndarray, row: int, col:
     return t, b, b @ pts[tris[t]]
 
 
+def _margin_point(dm: DepthMap, tris, pts, face_pts, row: int, col: int, away: int, rows: int = 4):
+    """The margin exactly, not to the pixel: the lowest (``away`` +1, an upper margin) or the
+    highest (-1) point, in the pixel column's plane, of the triangles seen in the ``rows``
+    pixels from ``row`` away from the opening (the margin's surface is steep there, so a
+    pixel's depth alone could be anywhere on the lid's or lip's rounded edge)."""
+    x = dm.xy(row, col)[0]
+    seen = {int(dm.triangle[r, col]) for r in range(row, row + away * rows, away)
+            if 0 <= r < dm.depth.shape[0] and dm.triangle[r, col] >= 0}
+    best = None
+    for t in sorted(seen):
+        v = face_pts[tris[t]]
+        for i, j in ((0, 1), (1, 2), (2, 0)):
+            di, dj = v[i, 0] - x, v[j, 0] - x
+            if di * dj > 0 or di == dj:
+                continue  # the edge does not cross the column's plane
+            f = di / (di - dj)
+            y = v[i, 1] + f * (v[j, 1] - v[i, 1])
+            key = (away * y, t, i)
+            if best is None or key < best[0]:
+                bary = np.zeros(3)
+                bary[i], bary[j] = 1.0 - f, f
+                best = (key, t, bary)
+    if best is None or abs(best[0][0] * away - dm.xy(row, col)[1]) > 2 * dm.step:
+        return _pixel_point(dm, tris, pts, row, col)
+    _, t, bary = best
+    return t, bary, bary @ pts[tris[t]]
+
+
 def _seed(open_mask: np.ndarray, dm: DepthMap, x: float, y: float, reach: int):
     """The opening pixel nearest (x, y) in the column of x, within ``reach`` rows."""
     row, col = dm.cell(x, y)
@@ -109,6 +143,8 @@ def _crease(dm: DepthMap, plane, col: int, row: int, reach: int):
     if not np.all(np.isfinite(rel)):
         return None
     k = int(np.argmin(rel))
+    if k in (0, len(rel) - 1):
+        return None  # no crease in reach: the surface only slopes
     return lo + k
 
 
@@ -133,7 +169,9 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     pts4 = np.array([guess_face[l] for l in (corners[0], upper, corners[1], lower)])
     plane = _plane(pts4)
     open_mask = _opening(dm, plane, ew)
-    reach = int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3
+    # (a closed mouth's inner-lip points may meet or cross: at least a few hundredths of an eye width)
+    gap_rows = max(abs(guess_face[upper][1] - guess_face[lower][1]), 0.03 * ew) / dm.step
+    reach = int(round(gap_rows)) + 3
     if seek_ew:
         reach = max(reach, int(round(seek_ew * ew / dm.step)))
     if seek_ew:  # between the corners only: the cheeks beyond them fall away behind the lips
@@ -148,14 +186,17 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
         edges = _column_edges(open_mask, comp, seed[1], seed[0]) if enclosed else None
         if edges is not None:
             top, bottom = edges
-            up = _pixel_point(dm, tris, target.points, top, seed[1])
-            lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
+            if seek_ew:  # the lips: thick and rounded, the pixel's surface point
+                up = _pixel_point(dm, tris, target.points, top, seed[1])
+                lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
+            else:  # the lids: thin and steep at the margin, the margin exactly
+                up = _margin_point(dm, tris, target.points, face_pts, top, seed[1], +1)
+                lo = _margin_point(dm, tris, target.points, face_pts, bottom, seed[1], -1)
             if up is not None and lo is not None:
                 return up, lo, "margin above/below the opening"
     if seek_ew:  # no opening between the corners: look where the template's lips are
         return _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew)
-    near = max(int(round((guess_face[upper][1] - guess_face[lower][1]) / dm.step)) + 3, 3)
-    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], near)
+    row = _crease(dm, plane, col, dm.cell(xm, yc)[0], reach)
     if row is not None:
         up = _pixel_point(dm, tris, target.points, row + 1, col)
         lo = _pixel_point(dm, tris, target.points, row - 1, col)
@@ -164,18 +205,29 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     return None
 
 
+def _socket(dm: DepthMap, ew: float) -> np.ndarray:
+    """What the front view sees through the lids: no surface, or a surface deep behind its
+    column's surroundings (a vertical grey closing ``SOCKET_SPAN`` tall fills any valley
+    narrower than that: the eye socket does, the broad fall of the temple or the nose's
+    side does not, so the mask does not leak out of the eye's corners)."""
+    z = np.where(dm.hit, dm.depth, (dm.depth[dm.hit].min() if dm.hit.any() else 0.0) - ew)
+    k = int(round(SOCKET_SPAN * ew / dm.step)) | 1
+    return ~dm.hit | (ndimage.grey_closing(z, size=(k, 1)) - z > SOCKET_DEEP * ew)
+
+
 def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     """An end of the eye opening, if the opening shows: the outer end (the lateral canthus),
-    or the inner end followed towards the nose while the lids' closed crease goes on (a
-    caruncle modelled as skin ends the opening short of the canthus)."""
+    or the inner end followed towards the nose along the lids' closed crease (a caruncle
+    modelled as skin ends the opening short of the canthus): the corner is the crease's
+    middle, weighted by its depth."""
     d, e, f, g = (guess_face[f"{side}{c}"] for c in "DEFG")
     sign = (1.0 if side == "L" else -1.0) * (-1.0 if inner else 1.0)  # + away from the nose
     corner = d if inner else f
     xm, yc = (d[0] + f[0]) / 2, (e[1] + g[1]) / 2
-    lo_x, hi_x = sorted((xm, corner[0] + sign * 0.08 * ew))
-    dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.1 * ew, yc + 0.1 * ew, STEP * ew,
+    lo_x, hi_x = sorted((xm, corner[0] + sign * 0.12 * ew))
+    dm = render(face_pts, target.triangles, lo_x, hi_x, yc - 0.2 * ew, yc + 0.2 * ew, STEP * ew,
                 z_min=min(d[2], f[2]) - 0.5 * ew)
-    open_mask = _opening(dm, _plane(np.array([d, e, f, g])), ew)
+    open_mask = _socket(dm, ew)
     seed = _seed(open_mask, dm, xm, yc, int(0.08 * ew / dm.step))
     if seed is None:
         return None
@@ -183,7 +235,7 @@ def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     rows, cols = np.nonzero(lab == lab[seed])
     ext = cols.max() if sign > 0 else cols.min()
     h, w = open_mask.shape
-    if ext in (0, w - 1):
+    if ext in (0, w - 1) or rows.min() == 0 or rows.max() == h - 1:
         return None  # runs out of the window: not a closed opening
     row = int(np.median(rows[cols == ext]))
     step = 1 if sign > 0 else -1
@@ -191,20 +243,32 @@ def _eye_corner(target, face_pts, guess_face, side, ew, inner: bool):
     if inner:  # the crease beyond the opening's end
         gap = max(int(round(0.01 * ew / dm.step)), 2)
         depth = np.where(dm.hit, dm.depth, -np.inf)
-        r, c = row, col
+        r, c, path = row, col, []
         while 0 <= c + step < w:
             lo, hi = max(r - 1, gap), min(r + 1, h - 1 - gap)
             rr = lo + int(np.argmin(depth[lo:hi + 1, c + step]))
             around = (depth[rr - gap, c + step] + depth[rr + gap, c + step]) / 2
-            if not (np.isfinite(around) and around - depth[rr, c + step] > GROOVE * ew):
+            groove = around - depth[rr, c + step]
+            if not (np.isfinite(groove) and groove > CREASE_END * ew) or abs(c - col) * dm.step > 0.08 * ew:
                 break
             r, c = rr, c + step
-        row, col = r, c
+            path.append((groove, r, c))
+        deepest = max((p[0] for p in path), default=0.0)
+        if deepest > CREASE_MIN * ew:  # the crease's groove-weighted middle
+            wts = np.array([p[0] for p in path]) - CREASE_END * ew
+            mid = float(wts @ np.array([p[2] for p in path]) / wts.sum())
+            _, row, col = min(path, key=lambda p: (abs(p[2] - mid), p[2]))
+    else:  # out of the fold: on while the surface still rises steeply (over 63 degrees)
+        depth = np.where(dm.hit, dm.depth, -np.inf)
+        for _ in range(int(0.02 * ew / dm.step)):
+            if not (0 <= col + step < w and depth[row, col + step] - depth[row, col] > 2 * dm.step):
+                break
+            col += step
     hit = _pixel_point(dm, target.triangles, target.points, row, col)
     if hit is None:
         return None
     x, y = dm.xy(row, col)
-    if np.hypot(x - corner[0], y - corner[1]) > 0.06 * ew:
+    if np.hypot(x - corner[0], y - corner[1]) > 0.08 * ew:
         return None
     return hit
 
@@ -267,6 +331,16 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
     origin = (out["LD"].position + out["RD"].position) / 2
     face_pts = (target.points - origin) @ axes.T
     guess_face = {l: (out[l].position - origin) @ axes.T for l in labels}
+    for side in "LR":  # the corners first: the lid centres are midway between them
+        for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
+                                  (f"{side}D", True, "inner end of the eye opening and its crease")):
+            if inner and not INNER_CORNERS:
+                continue
+            corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
+            if corner is not None:
+                t, b, p = corner
+                out[label] = Found(p, t, b, 1.0, how)
+    guess_face.update({l: (out[l].position - origin) @ axes.T for l in ("LD", "LF", "RD", "RF")})
     jobs = [("LE", "LG", ("LD", "LF"), 0.15, 0.0), ("RE", "RG", ("RD", "RF"), 0.15, 0.0),
             ("J", "K", ("LI", "RI"), 0.12, MOUTH_SEEK)]
     for upper, lower, corners, reach, seek in jobs:
@@ -280,13 +354,4 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
         guess_face.update({l: (out[l].position - origin) @ axes.T for l in ("J", "K")})
         for label, (t, b, p) in _lip_corners(target, face_pts, guess_face, eye_width).items():
             out[label] = Found(p, t, b, 1.0, "end of the lip line")
-    for side in "LR":
-        for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
-                                  (f"{side}D", True, "inner end of the eye opening and its crease")):
-            if inner and not INNER_CORNERS:
-                continue
-            corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
-            if corner is not None:
-                t, b, p = corner
-                out[label] = Found(p, t, b, 1.0, how)
     return out
