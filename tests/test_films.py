@@ -63,6 +63,11 @@ def test_films_on_the_eyeball_go_no_deeper_into_it_than_on_the_neutral(tmp_path,
         assert np.abs(moved[~near] - carried_by_lid[~near]).max() < 1e-5 * size, name
     # without the push the lids would carry the films into the eyeball: the test can fail
     assert carried > 3 * DEEPER, f"{identity} {smile}: the lids alone carry the films only {10 * carried:.2f} mm in"
+    if identity == "sample":  # validate's attachment-follows applies the same push (the same function)
+        from conftest import run_cli
+
+        proc = run_cli("validate", path)
+        assert proc.returncode == 0 and "attachment-follows" not in proc.stdout, proc.stdout
     print(identity, smile, f"lids alone carry the films {10 * carried:.2f} mm deeper than on the neutral")
 
 

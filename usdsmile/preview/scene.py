@@ -227,7 +227,7 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
 
         jaw = jaw_transform(face.basis(), shapes.handle_displacements(rig, s))
     posed = smiling_parts(face.parts, rig, target, face.mesh.points, face.mesh.triangles, offsets, jaw,
-                           face.balls)
+                           face.eyeballs)
     parts = [(face.to_drawing(pts) @ (np.eye(3) if p.mode == "static" else turn).T, p.triangles, style(p))
              for p, pts in zip(face.parts, posed)]
     if ORIGIN in rig.keypoints:
