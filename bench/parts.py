@@ -12,9 +12,9 @@ prims removed (the skin alone). Prints each time and the ratio to the baseline.
 
 ``--follow`` measures instead how the attached meshes follow, against ICT's own shapes: on the
 sample's identity and three at +-3 SD (tests/ictfaces.py), ICT's lid shapes and three of its
-smiles applied to the skin, each surface-attached mesh put where transfer would put it (its
-binding, kept no deeper in the eyeballs than on the neutral), compared with where ICT's own
-shape puts it (as is, and held off the eyeballs by the same rule) (worst error over the points on the skin, and worst and
+smiles applied to the skin, each surface-attached mesh put where transfer would (its binding,
+the points off the skin kept no deeper in the eyeballs than on the neutral), compared
+with where ICT's own shape puts it (worst error over the points on the skin, and worst and
 mean over all points, as % of the lid's motion there); the jaw: the paper's Table 4 smile
 (open mouth) and hero's knowing (closed) transferred onto the sample, the lower teeth's
 rigid-motion residual and turn; and how much deeper than on the neutral the surface-attached
@@ -58,14 +58,11 @@ def follow(tmp: Path) -> None:
     from ictfaces import ict_face, ict_points, part_range, skin_range
     from test_parts import SMILES
 
-    from usdsmile.core.frame import to_face, vectors_to_mesh
     from usdsmile.mesh import attach, shapes
-    from usdsmile.mesh.eyeball import keep_no_deeper
     from usdsmile.usd import anatomy, attachments, usdio
 
-    print("| identity | mesh | on the skin: worst (ICT held off the eyeball) | on the skin: worst | all points: worst "
-          "| all points: mean |")
-    print("|---|---|---|---|---|---|")
+    print("| identity | mesh | on the skin: worst | all points: worst | all points: mean |")
+    print("|---|---|---|---|---|")
     s = skin_range()
     for identity in ("neutral", "wide", "narrow", "mixed"):
         stage = usdio.open_stage(ict_face(tmp, identity, smile=False))
@@ -84,23 +81,18 @@ def follow(tmp: Path) -> None:
                     rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)[1]
                     on = attach.closest_triangles(skin.points, skin.triangles, rest)[3] <= attach.ROOT_DISTANCE * size
                     ours = attach.surface_offsets(att.binding, skin.points, moved[s.start:s.stop] - skin.points,
-                                                  balls, rig.frame)  # as transfer: kept off the eyeballs
+                                                  balls, rig.frame, attach.ROOT_DISTANCE * size)  # as transfer
                     foot = np.linalg.norm(np.einsum("mk,mkc->mc", att.binding.barycentric,
                                                     delta[s.start:s.stop][att.binding.vertices]), axis=1)
                     if foot[on].max() < 0.01:  # the other eye's shape
                         continue
-                    theirs = delta[r.start:r.stop] + vectors_to_mesh(keep_no_deeper(  # held off as ours are
-                        balls, to_face(rest, rig.frame), to_face(rest + delta[r.start:r.stop], rig.frame)), rig.frame)
-                    held = np.linalg.norm(ours - theirs, axis=1)
                     err = np.linalg.norm(ours - delta[r.start:r.stop], axis=1)
-                    w = worst.setdefault(kind, [0.0, 0.0, 0.0, 0.0])
-                    w[3] = max(w[3], held[on].max() / foot[on].max())
+                    w = worst.setdefault(kind, [0.0, 0.0, 0.0])
                     w[0] = max(w[0], err[on].max() / foot[on].max())
                     w[1] = max(w[1], err.max() / foot.max())
                     w[2] = max(w[2], err.mean() / foot.max())
-        for kind, (on_, all_, mean, held_) in worst.items():
-            print(f"| {identity} | {kind} | {100 * held_:.1f} % | {100 * on_:.1f} % | {100 * all_:.0f} % | "
-                  f"{100 * mean:.0f} % |")
+        for kind, (on_, all_, mean) in worst.items():
+            print(f"| {identity} | {kind} | {100 * on_:.1f} % | {100 * all_:.0f} % | {100 * mean:.0f} % |")
     jaw_figures(tmp)
     into_the_eyeball(tmp)
 

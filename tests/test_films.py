@@ -43,22 +43,27 @@ def test_films_on_the_eyeball_go_no_deeper_into_it_than_on_the_neutral(tmp_path,
     balls = anatomy.eyeballs(stage, rig)
     assert len(balls) == 2
     atts = {a.mesh.rpartition("/")[2]: a for a in attachments.read_attachments(stage, rig)}
-    carried = 0.0
+    carried, on_lid = 0.0, [0.0]
     for name in FILMS:
         att = atts[name]
         _, rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)
         m = attachments.to_skin(stage, rig.mesh, att.mesh)
         moved = rest + skelio.read_blend_shape(stage, att.mesh, smile, len(rest)) @ m[:3, :3]
         carried_by_lid = rest + attach.surface_offsets(att.binding, skin.points, skin_off)  # no eyeballs
+        on = np.linalg.norm(att.binding.offsets, axis=1) <= attach.ROOT_DISTANCE * size  # go with the lid
         near = np.zeros(len(rest), dtype=bool)
         for ball in balls:
             before, after = ball.depth(to_face(rest, rig.frame)), ball.depth(to_face(moved, rig.frame))
-            worst = float((after - np.maximum(before, 0.0)).max())
+            deeper = after - np.maximum(before, 0.0)
+            worst = float(deeper[~on].max())
+            on_lid[0] = max(on_lid[0], float(deeper[on].max()))
             assert worst <= DEEPER, f"{identity} {smile} {name}: {10 * worst:.2f} mm deeper than on the neutral"
-            carried = max(carried, float((ball.depth(to_face(carried_by_lid, rig.frame)) - np.maximum(before, 0)).max()))
-            near |= (-before < eyeball.FILM_BAND * ball.mean_radius()) & (
+            carried = max(carried, float((ball.depth(to_face(carried_by_lid, rig.frame))
+                                          - np.maximum(before, 0))[~on].max()))
+            near |= ~on & (-before < eyeball.FILM_BAND * ball.mean_radius()) & (
                 np.linalg.norm(to_face(rest, rig.frame) - ball.centre, axis=1) < 1.6 * ball.mean_radius() * 1.2)
-        # the points away from the eyeball move exactly as the lid carries them (float32 shapes)
+        # the points away from the eyeball, and those on the lid skin, move exactly as the lid
+        # carries them (float32 shapes)
         assert (~near).any(), name
         assert np.abs(moved[~near] - carried_by_lid[~near]).max() < 1e-5 * size, name
     # without the push the lids would carry the films into the eyeball: the test can fail
@@ -68,7 +73,8 @@ def test_films_on_the_eyeball_go_no_deeper_into_it_than_on_the_neutral(tmp_path,
 
         proc = run_cli("validate", path)
         assert proc.returncode == 0 and "attachment-follows" not in proc.stdout, proc.stdout
-    print(identity, smile, f"lids alone carry the films {10 * carried:.2f} mm deeper than on the neutral")
+    print(identity, smile, f"lids alone carry the films {10 * carried:.2f} mm deeper than on the neutral; "
+          f"the points on the lid skin (which go with it) {10 * on_lid[0]:.2f} mm")
 
 
 def test_keep_no_deeper_pushes_radially_and_leaves_far_points_alone():

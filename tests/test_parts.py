@@ -14,9 +14,8 @@ import numpy as np
 import pytest
 from ictfaces import build_ict, ict_data, ict_face, ict_points, part_range, skin_range
 
-from usdsmile.core.frame import to_face, vectors_to_mesh
+from usdsmile.core.frame import to_face
 from usdsmile.mesh import attach, shapes
-from usdsmile.mesh.eyeball import keep_no_deeper
 from usdsmile.usd import attachments, usdio
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
@@ -138,14 +137,10 @@ def _follow_errors(path, identity):
             att, r, rest, on = atts[name], part_range(name), rests[name], on_skin[name]
             # what transfer writes: films kept no deeper in the eyeballs than on the neutral
             ours = attach.surface_offsets(att.binding, skin.points, moved[s.start:s.stop] - skin.points, balls,
-                                          rig.frame)
+                                          rig.frame, attach.ROOT_DISTANCE * size)
             foot = np.einsum("mk,mkc->mc", att.binding.barycentric, delta[s.start:s.stop][att.binding.vertices])
             lid = np.linalg.norm(foot[on], axis=1).max()
-            # ICT's own shape, held off the eyeball by the same rule (its eyeBlink takes its own
-            # occlusion into the eyeball: docs/transfer.md, Attached meshes)
-            theirs = delta[r.start:r.stop] + vectors_to_mesh(keep_no_deeper(
-                balls, to_face(rest, rig.frame), to_face(rest + delta[r.start:r.stop], rig.frame)), rig.frame)
-            err = np.linalg.norm(ours[on] - theirs[on], axis=1).max()
+            err = np.linalg.norm(ours[on] - delta[r.start:r.stop][on], axis=1).max()
             out[name, shape] = (err, lid, int(on.sum()))
     print(identity, "worst on-skin follow error / lid motion:",
           max(e / l for e, l, _ in out.values() if l > 0.01))

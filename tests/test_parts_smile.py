@@ -78,12 +78,15 @@ def test_attached_surface_meshes_follow_the_skin(smiled, face):
     off = skelio.read_blend_shape(stage, rig.mesh, smile, len(skin.points))
     atts = attachments.read_attachments(stage, rig)
     surface = [a for a in atts if a.mode == "surface"]
+    balls = __import__("usdsmile.usd.anatomy", fromlist=["eyeballs"]).eyeballs(stage, rig)
     assert len(surface) == 6 and set(result.attached[smile]) == {a.mesh for a in surface}
     for att in surface:
         mesh, rest = attachments.skin_space_points(stage, rig, att.mesh, topology=False)
         shape = skelio.read_blend_shape(stage, att.mesh, smile, len(mesh.points))
-        # the shape is the binding evaluated on the deformed skin (float32 offsets)
-        want = attach.evaluate_surface(att.binding, skin.points + off) - rest
+        # the shape is the binding evaluated on the deformed skin, its points off the skin kept no
+        # deeper in the eyeballs than on the neutral (tests/test_films.py; float32 offsets)
+        want = attach.surface_offsets(att.binding, skin.points, off, balls, rig.frame,
+                                      attach.ROOT_DISTANCE * size)
         assert np.abs(shape - want).max() <= 1e-6 * size, att.mesh
         if att.mesh.rpartition("/")[2] in ON_SKIN:  # points on the lid go with the lid
             on = attach.closest_triangles(skin.points, skin.triangles, rest)[3] <= attach.ROOT_DISTANCE * size

@@ -197,11 +197,14 @@ def evaluate_surface(binding: SurfaceBinding, skin_points) -> np.ndarray:
     return foot + np.einsum("mr,mrc->mc", binding.offsets, frames)
 
 
-def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets, eyeballs=(), frame=None) -> np.ndarray:
+def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets, eyeballs=(), frame=None,
+                    on_skin: float = 0.0) -> np.ndarray:
     """(m, 3) offsets of the bound points when the skin moves by ``skin_offsets`` (n, 3);
     with ``eyeballs`` (face frame, ``frame``: the rig's), each point near an eyeball ends no
     deeper in it than on the neutral (:func:`usdsmile.mesh.eyeball.keep_no_deeper`: films on
-    the eyeball slide over it as the lids do)."""
+    the eyeball slide over it as the lids do), but the points within ``on_skin`` of the skin
+    (:data:`ROOT_DISTANCE` x face size): they go with the lid skin they lie on, which the
+    skin's own anatomy keeps off the eyeball."""
     skin = np.asarray(skin_points, dtype=np.float64)
     rest = evaluate_surface(binding, skin)
     moved = evaluate_surface(binding, skin + np.asarray(skin_offsets, dtype=np.float64))
@@ -209,7 +212,8 @@ def surface_offsets(binding: SurfaceBinding, skin_points, skin_offsets, eyeballs
         from usdsmile.core.frame import to_face, vectors_to_mesh
         from usdsmile.mesh.eyeball import keep_no_deeper
 
-        push = keep_no_deeper(eyeballs, to_face(rest, frame), to_face(moved, frame))
+        free = np.linalg.norm(binding.offsets, axis=1) <= on_skin  # the frames are orthonormal
+        push = keep_no_deeper(eyeballs, to_face(rest, frame), to_face(moved, frame), free=free)
         moved = moved + vectors_to_mesh(push, frame)
     return moved - rest
 

@@ -150,20 +150,22 @@ def keep_outside(layer: LidLayer, deformed: np.ndarray) -> np.ndarray:
 FILM_BAND = 0.2
 
 
-def keep_no_deeper(eyeballs, rest: np.ndarray, moved: np.ndarray, band: float = FILM_BAND) -> np.ndarray:
+def keep_no_deeper(eyeballs, rest: np.ndarray, moved: np.ndarray, band: float = FILM_BAND,
+                   free=None) -> np.ndarray:
     """(m, 3) displacement to add to ``moved`` (m, 3) so that each point of ``rest`` (m, 3,
     the neutral; all in the eyeballs' space) less than ``band`` x the mean radius outside an
     eyeball (or inside it) ends no deeper in it than on ``rest``: pushed out along the
     eyeball's ray, faded to zero over the outer half of the band, as :func:`keep_outside`
-    keeps the lids; zero for every other point."""
+    keeps the lids; zero for every other point and where ``free`` (m,) bool is set."""
     rest = np.asarray(rest, dtype=np.float64).reshape(-1, 3)
     moved = np.asarray(moved, dtype=np.float64).reshape(-1, 3)
     out = np.zeros_like(moved)
+    held = np.ones(len(rest), dtype=bool) if free is None else ~np.asarray(free, dtype=bool)
     for ball in eyeballs:
         r = ball.mean_radius()
         b = band * r
         dist = np.linalg.norm(rest - ball.centre, axis=1)
-        cand = np.nonzero((dist < 1.6 * r + b) & (dist > 0.25 * r))[0]
+        cand = np.nonzero(held & (dist < 1.6 * r + b) & (dist > 0.25 * r))[0]
         if len(cand) == 0:
             continue
         gap = -ball.depth(rest[cand])

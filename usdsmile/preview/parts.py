@@ -15,6 +15,7 @@ import numpy as np
 from usdsmile.core.frame import to_face, vectors_to_mesh
 from usdsmile.mesh import attach
 from usdsmile.mesh.attach import Attachment
+from usdsmile.mesh.shapes import face_size
 
 #: drawing colour per mode
 COLOURS = {"surface": "#3a2a22", "eye": "#f4f1ea", "rigid": "#efe6cf", "jaw": "#efe6cf", "static": "#b9b9b9"}
@@ -68,7 +69,7 @@ def smiling(parts: list[Part], rig, smiling_keypoints: dict, skin_points, skin_t
         att = part.attachment
         if att.mode == "surface" and att.binding is not None:
             out.append(part.points + attach.surface_offsets(att.binding, skin_points, skin_offsets, eyeballs,
-                                                            rig.frame))
+                                                            rig.frame, attach.ROOT_DISTANCE * face_size(rig)))
         elif att.mode == "jaw" and jaw is not None:
             off = attach.jaw_offsets(to_face(part.points, rig.frame), jaw, att.jaw_weights)
             out.append(part.points + vectors_to_mesh(off, rig.frame))

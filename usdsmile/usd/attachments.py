@@ -163,7 +163,10 @@ def surface_offsets(stage, rig, att: Attachment, skin, skin_offsets, *, cache=No
         from usdsmile.usd import anatomy
 
         eyeballs = anatomy.eyeballs(stage, rig)
-    moved = attach.surface_offsets(att.binding, skin.points, skin_offsets, eyeballs, rig.frame)
+    from usdsmile.mesh.shapes import face_size
+
+    moved = attach.surface_offsets(att.binding, skin.points, skin_offsets, eyeballs, rig.frame,
+                                   attach.ROOT_DISTANCE * face_size(rig))
     m = to_skin(stage, rig.mesh, att.mesh, cache)
     return moved @ np.linalg.inv(m[:3, :3])
 

@@ -190,7 +190,8 @@ class AttachmentFollows(RigRule, name="attachment-follows", category="geometry",
                 shape = yield from self._shape(asset, mesh_path, name, len(local), "the skin smiles")
                 if shape is None:
                     continue
-                want = attach.surface_offsets(binding, skin.points, skin_off, balls, rig.frame)
+                want = attach.surface_offsets(binding, skin.points, skin_off, balls, rig.frame,
+                                              attach.ROOT_DISTANCE * size)
                 got = shape @ m[:3, :3]
                 foot = np.linalg.norm(np.einsum("mk,mkc->mc", bary, skin_off[verts]), axis=1)
                 err = np.linalg.norm(got - want, axis=1)
