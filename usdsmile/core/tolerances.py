@@ -45,3 +45,7 @@ class Tolerances:
 
 
 TOLERANCES = Tolerances()
+
+#: closed lips pressed together may cross: J (upper lip) may sit this far below K, in eye
+#: widths (an eye's corner-to-corner distance); author --auto and validate's face-frame agree
+LIPS_CROSS = 0.02

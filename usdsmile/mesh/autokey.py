@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from usdsmile.core.tolerances import LIPS_CROSS  # J may sit this far below K (pressed lips)
 from usdsmile.core.errors import AssetError, KeyPointError
 from usdsmile.mesh import facefit, facepose, margins
 
@@ -35,7 +36,6 @@ LABELS = ("LA", "LB", "LC", "RA", "RB", "RC", "LD", "LE", "LF", "LG", "RD", "RE"
 MAX_POSE_SCORE = 0.45  # similarity fit: mean truncated squared distance (see facefit.pose_score)
 MAX_RESIDUAL = 0.03  # non-rigid fit: median template-to-surface distance, in eye widths
 MAX_TILT_DEG = 45.0  # the face's up against the stage's up
-LIPS_CROSS = 0.02  # J may sit this far (eye widths) below K: closed lips pressed together
 
 
 @dataclass

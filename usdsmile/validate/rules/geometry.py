@@ -8,6 +8,7 @@ from typing import Iterator
 
 import numpy as np
 
+from usdsmile.core.tolerances import LIPS_CROSS
 from usdsmile.core.model import BINDINGS, MIRROR_PAIRS, ORIGIN, REGIONS
 from usdsmile.usd.tokens import KeyPoint as K
 from usdsmile.usd.tokens import Rig as R
@@ -58,6 +59,13 @@ _LEFT = tuple(l for l, _ in MIRROR_PAIRS)
 _RIGHT = tuple(r for _, r in MIRROR_PAIRS)
 
 
+def _eye_width(g, fallback: float) -> float:
+    """Mean corner-to-corner width of the eyes (|LF-LD|, |RF-RD|), else ``fallback``."""
+    widths = [float(np.linalg.norm(np.subtract(g(f"{s}F"), g(f"{s}D")))) for s in "LR"
+              if g(f"{s}F") is not None and g(f"{s}D") is not None]
+    return sum(widths) / len(widths) if widths else fallback
+
+
 class FaceFrame(RigRule, name="face-frame",
                 category="geometry",
                 description=("the face frame is rigid and consistent: left key points on +X, brows above eyes above "
@@ -106,7 +114,7 @@ class FaceFrame(RigRule, name="face-frame",
             if e is not None and lo is not None and not e[1] > lo[1]:
                 order.append(f"{side}E (upper eyelid) is not above {side}G")
         j, k = g("J"), g("K")
-        if j is not None and k is not None and j[1] < k[1]:
+        if j is not None and k is not None and j[1] < k[1] - LIPS_CROSS * _eye_width(g, rig.size):
             order.append("J (upper lip) is below K")
         fz = [g(l) for l in ("J", "K", "LF", "RF")]
         if all(p is not None for p in fz) and not (fz[0][2] + fz[1][2]) / 2 > (fz[2][2] + fz[3][2]) / 2:
