@@ -398,3 +398,19 @@ def test_review_draws_the_placed_key_points(tmp_path, canonical_face):
     assert json.loads(proc.stdout)["review"] == str(png)
     img = read(png)
     assert is_marker((img * 255).round()).sum() > 20  # the key-point markers are drawn
+
+
+@pytest.mark.parametrize("name", ["neutral", "wide"])
+def test_what_author_auto_writes_on_an_ict_head_passes_validate(tmp_path, name):
+    # every exit-0 output passes validate: author --auto's tolerances (pressed lips may cross
+    # by LIPS_CROSS) are validate's too; the wide head's lips cross by 0.02 eye widths
+    from usdsmile.validate.runner import validate_file
+
+    p, t, _ = ict_face(ICT_FACES[name])
+    path = tmp_path / f"ict_{name}.usda"
+    samplefaces.write_face_asset(path, samplefaces.FaceMesh(p, t, None), name="Head", rig=False)
+    out = tmp_path / f"ict_{name}_rig.usda"
+    rc = main(["author", str(path), "--mesh", "/Head/Face", "--auto", "--no-attach", "-o", str(out)])
+    assert rc == 0
+    findings = [f"{f.rule}: {f.message}" for f in validate_file(str(out)).findings if f.severity == "error"]
+    assert findings == []
