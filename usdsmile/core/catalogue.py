@@ -80,9 +80,11 @@ def get(type_id: str) -> SmileType:
 
 
 def is_known(type_id: str) -> bool:
-    return any(t.id == type_id for t in types())
+    """True if ``type_id`` is one of the 32 type ids (what ``usdsmile catalogue`` prints)."""
+    return type_id in _ids()
 
 
+@lru_cache(maxsize=1)
 def _ids() -> frozenset[str]:
     return frozenset(t.id for t in types())
 
@@ -105,7 +107,7 @@ def resolve(name: str, extra: Iterable[str] = ()) -> str:
     # Table 1 also lists the word as another group's adjective ("forced" under bitter).
     if said_smile and bare in by_type:
         return by_type[bare]
-    if key in _ids():
+    if is_known(key):
         return key
     if len(adjective_groups) > 1:
         cands = tuple(sorted(adjective_groups, key=lambda i: get(i).number))

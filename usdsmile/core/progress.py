@@ -98,30 +98,32 @@ class Bar:
         self.drawn_at = now
         self._draw(now)
 
-    def _draw(self, now: float) -> None:
+    def _line(self, now: float) -> str:
         elapsed = now - self.start
         frac = self.done / self.total
         filled = int(WIDTH * frac)
         eta = elapsed / frac - elapsed if frac > 0 else float("nan")
         tail = f", ETA {_clock(eta)}" if self.done < self.total and frac > 0 else ""
-        line = (f"{self.what} [{'#' * filled}{'-' * (WIDTH - filled)}] {self.done}/{self.total}"
+        return (f"{self.what} [{'#' * filled}{'-' * (WIDTH - filled)}] {self.done}/{self.total}"
                 f"  {_clock(elapsed)}{tail}")
+
+    def _draw(self, now: float) -> None:
+        self.write(self._line(now))
+
+    def write(self, line: str, *, end: str = "") -> None:
+        """Redraw the line in place (``end="\n"`` finishes it); a broken stream turns the bar off."""
         pad = max(self.width - len(line), 0)
-        self.width = len(line)
+        self.width = 0 if end else len(line)
         try:
-            self.stream.write("\r" + line + " " * pad)
+            self.stream.write("\r" + line + " " * pad + end)
             self.stream.flush()
         except (OSError, ValueError):
             self.on = False
 
-    def close(self) -> None:
-        if self.on and self.width:  # drawn at least once: finish the line
-            self._draw(time.monotonic())
-            try:
-                self.stream.write("\n")
-                self.stream.flush()
-            except (OSError, ValueError):
-                pass
+    def close(self, final: str | None = None) -> None:
+        """Finish the line if it was drawn (with ``final`` in place of the last count)."""
+        if self.on and self.width:
+            self.write(final or self._line(time.monotonic()), end="\n")
         self.on = False
         if self._own is not None:
             self._own.close()
@@ -154,14 +156,8 @@ class Working:
         bar = self.bar
         if self._stop.wait(bar.delay):
             return
-        while True:
-            line = f"{bar.what} ... {_clock(time.monotonic() - bar.start)}"
-            try:
-                bar.stream.write("\r" + line)
-                bar.stream.flush()
-            except (OSError, ValueError):
-                return
-            bar.width = len(line)
+        while bar.on:
+            bar.write(f"{bar.what} ... {_clock(time.monotonic() - bar.start)}")
             if self._stop.wait(0.5):
                 return
 
@@ -175,15 +171,8 @@ class Working:
         if self._thread is not None:
             self._thread.join()
         bar = self.bar
-        if bar.on and bar.width:
-            try:
-                line = f"{bar.what}: {'done' if exc[0] is None else 'stopped'} in {_clock(time.monotonic() - bar.start)}"
-                bar.stream.write("\r" + line + " " * max(bar.width - len(line), 0) + "\n")
-                bar.stream.flush()
-            except (OSError, ValueError):
-                pass
-        bar.on = bar.width = 0
-        bar.close()
+        bar.close(f"{bar.what}: {'done' if exc[0] is None else 'stopped'} in "
+                  f"{_clock(time.monotonic() - bar.start)}")
         return False
 
 

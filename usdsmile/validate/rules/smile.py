@@ -32,7 +32,7 @@ def _near_type(name: str) -> str | None:
     try:
         return catalogue.resolve(name)
     except SmileNameError:
-        near = difflib.get_close_matches(name.lower(), [t.id for t in catalogue.types()], n=1, cutoff=0.8)
+        near = difflib.get_close_matches(name.lower(), sorted(catalogue._ids()), n=1, cutoff=0.8)
         return near[0] if near else None
 
 
@@ -42,7 +42,7 @@ class SmileTypeKnown(SetRule, name="smile-type-known",
                      description="each smile set is named by a Table 1 type id or is a custom type; "
                                  "names that mean a type or are a typo of one warn"):
     def check_set(self, asset: Asset, rig: RigFacts, s: SmileSet) -> Iterator[Finding]:
-        if s.name in {t.id for t in catalogue.types()}:
+        if catalogue.is_known(s.name):
             return
         meant = _near_type(s.name)
         if meant is None:
