@@ -53,6 +53,7 @@ def test_validate_reports_an_asset_over_the_budget_and_goes_on(tmp_path, hero, v
     assert proc.returncode == 1
     assert "more than" in proc.stdout and str(shot) in proc.stdout
     assert "2 assets" in proc.stdout or "2 files" in proc.stdout or proc.stdout.count(".usda") >= 2
+    assert "2 assets, 1 failed" in proc.stdout  # the asset within the budget was still checked
 
 
 @pytest.mark.parametrize("name, value, what", [
