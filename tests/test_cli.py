@@ -112,3 +112,20 @@ def test_a_dry_run_summarises_arrays_instead_of_printing_them(hero, villain):
     assert "20 strings: LA, LB, LC" in keys
     assert all(len(line) <= 200 + 2 * len(str(villain)) for line in proc.stdout.splitlines())
     assert digest(villain) == before
+
+
+def test_a_dry_run_on_the_multi_part_ict_face_stays_a_page(tmp_path, hero):
+    # the general case: 26,719 skin points and thirteen attached meshes, not our own face
+    import shutil
+
+    from conftest import SAMPLES
+
+    ict = tmp_path / "ict_face.usda"
+    shutil.copy(SAMPLES / "ict_face.usda", ict)
+    before = digest(ict)
+    proc = run_cli("transfer", hero, ict, "--smile", "knowing", "--dry-run")
+    assert proc.returncode == 0, proc.stderr
+    assert len(proc.stdout) < 8000
+    assert any("offsets = [" in line and " values x3, " in line for line in proc.stdout.splitlines())
+    assert all(len(line) <= 200 + 2 * len(str(ict)) for line in proc.stdout.splitlines())
+    assert digest(ict) == before
