@@ -94,3 +94,27 @@ def test_a_cold_basis_build_says_what_it_is_doing_and_a_warm_transfer_says_nothi
     piped = run_cli("transfer", hero, villain, "--smile", "knowing", "-o", tmp_path / "c.usda",
                     env={"USDSMILE_CACHE_DIR": str(tmp_path / "cache2")})
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_a_step_without_a_count_ticks_and_ends_with_done_or_stopped():
+    import time
+
+    progress.configure("always")
+    try:
+        out = io.StringIO()
+        with progress.working("building", stream=out, delay=0.0):
+            time.sleep(0.7)
+        text = out.getvalue()
+        assert "building ... " in text and text.endswith("s\n") and "building: done in " in text
+        out = io.StringIO()
+        with pytest.raises(KeyboardInterrupt):
+            with progress.working("building", stream=out, delay=0.0):
+                time.sleep(0.2)
+                raise KeyboardInterrupt
+        assert "building: stopped in " in out.getvalue()
+        out = io.StringIO()
+        with progress.working("quick", stream=out, delay=5.0):  # done before its delay: silent
+            pass
+        assert out.getvalue() == ""
+    finally:
+        progress.configure("never")
