@@ -55,7 +55,7 @@ from usdsmile.usd.animate import (
 from usdsmile.usd.edit import check_not_input, editing, same_file
 from usdsmile.usd.tokens import Set, set_attr
 
-MODES = ("skel", "points", "keypoints")
+MODES = ("skel", "points", "keypoints", "trajectory")
 DEFAULT_FPS = 24.0
 BAKE_SUFFIX = ".bake"
 KEYPOINTS_FORMAT = "usdsmile.keypoints"
@@ -79,13 +79,14 @@ class BakeResult:
     dry_run: bool = False
     outputs: list[str] = field(default_factory=list)  # the files written, or that a dry run would write
     diff: list[str] = field(default_factory=list)  # dry run of a USD mode: the new layer
+    report: dict = field(default_factory=dict)  # trajectory: samples, re-timing, clamping
 
     def to_json(self) -> dict:
         return {"asset": self.asset, "rig": self.rig, "mode": self.mode, "fps": self.fps,
                 "frames": list(self.frames), "written": self.written, "dry_run": self.dry_run,
                 "outputs": self.outputs, "segments": self.segments,
                 "moving_points": self.moving_points, "pivot": self.pivot, "eyes": self.eyes,
-                "prims": self.prims}
+                "prims": self.prims, **({"trajectory": self.report} if self.report else {})}
 
 
 def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
@@ -185,12 +186,22 @@ def _check_flags(spec, frames, fps, as_, curve, onset, offset):
 def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: float = DEFAULT_FPS,
          curve: str | None = None, onset: float | None = None, offset: float | None = None,
          as_: str = "skel", pivot: str | None = None, out: str | os.PathLike | None = None,
-         cache_dir=None, rig: str | None = None, dry_run: bool = False) -> BakeResult:
+         cache_dir=None, rig: str | None = None, dry_run: bool = False, rate: float | None = None,
+         calibration: str | os.PathLike | None = None) -> BakeResult:
     """``usdsmile bake``: see the module doc. ``frames`` is ``"A:B"`` or (A, B), inclusive.
     ``rig``: the SmileRig to bake in a stage with several; ``dry_run``: write nothing (the
-    result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files)."""
+    result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files); ``rate`` and
+    ``calibration``: ``as_="trajectory"`` only (usdsmile.bake_trajectory, docs/robot.md)."""
     frames, fps = _check_flags(smiles_spec, frames, fps, as_, curve, onset, offset)
     asset = Path(face_path)
+    if (rate is not None or calibration is not None) and as_ != "trajectory":
+        raise UsageError("--rate and --calibration go with --as trajectory")
+    if as_ == "trajectory":
+        from usdsmile.bake_trajectory import DEFAULT_RATE, bake_trajectory
+
+        return bake_trajectory(asset, smiles_spec, frames, fps, curve, onset, offset,
+                               rate=DEFAULT_RATE if rate is None else rate, calibration=calibration,
+                               out=out, rig_path=rig, dry_run=dry_run)
     if as_ == "keypoints":
         return _bake_keypoints(asset, smiles_spec, frames, fps, curve, onset, offset, pivot, out, rig, dry_run)
     target = Path(out) if out is not None else default_output(asset)

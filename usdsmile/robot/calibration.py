@@ -1,0 +1,201 @@
+"""The calibration file: how a robot's actuators follow a face (YAML, schema in docs/robot.md).
+
+Pure Python + PyYAML (the ``robot`` extra). Each actuator is one joint of the
+``JointTrajectory``::
+
+    position = home + s * gain * (sum_i c_i * channel_i(t) - sum_i c_i * channel_i(neutral))
+
+with ``s = -1`` when ``reverse`` is true, clamped to ``[min, max]``; ``max_velocity`` and
+``max_acceleration`` bound its rates (the export re-times what would exceed them). Channels are
+those of :mod:`usdsmile.robot.channels` (``param.LB.y``, ``kp.K.y``, ``gaze.L.yaw``,
+``head.pitch``). Every error is one line naming the file and the actuator.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from usdsmile.core.errors import InputError, MissingDependencyError
+
+FORMAT = "usdsmile.calibration"
+VERSIONS = (1,)
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,62}$")
+_CHANNEL = re.compile(r"^(?:(kp|param)\.([A-Za-z0-9_]+)\.([xyz])|head\.(pitch|yaw|roll)|gaze\.([LR])\.(pitch|yaw))$")
+REQUIRED = ("input", "gain", "home", "min", "max", "max_velocity", "max_acceleration")
+OPTIONAL = ("reverse", "unit", "description")
+TOP = ("format", "version", "name", "description", "actuators")
+
+
+@dataclass(frozen=True)
+class Actuator:
+    name: str
+    inputs: Mapping[str, float]  # channel -> coefficient
+    gain: float
+    home: float
+    lo: float
+    hi: float
+    max_velocity: float
+    max_acceleration: float
+    reverse: bool = False
+    unit: str = ""
+
+    @property
+    def sign(self) -> float:
+        return -1.0 if self.reverse else 1.0
+
+    @property
+    def range(self) -> float:
+        return self.hi - self.lo
+
+
+@dataclass(frozen=True)
+class Calibration:
+    file: str
+    name: str
+    actuators: tuple[Actuator, ...]
+
+    @property
+    def joint_names(self) -> list[str]:
+        return [a.name for a in self.actuators]
+
+    def matrix(self, channels: Sequence[str]) -> np.ndarray:
+        """(J, C): actuator positions = home + M @ (channels - channels at neutral)."""
+        index = {c: i for i, c in enumerate(channels)}
+        m = np.zeros((len(self.actuators), len(channels)))
+        for j, a in enumerate(self.actuators):
+            for ch, c in a.inputs.items():
+                m[j, index[ch]] += a.sign * a.gain * c
+        return m
+
+    def check_channels(self, channels: Sequence[str], labels: Sequence[str]) -> None:
+        """Every input names a channel this face has (a key point of its rig, an eye it has)."""
+        have = set(channels)
+        for a in self.actuators:
+            for ch in a.inputs:
+                if ch in have:
+                    continue
+                m = _CHANNEL.match(ch)
+                if m and m.group(2) and m.group(2) not in labels:
+                    why = f"unknown key point {m.group(2)!r} (the face has {', '.join(labels)})"
+                elif m and m.group(5):
+                    why = f"{ch}: the face has no eye bound to its {m.group(5)}H pupil"
+                else:
+                    why = f"unknown input {ch!r}"
+                raise _error(self.file, a.name, why, "input")
+
+    def limits(self) -> dict[str, np.ndarray]:
+        acts = self.actuators
+        return {"home": np.array([a.home for a in acts]), "min": np.array([a.lo for a in acts]),
+                "max": np.array([a.hi for a in acts]),
+                "max_velocity": np.array([a.max_velocity for a in acts]),
+                "max_acceleration": np.array([a.max_acceleration for a in acts])}
+
+
+def _error(file, actuator: str | None, message: str, key: str | None = None) -> InputError:
+    attr = None if actuator is None else f"actuators.{actuator}" + (f".{key}" if key else "")
+    return InputError(f"{'actuator ' + actuator + ': ' if actuator else ''}{message}", file=str(file),
+                      attribute=attr)
+
+
+def _number(file, name, spec, key, *, positive=False) -> float:
+    value = spec.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise _error(file, name, f"{key} must be a finite number, got {value!r}", key)
+    if positive and value <= 0:
+        raise _error(file, name, f"{key} must be > 0, got {value!r}", key)
+    return float(value)
+
+
+def parse(data, file: str) -> Calibration:
+    """Validate a loaded YAML document (see the module doc and docs/robot.md)."""
+    if not isinstance(data, dict):
+        raise _error(file, None, "a calibration is a YAML mapping with 'actuators'")
+    unknown = [k for k in data if k not in TOP]
+    if unknown:
+        raise _error(file, None, f"unknown key {unknown[0]!r} (allowed: {', '.join(TOP)})")
+    if data.get("format", FORMAT) != FORMAT:
+        raise _error(file, None, f"format must be {FORMAT!r}, got {data.get('format')!r}")
+    if data.get("version", 1) not in VERSIONS:
+        raise _error(file, None, f"version {data.get('version')!r} is not one this usdsmile reads (1)")
+    acts = data.get("actuators")
+    if not isinstance(acts, dict) or not acts:
+        raise _error(file, None, "'actuators' must be a non-empty mapping of actuator names")
+    out = []
+    for name, spec in acts.items():
+        name = str(name)
+        if not _NAME.match(name):
+            raise _error(file, name, "a name must be letters, digits and _ (a ROS joint name), "
+                                     "not starting with a digit")
+        out.append(_actuator(file, name, spec))
+    return Calibration(str(file), str(data.get("name", Path(file).stem)), tuple(out))
+
+
+def _actuator(file, name: str, spec) -> Actuator:
+    if not isinstance(spec, dict):
+        raise _error(file, name, "must be a mapping with " + ", ".join(REQUIRED))
+    for key in spec:
+        if key not in REQUIRED + OPTIONAL:
+            raise _error(file, name, f"unknown key {key!r} (allowed: {', '.join(REQUIRED + OPTIONAL)})", str(key))
+    for key in REQUIRED:
+        if key not in spec:
+            raise _error(file, name, f"missing {key!r}", key)
+    inputs = spec["input"]
+    if isinstance(inputs, str):
+        inputs = {inputs: 1.0}
+    if not isinstance(inputs, dict) or not inputs:
+        raise _error(file, name, "input must be a channel name or a mapping channel: coefficient", "input")
+    clean = {}
+    for ch, c in inputs.items():
+        if not isinstance(ch, str) or not _CHANNEL.match(ch):
+            raise _error(file, name, f"unknown input {ch!r} (kp.LABEL.x|y|z, param.LABEL.x|y|z, "
+                                     "head.pitch|yaw|roll, gaze.L|R.pitch|yaw)", "input")
+        if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
+            raise _error(file, name, f"coefficient of {ch} must be a finite number, got {c!r}", "input")
+        clean[ch] = float(c)
+    gain = _number(file, name, spec, "gain")
+    if gain == 0:
+        raise _error(file, name, "gain must not be 0 (the actuator would never move)", "gain")
+    lo, hi = _number(file, name, spec, "min"), _number(file, name, spec, "max")
+    if lo > hi:
+        raise _error(file, name, f"min {lo:g} is greater than max {hi:g}", "min")
+    if lo == hi:
+        raise _error(file, name, f"zero range: min and max are both {lo:g}", "max")
+    home = _number(file, name, spec, "home")
+    if not lo <= home <= hi:
+        raise _error(file, name, f"home {home:g} lies outside [{lo:g}, {hi:g}]", "home")
+    vmax = _number(file, name, spec, "max_velocity", positive=True)
+    amax = _number(file, name, spec, "max_acceleration", positive=True)
+    reverse = spec.get("reverse", False)
+    if not isinstance(reverse, bool):
+        raise _error(file, name, f"reverse must be true or false, got {reverse!r}", "reverse")
+    return Actuator(name, clean, gain, home, lo, hi, vmax, amax, reverse, str(spec.get("unit", "")))
+
+
+def load(path) -> Calibration:
+    """Read and validate a calibration file: :class:`InputError` (one line) if anything is wrong."""
+    try:
+        import yaml
+    except ImportError:
+        raise MissingDependencyError("reading a calibration needs PyYAML",
+                                     hint="pip install 'usdsmile[robot]'") from None
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("calibration file not found", file=str(path)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the calibration: {exc}", file=str(path)) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise InputError(f"not valid YAML{at}: {problem}", file=str(path)) from None
+    return parse(data, str(path))
