@@ -35,7 +35,7 @@ def test_importing_core_params_loads_no_pxr():
     assert "pxr" not in loaded
 
 
-@pytest.mark.parametrize("layer", ["core", "mesh"])
+@pytest.mark.parametrize("layer", ["core", "mesh", "robot"])
 def test_every_module_of_the_pure_layers_loads_no_pxr_and_nothing_heavy(layer):
     modules = _modules(layer)
     assert len(modules) > 5

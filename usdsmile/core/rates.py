@@ -79,6 +79,15 @@ class Placed:
                    ph.offset / fps, env.curve, env.offset_curve or env.curve)
 
 
+def _snap(u: np.ndarray) -> np.ndarray:
+    """u within 1e-12 of 0 or 1 is 0 or 1: a sample time computed as k / rate that lands on a
+    phase's end up to rounding gets the end's weight exactly (home is home)."""
+    return np.where(u < SNAP, 0.0, np.where(u > 1.0 - SNAP, 1.0, u))
+
+
+SNAP = 1e-12
+
+
 def envelope_at(p: Placed, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(w, dw/dt, d2w/dt2) of placed envelope ``p`` at times ``t`` (seconds, any shape).
 
@@ -92,10 +101,10 @@ def envelope_at(p: Placed, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     w[inside] = 1.0
     if p.onset > 0:
         rising = (t >= p.t0) & (t < apex)
-        f, d1, d2 = ease3(p.curve, (t[rising] - p.t0) / p.onset)
+        f, d1, d2 = ease3(p.curve, _snap((t[rising] - p.t0) / p.onset))
         w[rising], dw[rising], ddw[rising] = f, d1 / p.onset, d2 / p.onset ** 2
     if p.offset > 0:
         falling = (t > hold_end) & (t <= end)
-        f, d1, d2 = ease3(p.offset_curve, (t[falling] - hold_end) / p.offset)
+        f, d1, d2 = ease3(p.offset_curve, _snap((t[falling] - hold_end) / p.offset))
         w[falling], dw[falling], ddw[falling] = 1.0 - f, -d1 / p.offset, -d2 / p.offset ** 2
     return w, dw, ddw

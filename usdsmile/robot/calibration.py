@@ -81,13 +81,12 @@ class Calibration:
                 if ch in have:
                     continue
                 m = _CHANNEL.match(ch)
+                at = _at(self.file, a.name, "input")
                 if m and m.group(2) and m.group(2) not in labels:
-                    why = f"unknown key point {m.group(2)!r} (the face has {', '.join(labels)})"
-                elif m and m.group(5):
-                    why = f"{ch}: the face has no eye bound to its {m.group(5)}H pupil"
-                else:
-                    why = f"unknown input {ch!r}"
-                raise _error(self.file, a.name, why, "input")
+                    raise InputError(f"unknown key point {m.group(2)!r} (the face has {', '.join(labels)})", **at)
+                if m and m.group(5):
+                    raise InputError(f"{ch}: the face has no eye bound to its {m.group(5)}H pupil", **at)
+                raise InputError(f"unknown input {ch!r}", **at)
 
     def limits(self) -> dict[str, np.ndarray]:
         acts = self.actuators
@@ -97,83 +96,86 @@ class Calibration:
                 "max_acceleration": np.array([a.max_acceleration for a in acts])}
 
 
-def _error(file, actuator: str | None, message: str, key: str | None = None) -> InputError:
+def _at(file, actuator: str | None = None, key: str | None = None) -> dict:
+    """Where an error is: the file, and ``actuators.NAME.key`` in it."""
     attr = None if actuator is None else f"actuators.{actuator}" + (f".{key}" if key else "")
-    return InputError(f"{'actuator ' + actuator + ': ' if actuator else ''}{message}", file=str(file),
-                      attribute=attr)
+    return {"file": str(file), "attribute": attr}
 
 
 def _number(file, name, spec, key, *, positive=False) -> float:
     value = spec.get(key)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _error(file, name, f"{key} must be a finite number, got {value!r}", key)
+        raise InputError(f"{key} must be a finite number, got {value!r}", **_at(file, name, key))
     if positive and value <= 0:
-        raise _error(file, name, f"{key} must be > 0, got {value!r}", key)
+        raise InputError(f"{key} must be > 0, got {value!r}", **_at(file, name, key))
     return float(value)
 
 
 def parse(data, file: str) -> Calibration:
     """Validate a loaded YAML document (see the module doc and docs/robot.md)."""
     if not isinstance(data, dict):
-        raise _error(file, None, "a calibration is a YAML mapping with 'actuators'")
+        raise InputError("a calibration is a YAML mapping with 'actuators'", **_at(file))
     unknown = [k for k in data if k not in TOP]
     if unknown:
-        raise _error(file, None, f"unknown key {unknown[0]!r} (allowed: {', '.join(TOP)})")
+        raise InputError(f"unknown key {unknown[0]!r} (allowed: {', '.join(TOP)})", **_at(file))
     if data.get("format", FORMAT) != FORMAT:
-        raise _error(file, None, f"format must be {FORMAT!r}, got {data.get('format')!r}")
+        raise InputError(f"format must be {FORMAT!r}, got {data.get('format')!r}", **_at(file))
     if data.get("version", 1) not in VERSIONS:
-        raise _error(file, None, f"version {data.get('version')!r} is not one this usdsmile reads (1)")
+        raise InputError(f"version {data.get('version')!r} is not one this usdsmile reads (1)", **_at(file))
     acts = data.get("actuators")
     if not isinstance(acts, dict) or not acts:
-        raise _error(file, None, "'actuators' must be a non-empty mapping of actuator names")
+        raise InputError("'actuators' must be a non-empty mapping of actuator names", **_at(file))
     out = []
     for name, spec in acts.items():
         name = str(name)
         if not _NAME.match(name):
-            raise _error(file, name, "a name must be letters, digits and _ (a ROS joint name), "
-                                     "not starting with a digit")
+            raise InputError("a name must be letters, digits and _ (a ROS joint name), not starting "
+                             "with a digit", **_at(file, name))
         out.append(_actuator(file, name, spec))
     return Calibration(str(file), str(data.get("name", Path(file).stem)), tuple(out))
 
 
 def _actuator(file, name: str, spec) -> Actuator:
     if not isinstance(spec, dict):
-        raise _error(file, name, "must be a mapping with " + ", ".join(REQUIRED))
+        raise InputError(f"must be a mapping with {', '.join(REQUIRED)}", **_at(file, name))
     for key in spec:
         if key not in REQUIRED + OPTIONAL:
-            raise _error(file, name, f"unknown key {key!r} (allowed: {', '.join(REQUIRED + OPTIONAL)})", str(key))
+            raise InputError(f"unknown key {key!r} (allowed: {', '.join(REQUIRED + OPTIONAL)})",
+                             **_at(file, name, str(key)))
     for key in REQUIRED:
         if key not in spec:
-            raise _error(file, name, f"missing {key!r}", key)
+            raise InputError(f"missing {key!r}", **_at(file, name, key))
     inputs = spec["input"]
     if isinstance(inputs, str):
         inputs = {inputs: 1.0}
     if not isinstance(inputs, dict) or not inputs:
-        raise _error(file, name, "input must be a channel name or a mapping channel: coefficient", "input")
+        raise InputError("input must be a channel name or a mapping channel: coefficient",
+                         **_at(file, name, "input"))
     clean = {}
     for ch, c in inputs.items():
         if not isinstance(ch, str) or not _CHANNEL.match(ch):
-            raise _error(file, name, f"unknown input {ch!r} (kp.LABEL.x|y|z, param.LABEL.x|y|z, "
-                                     "head.pitch|yaw|roll, gaze.L|R.pitch|yaw)", "input")
+            raise InputError(f"unknown input {ch!r} (kp.LABEL.x|y|z, param.LABEL.x|y|z, "
+                             "head.pitch|yaw|roll, gaze.L|R.pitch|yaw)", **_at(file, name, "input"))
         if isinstance(c, bool) or not isinstance(c, (int, float)) or not math.isfinite(c):
-            raise _error(file, name, f"coefficient of {ch} must be a finite number, got {c!r}", "input")
+            raise InputError(f"coefficient of {ch} must be a finite number, got {c!r}",
+                             **_at(file, name, "input"))
         clean[ch] = float(c)
     gain = _number(file, name, spec, "gain")
     if gain == 0:
-        raise _error(file, name, "gain must not be 0 (the actuator would never move)", "gain")
+        raise InputError("gain must not be 0 (the actuator would never move)", **_at(file, name, "gain"))
     lo, hi = _number(file, name, spec, "min"), _number(file, name, spec, "max")
     if lo > hi:
-        raise _error(file, name, f"min {lo:g} is greater than max {hi:g}", "min")
+        raise InputError(f"min {lo:g} is greater than max {hi:g}", **_at(file, name, "min"))
     if lo == hi:
-        raise _error(file, name, f"zero range: min and max are both {lo:g}", "max")
+        raise InputError(f"zero range: min and max are both {lo:g}", **_at(file, name, "max"))
     home = _number(file, name, spec, "home")
     if not lo <= home <= hi:
-        raise _error(file, name, f"home {home:g} lies outside [{lo:g}, {hi:g}]", "home")
+        raise InputError(f"home {home:g} lies outside [{lo:g}, {hi:g}]", **_at(file, name, "home"))
     vmax = _number(file, name, spec, "max_velocity", positive=True)
     amax = _number(file, name, spec, "max_acceleration", positive=True)
     reverse = spec.get("reverse", False)
     if not isinstance(reverse, bool):
-        raise _error(file, name, f"reverse must be true or false, got {reverse!r}", "reverse")
+        raise InputError(f"reverse must be true or false, got {reverse!r}", **_at(file, name, "reverse"))
     return Actuator(name, clean, gain, home, lo, hi, vmax, amax, reverse, str(spec.get("unit", "")))
 
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Callable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -36,8 +36,7 @@ class Span:
     onset: int
     hold: int
     offset: int
-    curve: str
-    offset_curve: str
+    curves: tuple[str, str]  # of the onset, of the offset
 
     @property
     def end(self) -> int:
@@ -45,7 +44,10 @@ class Span:
 
     def placed(self, fps: float) -> Placed:
         return Placed(self.smile, self.start / fps, self.onset / fps, self.hold / fps, self.offset / fps,
-                      self.curve, self.offset_curve)
+                      *self.curves)
+
+    def curve(self, phase: str) -> str:
+        return self.curves[PHASES.index(phase)]
 
     def phase_frames(self, phase: str) -> tuple[int, int]:
         """(first, last) frame offset of a phase of this span."""
@@ -59,8 +61,8 @@ def spans(tl: "timing.Timeline") -> list[Span]:
     for seg in tl.segments:
         ph = seg.phases(tl.fps)
         env = seg.envelope
-        out.append(Span(seg.smile, seg.start - tl.start, ph.onset, ph.hold, ph.offset, env.curve,
-                        env.offset_curve or env.curve))
+        out.append(Span(seg.smile, seg.start - tl.start, ph.onset, ph.hold, ph.offset,
+                        (env.curve, env.offset_curve or env.curve)))
     return out
 
 
@@ -81,8 +83,7 @@ class Limits:
 def _movement(model, span: Span, phase: str):
     """u, and per u the channels (value, d/du, d2/du2) of one movement of a span."""
     u = np.linspace(0.0, 1.0, GRID)
-    curve = span.curve if phase == "onset" else span.offset_curve
-    f, f1, f2 = ease3(curve, u)
+    f, f1, f2 = ease3(span.curve(phase), u)
     if phase == "onset":
         w, wu, wuu = f, f1, f2
     else:
@@ -167,7 +168,7 @@ def velocity_step_report(plan: Sequence[Span], fps: float, model, rest, lim: Lim
     for i, span in enumerate(plan):
         for phase in PHASES:
             n = getattr(span, phase)
-            curve = span.curve if phase == "onset" else span.offset_curve
+            curve = span.curve(phase)
             d0, d1 = velocity_steps(curve)
             if n == 0 or (d0 == 0 and d1 == 0):
                 continue

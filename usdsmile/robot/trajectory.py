@@ -161,5 +161,5 @@ def segments_document(solved: Solved, first_frame: int) -> list[dict]:
         out.append({"smile": s.smile, "start": first_frame + s.start, "apex": first_frame + s.start + s.onset,
                     "hold_end": first_frame + s.end - s.offset, "end": first_frame + s.end,
                     "onset_s": round(s.onset / solved.fps, 9), "offset_s": round(s.offset / solved.fps, 9),
-                    "curve": s.curve, "offset_curve": s.offset_curve})
+                    "curve": s.curves[0], "offset_curve": s.curves[1]})
     return out

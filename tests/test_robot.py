@@ -1,0 +1,246 @@
+"""``usdsmile bake --as trajectory``: robot-face trajectories (docs/robot.md).
+
+Real stages (the hero and the ICT sample), the real calibration sample (samples/robot12.yaml),
+rosbag2 folders written and read back with the ``rosbags`` package."""
+
+from __future__ import annotations
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from usdsmile.bake import bake
+from usdsmile.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+ROBOT12 = ROOT / "samples" / "robot12.yaml"
+JOINTS = ["brow_left", "brow_right", "lid_left", "lid_right", "lip_corner_left", "lip_corner_right", "jaw",
+          "eyes_pan", "eyes_tilt", "neck_pan", "neck_tilt", "neck_roll"]
+
+
+def load(base: Path):
+    doc = json.loads(base.with_name(base.name + ".json").read_text())
+    msg = json.loads(base.with_name(base.name + ".joint_trajectory.json").read_text())
+    pts = msg["points"]
+    t = np.array([p["time_from_start"]["sec"] + p["time_from_start"]["nanosec"] * 1e-9 for p in pts])
+    q, v, a = (np.array([p[k] for p in pts]) for k in ("positions", "velocities", "accelerations"))
+    return doc, msg, t, q, v, a
+
+
+def limits(doc):
+    acts = doc["calibration"]["actuators"]
+    return {k: np.array([x[k] for x in acts]) for k in ("home", "min", "max", "max_velocity", "max_acceleration")}
+
+
+def assert_within_limits(doc, t, q, v, a):
+    lim = limits(doc)
+    assert np.all(np.diff(t) > 0), "time is monotonic"
+    np.testing.assert_allclose(np.diff(t), 1.0 / doc["rate"], atol=2e-9)  # fixed rate (nanosecond rounding)
+    assert np.all(q >= lim["min"]) and np.all(q <= lim["max"])
+    assert np.all(np.abs(v) <= lim["max_velocity"] * (1 + 1e-9))
+    assert np.all(np.abs(a) <= lim["max_acceleration"] * (1 + 1e-9))
+    np.testing.assert_array_equal(q[0], lim["home"])
+    np.testing.assert_array_equal(q[-1], lim["home"])
+    np.testing.assert_array_equal(v[[0, -1]], 0.0)
+
+
+def hermite_error(doc, t, q, v, a) -> float:
+    """Largest |integral of the velocities - positions| / range, integrating each interval with
+    the velocities and accelerations at its ends (Hermite's rule: exact for cubic velocities)."""
+    lim = limits(doc)
+    h = np.diff(t)[:, None]
+    steps = h * (v[1:] + v[:-1]) / 2 + h * h / 12 * (a[:-1] - a[1:])
+    integral = q[0] + np.vstack([np.zeros_like(q[0]), np.cumsum(steps, axis=0)])
+    return float((np.abs(integral - q) / (lim["max"] - lim["min"])).max())
+
+
+@pytest.fixture(scope="module")
+def hero_knowing(tmp_path_factory):
+    base = tmp_path_factory.mktemp("robot") / "hero_knowing"
+    result = bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=base)
+    return base, result
+
+
+def test_the_rosbag_holds_the_message_written(hero_knowing):
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    base, result = hero_knowing
+    doc, msg, t, q, v, a = load(base)
+    bag = base.with_name(base.name + ".rosbag2")
+    assert sorted(result.written) == sorted(str(p) for p in (base.with_name(base.name + ".json"),
+                                                              base.with_name(base.name + ".joint_trajectory.json"), bag))
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(bag) as reader:  # rosbags' own reader, not ours
+        rows = [(c.topic, c.msgtype, store.deserialize_cdr(raw, c.msgtype)) for c, _, raw in reader.messages()]
+    assert len(rows) == 1
+    topic, msgtype, m = rows[0]
+    assert (topic, msgtype) == ("/usdsmile/joint_trajectory", "trajectory_msgs/msg/JointTrajectory")
+    assert list(m.joint_names) == msg["joint_names"] == JOINTS
+    assert len(m.points) == len(msg["points"]) == len(t) > 90
+    np.testing.assert_array_equal(np.array([p.positions for p in m.points]), q)
+    np.testing.assert_array_equal(np.array([p.velocities for p in m.points]), v)
+    np.testing.assert_array_equal(np.array([p.accelerations for p in m.points]), a)
+    assert [(p.time_from_start.sec, p.time_from_start.nanosec) for p in m.points] == \
+        [(p["time_from_start"]["sec"], p["time_from_start"]["nanosec"]) for p in msg["points"]]
+    assert np.abs(q).max(axis=0)[[0, 1, 2, 4, 7, 9]].min() > 1.0  # brows, lids, lips, eyes, neck move
+
+
+def test_no_sample_exceeds_a_limit_and_it_starts_and_ends_at_home(hero_knowing):
+    base, result = hero_knowing
+    doc, msg, t, q, v, a = load(base)
+    assert_within_limits(doc, t, q, v, a)
+    assert doc["retimed"] == [] and doc["calibration"]["clamped"] == []
+
+
+def test_channels_hold_the_smile_head_and_gaze(hero_knowing):
+    from usdsmile.core import rotation
+    from usdsmile.usd import usdio
+
+    base, _ = hero_knowing
+    doc = load(base)[0]
+    rig = usdio.read_rig(usdio.open_stage(ROOT / "samples" / "hero.usda"))
+    s = rig.smiles["knowing"]
+    apex = doc["times"].index(min(doc["times"], key=lambda x: abs(x - 0.75)))  # inside the hold
+    params = np.array(doc["parameters"]["values"][apex])
+    np.testing.assert_allclose(params, s.parameters, atol=1e-9)  # the set's unit-free parameters
+    assert np.abs(np.array(doc["parameters"]["values"][0])).max() == 0.0
+    q = rotation.quat_from_matrix(rotation.matrix(s.rotation, s.rotation_order))[0]
+    np.testing.assert_allclose(doc["head"]["quaternion"][apex], q, atol=1e-12)
+    kp = np.array(doc["keypoints"]["values"])
+    vel = np.array(doc["keypoints"]["velocities"])
+    dt = 1.0 / doc["rate"]
+    fd = (kp[2:] - kp[:-2]) / (2 * dt)
+    assert np.abs(vel[1:-1] - fd).max() < 0.05 * np.abs(vel).max()  # analytic vs central differences
+    yaw = np.array(doc["gaze"]["L"]["values"])[:, 1]
+    assert abs(yaw[apex] - yaw[0]) > 1.0  # knowing turns the eyes
+
+
+def test_integrating_the_velocities_gives_the_positions(tmp_path):
+    """Samples on the frame grid (25 fps, 100 Hz) and a curve with continuous acceleration."""
+    base = tmp_path / "k"
+    bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=base, fps=25,
+         rate=100, curve="smootherstep")
+    doc, msg, t, q, v, a = load(base)
+    assert hermite_error(doc, t, q, v, a) <= 1e-6
+
+
+def test_tight_limits_retime_the_movement_and_say_so(tmp_path, capsys):
+    import yaml
+
+    cal = yaml.safe_load(ROBOT12.read_text())
+    cal["actuators"]["neck_pan"].update(max_velocity=5.0, max_acceleration=20.0)
+    path = tmp_path / "slow_neck.yaml"
+    path.write_text(yaml.safe_dump(cal, sort_keys=False))
+    base = tmp_path / "slow"
+    code = main(["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+                 "--calibration", str(path), "--fps", "25", "--rate", "100", "--curve", "smootherstep", "-o", str(base)])
+    err = capsys.readouterr().err
+    assert code == 0
+    doc, msg, t, q, v, a = load(base)
+    assert {r["phase"] for r in doc["retimed"]} == {"onset", "offset"}
+    assert all("neck_pan" in r["because"] for r in doc["retimed"])
+    assert err.count("re-timed knowing") == 2 and "neck_pan" in err
+    assert doc["frames"][1] > 48 and t[-1] > 47 / 25
+    assert_within_limits(doc, t, q, v, a)
+    j = JOINTS.index("neck_pan")
+    assert np.abs(v[:, j]).max() > 0.95 * 5.0  # it now moves as fast as it may
+    assert hermite_error(doc, t, q, v, a) <= 1e-6
+
+
+@pytest.fixture(scope="module")
+def two_sets(tmp_path_factory):
+    """A copy of the hero with a second smile set, warm (unless the hero has one already)."""
+    from usdsmile.usd import rigwrite, usdio
+
+    path = tmp_path_factory.mktemp("seq") / "hero.usda"
+    shutil.copy(ROOT / "samples" / "hero.usda", path)
+    stage = usdio.open_stage(path)
+    rig = usdio.read_rig(stage)
+    if "warm" not in rig.smiles:
+        knowing = rig.smiles["knowing"]
+        warm = knowing.with_(name="warm", parameters=knowing.parameters * np.array([0.6, 1.4, 1.0]),
+                             rotation=np.array([3.0, -5.0, -2.0]), smiling=None)
+        rigwrite.write_smile_set(stage.GetPrimAtPath(rig.path), warm)
+        stage.GetRootLayer().Save()
+    return path
+
+
+def test_a_sequence_exports_continuously(two_sets, tmp_path):
+    base = tmp_path / "seq"
+    bake(two_sets, "knowing:1-24,warm:25-60", as_="trajectory", calibration=ROBOT12, out=base)
+    doc, msg, t, q, v, a = load(base)
+    assert_within_limits(doc, t, q, v, a)
+    lim = limits(doc)
+    h = 1.0 / doc["rate"]
+    # continuity: no step in position or velocity anywhere (mean-value bounds of the limits)
+    assert np.all(np.abs(np.diff(q, axis=0)) <= lim["max_velocity"] * h * (1 + 1e-9))
+    assert np.all(np.abs(np.diff(v, axis=0)) <= lim["max_acceleration"] * h * (1 + 1e-6))
+    knowing, warm = doc["segments"]
+    assert (knowing["smile"], warm["smile"]) == ("knowing", "warm") and knowing["end"] < warm["start"]
+    t_end, t_start = (knowing["end"] - 1) / doc["fps"], (warm["start"] - 1) / doc["fps"]
+    between = (t >= t_end) & (t <= t_start)
+    np.testing.assert_array_equal(q[between], np.broadcast_to(lim["home"], q[between].shape))
+    np.testing.assert_array_equal(v[between], 0.0)
+    near = (t > t_end - 0.05) & (t < t_start + 0.05)  # velocities tend to 0 at both sides of the boundary
+    assert np.abs(v[near]).max() <= (lim["max_acceleration"] * 0.05).max()
+    during = lambda seg: (t > (seg["start"] - 1) / doc["fps"]) & (t < (seg["end"] - 1) / doc["fps"])  # noqa: E731
+    assert np.abs(q[during(knowing)]).max() > 1.0 and np.abs(q[during(warm)]).max() > 1.0
+    neck = JOINTS.index("neck_pan")
+    assert np.sign(q[during(knowing), neck].sum()) != np.sign(q[during(warm), neck].sum())  # two different sets
+
+
+def test_the_ict_face_exports(tmp_path):
+    base = tmp_path / "ict"
+    result = bake(ROOT / "samples" / "ict_face.usda", "duchenne", as_="trajectory", calibration=ROBOT12, out=base)
+    doc, msg, t, q, v, a = load(base)
+    assert_within_limits(doc, t, q, v, a)
+    assert set(doc["gaze"]) == {"L", "R"} and result.report["samples"] == len(t)
+    for name in ("lip_corner_left", "lip_corner_right", "lid_left"):
+        assert np.abs(q[:, JOINTS.index(name)]).max() > 2.0  # Duchenne: cheeks raise the lids, lips rise
+
+
+def test_without_a_calibration_only_the_channels_are_written(tmp_path):
+    base = tmp_path / "plain"
+    result = bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", out=base, rate=30)
+    assert result.written == [str(tmp_path / "plain.json")]
+    doc = json.loads((tmp_path / "plain.json").read_text())
+    assert doc["format"] == "usdsmile.trajectory" and doc["rate"] == 30 and "calibration" not in doc
+    assert len(doc["times"]) == math.ceil(47 / 24 * 30) + 1  # 1:48 is 47 frame intervals at 24 fps
+    assert doc["times"][-1] >= 47 / 24
+
+
+BAD = {
+    "unknown key point": ("actuators:\n  brow:\n    input: {param.ZZ.y: 1}\n    gain: 1\n    home: 0\n    min: -1\n"
+                          "    max: 1\n    max_velocity: 1\n    max_acceleration: 1\n", "unknown key point 'ZZ'", "brow"),
+    "min > max": ("actuators:\n  jaw:\n    input: param.K.y\n    gain: 1\n    home: 0\n    min: 5\n    max: -5\n"
+                  "    max_velocity: 1\n    max_acceleration: 1\n", "min 5 is greater than max -5", "jaw"),
+    "zero range": ("actuators:\n  jaw:\n    input: param.K.y\n    gain: 1\n    home: 2\n    min: 2\n    max: 2\n"
+                   "    max_velocity: 1\n    max_acceleration: 1\n", "zero range", "jaw"),
+    "bad yaml": ("actuators:\n  jaw: [1, 2\n", "not valid YAML at line", None),
+    "home outside": ("actuators:\n  neck:\n    input: head.yaw\n    gain: 1\n    home: 9\n    min: -5\n    max: 5\n"
+                     "    max_velocity: 1\n    max_acceleration: 1\n", "home 9 lies outside [-5, 5]", "neck"),
+    "no velocity": ("actuators:\n  neck:\n    input: head.yaw\n    gain: 1\n    home: 0\n    min: -5\n    max: 5\n"
+                    "    max_velocity: 0\n    max_acceleration: 1\n", "max_velocity must be > 0", "neck"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD))
+def test_a_bad_calibration_is_one_line_naming_file_and_actuator(case, tmp_path, capsys):
+    text, message, actuator = BAD[case]
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    base = tmp_path / "out"
+    code = main(["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+                 "--calibration", str(path), "-o", str(base)])
+    err = capsys.readouterr().err.strip()
+    assert code == 1
+    assert len(err.splitlines()) == 1 and str(path) in err and message in err, err
+    if actuator:
+        assert f"{path}:actuators.{actuator}" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]  # nothing written
+
