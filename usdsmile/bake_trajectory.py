@@ -15,7 +15,6 @@ into place last).
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
@@ -141,8 +140,10 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
     files = outputs(out, asset, cal is not None)
     stage = usdio.open_stage(asset)
     for key, p in files.items():
-        if same_file(p, asset) or (calibration is not None and same_file(p, calibration)):
-            raise UsageError("output is an input", file=str(p))
+        if same_file(p, asset):
+            raise UsageError("output is the asset itself", file=str(p))
+        if calibration is not None and same_file(p, calibration):
+            raise UsageError("output is the calibration file", file=str(p))
         check_not_input(p, (stage,))
         if key == "rosbag2":
             rosbag.check_target(p)
@@ -172,5 +173,3 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
     result.written = [str(p) for p in files.values()]
     return result
 
-
-__all__ = ["bake_trajectory", "outputs", "check_rate", "os"]
