@@ -171,9 +171,9 @@ def main(argv: list[str] | None = None) -> int:
     from usdsmile.core import deadline
 
     try:
-        from usdsmile.core.limits import max_input_bytes
+        from usdsmile.core import environment
 
-        max_input_bytes()  # a bad USDSMILE_MAX_INPUT_BYTES is a usage error before any work
+        environment.check()  # a malformed USDSMILE_* setting is a usage error before any work
         deadline.arm(deadline.seconds_from_env(), f"usdsmile {args.command}")
         from usdsmile.core import progress
 

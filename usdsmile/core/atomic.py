@@ -25,6 +25,7 @@ import os
 from pathlib import Path
 from typing import Callable, Iterator
 
+from usdsmile.core import environment
 from usdsmile.core.errors import OutputError
 
 TEMP_MARK = ".usdsmile-tmp-"
@@ -32,7 +33,7 @@ TEMP_MARK = ".usdsmile-tmp-"
 #: temporaries this process has created and not yet renamed or removed (see
 #: :func:`remove_live_temporaries`, what the open-timeout guard calls before it exits)
 _LIVE: set[Path] = set()
-DEFAULT_LOCK_TIMEOUT = 600.0
+DEFAULT_LOCK_TIMEOUT = environment.SETTINGS["USDSMILE_LOCK_TIMEOUT"].default
 
 
 def is_temporary(path: str | os.PathLike) -> bool:
@@ -81,12 +82,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
 
 
 def _lock_timeout() -> float:
-    text = os.environ.get("USDSMILE_LOCK_TIMEOUT", "")
-    try:
-        value = float(text) if text else DEFAULT_LOCK_TIMEOUT
-    except ValueError:
-        value = DEFAULT_LOCK_TIMEOUT
-    return value if value >= 0 else DEFAULT_LOCK_TIMEOUT
+    return environment.get("USDSMILE_LOCK_TIMEOUT")
 
 
 @contextlib.contextmanager
@@ -167,7 +163,7 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
         yield tmp_path
         if not tmp_path.is_file() or tmp_path.stat().st_size == 0:
             raise OutputError("nothing was written", file=str(path))
-        durable = os.environ.get("USDSMILE_FSYNC", "") not in ("", "0")
+        durable = environment.get("USDSMILE_FSYNC")
         if durable:
             with open(tmp_path, "rb+") as fh:
                 os.fsync(fh.fileno())

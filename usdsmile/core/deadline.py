@@ -29,24 +29,17 @@ from collections.abc import Iterator
 from usdsmile.core.errors import EXIT_TIMEOUT, UsageError
 
 #: seconds a stage may take to open before the command gives up
-DEFAULT_SECONDS = 600.0
+DEFAULT_SECONDS = 600.0  # = environment.SETTINGS[ENV].default (tests/test_environment.py)
 ENV = "USDSMILE_OPEN_TIMEOUT"
 
 _armed: dict = {}  # {"seconds": float, "prog": str, "fd": int} while armed
 
 
-def seconds_from_env(environ=os.environ) -> float:
+def seconds_from_env(environ=None) -> float:
     """``USDSMILE_OPEN_TIMEOUT`` in seconds (``0``: no guard), or :data:`DEFAULT_SECONDS`."""
-    text = environ.get(ENV, "").strip()
-    if not text:
-        return DEFAULT_SECONDS
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value >= 0 or value == float("inf"):
-        raise UsageError(f"{ENV}={text!r}: expected a number of seconds (0 turns the guard off)")
-    return value
+    from usdsmile.core import environment
+
+    return environment.get(ENV, environ)
 
 
 def arm(seconds: float, prog: str) -> None:

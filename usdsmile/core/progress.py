@@ -19,6 +19,7 @@ import os
 import sys
 import time
 
+from usdsmile.core import environment
 from usdsmile.core.errors import UsageError
 
 MODES = ("auto", "always", "never")
@@ -28,22 +29,15 @@ DELAY_ENV = "USDSMILE_PROGRESS_DELAY"
 
 
 def _delay() -> float:
-    try:
-        value = float(os.environ.get(DELAY_ENV, DELAY))
-    except ValueError:
-        return DELAY
-    return value if 0 <= value < 1e6 else DELAY
+    return environment.get(DELAY_ENV)
 
 WIDTH = 24
 
 _mode = "never"  # the library is quiet; the CLI calls configure()
 
 
-def mode_from_env(environ=os.environ) -> str:
-    text = environ.get(ENV, "").strip().lower() or "auto"
-    if text not in MODES:
-        raise UsageError(f"{ENV}={text[:20]!r}: expected one of {', '.join(MODES)}")
-    return text
+def mode_from_env(environ=None) -> str:
+    return environment.get(ENV, environ)
 
 
 def configure(mode: str) -> None:

@@ -35,7 +35,9 @@ def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
     $XDG_CACHE_HOME/usdsmile, else ~/.cache/usdsmile."""
     if cache_dir is not None:
         return Path(cache_dir)
-    env = os.environ.get("USDSMILE_CACHE_DIR")
+    from usdsmile.core import environment
+
+    env = environment.get("USDSMILE_CACHE_DIR")
     if env:
         return Path(env)
     xdg = os.environ.get("XDG_CACHE_HOME")
