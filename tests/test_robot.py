@@ -214,6 +214,27 @@ def test_without_a_calibration_only_the_channels_are_written(tmp_path):
     assert doc["times"][-1] >= 47 / 24
 
 
+def test_a_second_export_replaces_the_bag_and_a_folder_that_is_no_bag_is_refused(tmp_path, capsys):
+    from usdsmile.robot import rosbag
+
+    base = tmp_path / "again" / "r"
+    base.parent.mkdir()
+    bag = base.with_name("r.rosbag2")
+    bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=base)
+    before = rosbag.read(bag)
+    bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=base, rate=25)
+    after = rosbag.read(bag)
+    assert len(after) == 1 and len(after[0][3].points) < len(before[0][3].points)  # 25 Hz now
+    assert not [p for p in bag.parent.iterdir() if p.name.startswith(".")]  # no temporary left
+    (tmp_path / "x.rosbag2").mkdir()
+    (tmp_path / "x.rosbag2" / "keep.txt").write_text("mine")
+    code = main(["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+                 "--calibration", str(ROBOT12), "-o", str(tmp_path / "x")])
+    assert code == 1 and "is not a rosbag2 folder" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "x.rosbag2").iterdir()) == ["keep.txt"]
+    assert not list(tmp_path.glob("x.*json"))
+
+
 BAD = {
     "unknown key point": ("actuators:\n  brow:\n    input: {param.ZZ.y: 1}\n    gain: 1\n    home: 0\n    min: -1\n"
                           "    max: 1\n    max_velocity: 1\n    max_acceleration: 1\n", "unknown key point 'ZZ'", "brow"),

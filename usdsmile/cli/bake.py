@@ -48,12 +48,12 @@ def run(args) -> int:
                   calibration=args.calibration)
     from . import json_or_diff
 
+    _report(result.report)  # stderr, with --json too
     if json_or_diff(args, result.to_json(), result.diff):
         return 0
     for path in result.outputs:
         print(f"{'would write' if args.dry_run else 'wrote'} {path}: {args.as_} bake of {args.face}:{result.rig}, "
               f"frames {result.frames[0]}:{result.frames[1]} at {result.fps:g} fps")
-    _report(result.report)
     for seg in result.segments:
         moving = result.moving_points.get(seg["smile"])
         extra = f", {moving} moving points" if moving is not None else ""
