@@ -129,6 +129,40 @@ def test_integrating_the_velocities_gives_the_positions(tmp_path):
     assert hermite_error(doc, t, q, v, a) <= 1e-6
 
 
+def test_the_velocities_integrate_exactly_to_the_positions_with_clamping_on_the_ict_face():
+    """The closed-form velocity (clamped: 0 where the position is held at a limit), integrated
+    adaptively between the samples, gives the sampled positions: ease-in-out, off-grid samples."""
+    import yaml
+    from scipy.integrate import quad_vec
+
+    from usdsmile import bake_trajectory as bt
+    from usdsmile.bake import _timeline
+    from usdsmile.robot import calibration, retime
+    from usdsmile.robot import trajectory as tr
+    from usdsmile.usd import usdio
+
+    stage = usdio.open_stage(ROOT / "samples" / "ict_face.usda")
+    rig = usdio.read_rig(stage)
+    tl = _timeline(rig, "duchenne", None, 24.0, None, None, None)
+    model = bt.face_motion(stage, rig, tl)
+    data = yaml.safe_load(ROBOT12.read_text())
+    data["actuators"]["lip_corner_left"]["gain"] = 150  # drives it past its max
+    lim = bt.limits(calibration.parse(data, "clamping.yaml"), model)
+    sol = tr.solve(model, retime.spans(tl), tl.end - tl.start, tl.fps, 20, lim)
+    assert [c["actuator"] for c in sol.clamped] == ["lip_corner_left"]
+    rest, pieces = model.rest(), [s.placed(sol.fps) for s in sol.plan]
+
+    def velocity(t):
+        val, v, a = model.evaluate(pieces, [t])
+        return tr._joints(val, v, a, rest, lim)[1][0]
+
+    q, t = sol.joints[0], sol.times
+    err = max(float((np.abs(q[i] + quad_vec(velocity, t[i], t[i + 1], epsabs=1e-12)[0] - q[i + 1])
+                     / (lim.hi - lim.lo)).max()) for i in range(len(t) - 1))
+    assert err <= 1e-6
+    assert np.abs(q[:, JOINTS.index("lip_corner_left")]).max() == 30.0  # held at its max
+
+
 def test_tight_limits_retime_the_movement_and_say_so(tmp_path, capsys):
     import yaml
 
