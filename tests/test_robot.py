@@ -277,6 +277,9 @@ BAD = {
     "zero range": ("actuators:\n  jaw:\n    input: param.K.y\n    gain: 1\n    home: 2\n    min: 2\n    max: 2\n"
                    "    max_velocity: 1\n    max_acceleration: 1\n", "zero range", "jaw"),
     "bad yaml": ("actuators:\n  jaw: [1, 2\n", "not valid YAML at line", None),
+    "duplicate actuator": ("actuators:\n  jaw: {input: head.yaw, gain: 1, home: 0, min: -1, max: 1, max_velocity: 1, "
+                           "max_acceleration: 1}\n  jaw: {input: head.yaw, gain: 1, home: 0, min: -1, max: 1, "
+                           "max_velocity: 1, max_acceleration: 1}\n", "duplicate key 'jaw'", None),
     "home outside": ("actuators:\n  neck:\n    input: head.yaw\n    gain: 1\n    home: 9\n    min: -5\n    max: 5\n"
                      "    max_velocity: 1\n    max_acceleration: 1\n", "home 9 lies outside [-5, 5]", "neck"),
     "no velocity": ("actuators:\n  neck:\n    input: head.yaw\n    gain: 1\n    home: 0\n    min: -5\n    max: 5\n"
