@@ -22,7 +22,13 @@ its quads kept as quads:
   eye; upper teeth: rigid; lower teeth: jaw), but for the eye blend meshes (rigid) and the
   gums and tongue (jaw, with ICT's own ``jawOpen`` as the jaw weights; see OVERRIDES);
 * a ``duchenne`` smile set measured with usdsmile's own measure path from ICT's FACS shapes
-  AU6 + AU12 (cheekSquint_L/R + mouthSmile_L/R at weight 1).
+  AU6 + AU12 (cheekSquint_L/R + mouthSmile_L/R at weight 1);
+* ICT's 53 ARKit-named expression shapes as UsdSkel BlendShapes on every mesh they move (the
+  skin; lashes, occlusion and lacrimal films; teeth, gums and tongue for the jaw shapes; ICT's
+  eyeballs move in none: its eyeLook* shapes move the lids), sparse (the points that move more
+  than 1 micron), bound rigidly to a one-joint Skeleton ``FaceSkel`` under the root, which is a
+  SkelRoot. They are 6 MB of arrays, so they live in a binary sublayer beside the asset
+  (``ict_face_arkit.usdc``, :func:`arkit_layer`), which the asset's root layer sublayers.
 
 ``write_asset`` also builds other ICT identities (tests/ictfaces.py).
 """
@@ -174,10 +180,17 @@ def iris_centres(data: dict, points: np.ndarray) -> dict[str, np.ndarray]:
     return {label: points[detail[_detail_key(detail, iris)]].mean(axis=0) for label, (_, iris, _) in EYES.items()}
 
 
+def arkit_layer(path) -> Path:
+    """The binary sublayer holding the ARKit BlendShapes of the asset at ``path``."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}_arkit.usdc")
+
+
 def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarray | None = None,
-                notes: str = "", doc: str = "") -> Path:
+                notes: str = "", doc: str = "", blendshapes: bool = False) -> Path:
     """Write a rigged ICT face with ``points`` (26719, 3) to ``path``; with ``smile_points``
-    (the same face smiling) a ``duchenne`` set measured from the two poses."""
+    (the same face smiling) a ``duchenne`` set measured from the two poses; with
+    ``blendshapes`` ICT's expression shapes as UsdSkel BlendShapes (in :func:`arkit_layer`)."""
     from pxr import Gf, Kind, Sdf, Usd, UsdGeom, Vt
 
     from usdsmile import author
@@ -193,6 +206,8 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
     UsdGeom.SetStageMetersPerUnit(stage, 0.01)
     root = UsdGeom.Xform.Define(stage, f"/{ROOT}")
+    if blendshapes:  # UsdSkel reads bindings only below a SkelRoot (an Xformable: the transform is kept)
+        root.GetPrim().SetTypeName("SkelRoot")
     stage.SetDefaultPrim(root.GetPrim())
     Usd.ModelAPI(root).SetKind(Kind.Tokens.component)
     Usd.ModelAPI(root).SetAssetName(ROOT)
@@ -258,10 +273,44 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
         att = attachments.bind(stage, rig, mesh_path, mode, key_point, skin=skin, face_size=size, cache=cache,
                                jaw_weights=weights)
         attachments.write_attachment(stage, rig.path, attachments.attachment_name(rig, mesh_path), att)
-    export_layer(stage.GetRootLayer(), path)
+    layer = stage.GetRootLayer()
+    if blendshapes:
+        _write_blendshapes(arkit_layer(path), stage, data)
+        layer = Sdf.Layer.CreateAnonymous(".usda")  # the link, on a copy no stage recomposes
+        layer.TransferContent(stage.GetRootLayer())
+        layer.subLayerPaths.append(f"./{arkit_layer(path).name}")
+    export_layer(layer, path)
     if smile_points is not None:
         _measure_duchenne(path, data, smile_points, notes)
     return path
+
+
+def _write_blendshapes(out: Path, stage, data: dict) -> None:
+    """ICT's expression shapes as BlendShapes on the meshes they move, and the Skeleton they
+    are bound to, into a new binary layer ``out`` (the root layer already sublayers it)."""
+    from pxr import Sdf, Usd
+
+    from usdsmile.core.atomic import export_layer
+    from usdsmile.usd import blendshapes
+
+    layer = Sdf.Layer.CreateAnonymous(".usdc")
+    # the shapes are composed over the asset while they are written; write_asset adds the link
+    stage.GetRootLayer().subLayerPaths.append(layer.identifier)
+    try:
+        with Usd.EditContext(stage, layer):
+            names = [str(n) for n in data["expression_names"]]
+            moved = []
+            for part in parts(data):
+                deltas = data["expressions"][:, part["points"].start:part["points"].stop]
+                mesh = f"/{ROOT}/{part['name']}"
+                if blendshapes.write_shapes(stage, mesh, dict(zip(names, deltas))):
+                    moved.append(mesh)
+            blendshapes.bind_to_skeleton(stage, f"/{ROOT}", moved)
+    finally:
+        stage.GetRootLayer().subLayerPaths.clear()
+    layer.documentation = ("ICT-FaceKit's 53 expression shapes (ARKit names) as UsdSkel BlendShapes of "
+                           f"{out.stem.removesuffix('_arkit')}.usda; built by samples/build_ict.py (MIT, see samples/NOTICE).")
+    export_layer(layer, out)
 
 
 def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: str) -> None:
@@ -278,6 +327,7 @@ def _measure_duchenne(path: Path, data: dict, smile_points: np.ndarray, notes: s
         smiling = Path(tmp) / "smiling.usda"
         layer = Sdf.Layer.CreateAnonymous(".usda")
         layer.TransferContent(Sdf.Layer.FindOrOpen(str(path)))  # the asset's own layer stays clean
+        layer.subLayerPaths.clear()  # the ARKit shapes: not needed to measure, and relative to the asset
         stage = Usd.Stage.Open(layer)
         skin = parts(data)[0]["points"]
         UsdGeom.Mesh(stage.GetPrimAtPath(f"/{ROOT}/{SKIN}")).GetPointsAttr().Set(
@@ -299,7 +349,7 @@ def build(out: Path, npz: Path = NPZ) -> Path:
     data = load(npz)
     neutral = face_points(data)
     smiling = face_points(data, expression={n: 1.0 for n in DUCHENNE})
-    return write_asset(out, data, neutral, smile_points=smiling)
+    return write_asset(out, data, neutral, smile_points=smiling, blendshapes=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -180,15 +180,24 @@ def measure(neutral: str | os.PathLike, smiling: str | os.PathLike | None, smile
             custom: bool = False, mode: str = "fapu", rotation=None, rotation_order: str | None = None,
             posed: bool = False, strict_paper: bool = False, notes: str = "",
             out: str | os.PathLike | None = None, dry_run: bool = False, rig: str | None = None,
-            pose_rig: str | None = None) -> MeasureResult:
+            pose_rig: str | None = None, blendshapes: str | dict | None = None) -> MeasureResult:
     """``usdsmile measure``: measure ``smile`` from the NEUTRAL and SMILING poses and store it on
     the rig of ``into`` (``rig``: which, in a stage with several; ``pose_rig``: the same for rigged
-    poses), in place or in ``out`` sublayering it; ``dry_run`` writes nothing."""
+    poses), in place or in ``out`` sublayering it; ``dry_run`` writes nothing. ``blendshapes``
+    ("mouthSmile_L=1,..."): the smiling pose is NEUTRAL posed with its own UsdSkel blend shapes
+    (usdsmile.rigshapes)."""
     from usdsmile.usd import rigwrite, usdio
     from usdsmile.usd.edit import editing
 
     name = smile_name(smile, custom)
-    n_pose, s_pose = load_poses(neutral, smiling, rig_path=pose_rig)
+    if blendshapes is not None:
+        if smiling is not None:
+            raise UsageError("give SMILING or --from-blendshapes, not both")
+        from usdsmile.rigshapes import poses
+
+        n_pose, s_pose = poses(neutral, blendshapes, rig_path=pose_rig)
+    else:
+        n_pose, s_pose = load_poses(neutral, smiling, rig_path=pose_rig)
     measured = measure_set(name, n_pose, s_pose, mode=mode, rotation=rotation, rotation_order=rotation_order,
                            posed=posed, strict_paper=strict_paper, notes=notes)
     with editing(into, out, dry_run=dry_run, inputs=(neutral, smiling)) as edit:

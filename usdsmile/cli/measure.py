@@ -19,6 +19,9 @@ def register(sub, help_text: str) -> None:
     p.add_argument("neutral", help="neutral pose: rigged asset or key-point file")
     p.add_argument("smiling", nargs="?", help="smiling pose (omit when NEUTRAL holds both)")
     p.add_argument("--smile", required=True, help="smile type (any spelling or adjective)")
+    p.add_argument("--from-blendshapes", metavar="NAME=W,...", dest="blendshapes",
+                   help="the smiling pose is NEUTRAL posed with its own UsdSkel blend shapes at these weights "
+                   "(ARKit names in any spelling: mouthSmile_L, mouthSmileLeft; weights in [0, 1]); see docs/arkit.md")
     p.add_argument("--custom", action="store_true", help="the smile is a studio type not in the catalogue")
     p.add_argument("--mode", choices=["fapu", "paper"], default="fapu", help="parameter mode (default fapu)")
     p.add_argument("--into", required=True, metavar="FACE", help="rigged asset to store the set on")
@@ -44,7 +47,7 @@ def run(args) -> int:
     r = measure(args.neutral, args.smiling, args.smile, args.into, custom=args.custom, mode=args.mode,
                 rotation=args.rotation, rotation_order=args.rotation_order, posed=args.posed,
                 strict_paper=args.strict_paper, notes=args.notes, out=args.output, dry_run=args.dry_run,
-                rig=args.rig, pose_rig=args.pose_rig)
+                rig=args.rig, pose_rig=args.pose_rig, blendshapes=args.blendshapes)
     s = r.smile
     fb = f", paper fallbacks {' '.join(s.paper_fallbacks)}" if s.paper_fallbacks else ""
     report(args, r.diff, r.to_json(),

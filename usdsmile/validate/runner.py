@@ -118,7 +118,7 @@ def collect(paths: Iterable[str]) -> tuple[list[str], list[AssetResult]]:
             found = _walk(path, problems)
             if not found:
                 problems.append(_unreadable(path, "no USD files (.usd, .usda, .usdc, .usdz) under this folder"))
-            for f in found:
+            for f in _not_sublayered(found):
                 add(f)
         elif os.path.lexists(path):
             add(path)
@@ -140,6 +140,27 @@ def collect(paths: Iterable[str]) -> tuple[list[str], list[AssetResult]]:
             problems.append(_unreadable(path, "no such file or folder"))
     files.sort()
     return files, problems
+
+
+def _not_sublayered(files: list[str]) -> list[str]:
+    """``files`` (found in a folder) less the layers another of them sublayers: such a layer
+    (samples/ict_face_arkit.usdc, the ICT face's blend shapes) is part of that asset, checked
+    with it, not an asset of its own. Only the layers' metadata is read."""
+    if len(files) < 2:
+        return files
+    from pxr import Sdf
+
+    inside = set()
+    for f in files:
+        try:
+            layer = Sdf.Layer.OpenAsAnonymous(f, True)
+        except Exception:  # noqa: BLE001 - the file's own validation reports it
+            continue
+        if layer is None:
+            continue
+        for sub in layer.subLayerPaths:
+            inside.add(os.path.normpath(os.path.join(os.path.dirname(f), sub)))
+    return [f for f in files if os.path.normpath(f) not in inside]
 
 
 def _resolves(path: str) -> bool:
