@@ -57,14 +57,16 @@ def ict_points(identity=None, expression=None) -> np.ndarray:
     return build_ict().face_points(ict_data(), identity_weights(identity), expression)
 
 
-def ict_face(tmp_path, identity="neutral", *, smile: bool = True, name: str | None = None) -> Path:
-    """Write a rigged ICT face of ``identity`` to ``tmp_path`` and return its path."""
+def ict_face(tmp_path, identity="neutral", *, smile: bool = True, name: str | None = None,
+             blendshapes: bool = False) -> Path:
+    """Write a rigged ICT face of ``identity`` to ``tmp_path`` and return its path; with
+    ``blendshapes`` ICT's 53 expression shapes as UsdSkel BlendShapes, as on the sample."""
     b = build_ict()
     label = name or (identity if isinstance(identity, str) else "custom")
     path = Path(tmp_path) / f"ict_{label}.usda"
     weights = identity_weights(identity)
     smiling = ict_points(weights, {n: 1.0 for n in b.DUCHENNE}) if smile else None
-    return b.write_asset(path, ict_data(), ict_points(weights), smile_points=smiling)
+    return b.write_asset(path, ict_data(), ict_points(weights), smile_points=smiling, blendshapes=blendshapes)
 
 
 def skin_range() -> range:

@@ -122,6 +122,7 @@ def test_a_dry_run_on_the_multi_part_ict_face_stays_a_page(tmp_path, hero):
 
     ict = tmp_path / "ict_face.usda"
     shutil.copy(SAMPLES / "ict_face.usda", ict)
+    shutil.copy(SAMPLES / "ict_face_arkit.usdc", tmp_path)  # its blend shapes, which it sublayers
     before = digest(ict)
     proc = run_cli("transfer", hero, ict, "--smile", "knowing", "--dry-run")
     assert proc.returncode == 0, proc.stderr

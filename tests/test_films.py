@@ -27,6 +27,7 @@ def _face(tmp_path, identity):
     if identity == "sample":
         path = tmp_path / "ict_face.usda"
         shutil.copy(ROOT / "samples" / "ict_face.usda", path)
+        shutil.copy(ROOT / "samples" / "ict_face_arkit.usdc", tmp_path)  # its blend shapes (a sublayer)
         return path
     return ict_face(tmp_path, identity, smile=False)
 

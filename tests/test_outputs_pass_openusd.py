@@ -34,12 +34,13 @@ def _ok(proc):
 def ict(tmp_path):
     dst = tmp_path / "ict_face.usda"
     shutil.copy(SAMPLES / "ict_face.usda", dst)
+    shutil.copy(SAMPLES / "ict_face_arkit.usdc", tmp_path)  # its blend shapes, which it sublayers
     return dst
 
 
 @pytest.mark.parametrize("kind", ["transfer-in-place", "transfer-o", "transfer-multipart", "bake-skel",
                                   "bake-points", "bake-multipart", "author-in-place", "author-o",
-                                  "measure-in-place", "measure-o"])
+                                  "measure-in-place", "measure-o", "measure-blendshapes", "solve"])
 def test_every_output_kind_passes_every_registered_validator(tmp_path, hero, villain, ict, bare_face, kind):
     out = tmp_path / "out.usda"
     if kind == "transfer-in-place":
@@ -63,6 +64,11 @@ def test_every_output_kind_passes_every_registered_validator(tmp_path, hero, vil
     elif kind == "measure-in-place":
         _ok(run_cli("measure", SAMPLES / "paper_table4.csv", "--smile", "warm", "--into", hero))
         out = hero
+    elif kind == "measure-blendshapes":
+        _ok(run_cli("measure", ict, "--from-blendshapes", "mouthSmile_L=1,mouthSmileRight=0.8,jawOpen=0.2",
+                    "--smile", "warm", "--into", ict, "-o", out))
+    elif kind == "solve":
+        _ok(run_cli("solve", ict, "--smile", "duchenne", "-o", tmp_path / "out"))
     else:
         _ok(run_cli("measure", SAMPLES / "paper_table4.csv", "--smile", "warm", "--into", hero, "-o", out))
     assert _all_validator_errors(out) == []

@@ -36,6 +36,7 @@ def smiled(tmp_path_factory):
     folder = tmp_path_factory.mktemp("parts_smile")
     sample = folder / "ict_face.usda"
     shutil.copy(SAMPLES / "ict_face.usda", sample)
+    shutil.copy(SAMPLES / "ict_face_arkit.usdc", folder)  # the sample's blend shapes, which it sublayers
     out = {"sample": (sample, "knowing", transfer(SAMPLES / "hero.usda", sample, "knowing"))}
     for identity in ("wide", "mixed"):
         path = ict_face(folder, identity, smile=False)
@@ -372,6 +373,7 @@ def test_a_binding_that_no_longer_fits_its_mesh_is_refused_in_one_line(tmp_path)
 
     dst = tmp_path / "ict.usda"
     shutil.copy(SAMPLES / "ict_face.usda", dst)
+    shutil.copy(SAMPLES / "ict_face_arkit.usdc", tmp_path)
     layer = Sdf.Layer.FindOrOpen(str(dst))
     attr = layer.GetAttributeAtPath("/ICTFace/SmileRig/EyelashesLeft.offsets")
     attr.default = Vt.Vec3dArray(list(attr.default)[:-1])

@@ -30,6 +30,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("transfer", "put one face's smile on another: key points and the whole mesh"),
     ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
     ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
+    ("solve", "a smile as weights of the rig's own ARKit blend shapes (JSON, SkelAnimation, Live Link CSV)"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
     ("upgrade", "migrate a face asset to the current usdSmile schema versions, losing nothing"),
     ("schema_path", "print what to put on PXR_PLUGINPATH_NAME: the schema and its validators"),

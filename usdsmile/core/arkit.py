@@ -102,7 +102,7 @@ def mirror(channel: str) -> str | None:
 
 
 def pairs() -> list[tuple[str, str]]:
-    """The 23 (left, right) channel pairs, in CHANNELS order of the left one."""
+    """The 20 (left, right) channel pairs (mirror images: jawLeft and jawRight too), in CHANNELS order of the left one."""
     return [(c, mirror(c)) for c in CHANNELS if c.endswith("Left")]
 
 

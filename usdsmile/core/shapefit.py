@@ -23,7 +23,7 @@ import numpy as np
 
 #: default weights of the terms (residual in ES^2): a left/right weight difference of 0.1
 #: costs as much as 0.003 ES of key-point error; each unit of weight as 0.0032 ES^2 / 2.
-SYMMETRY = 1e-3
+SYMMETRY = 1e-5
 SPARSITY = 1e-5
 RIDGE = 1e-9
 

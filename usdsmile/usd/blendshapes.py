@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from usdsmile.core.errors import AssetError, UsageError
+from usdsmile.core.errors import AssetError
 
 #: a point is in a shape's sparse pointIndices when it moves more than this (stage units)
 MOVE_TOL = 1e-4
@@ -129,7 +129,8 @@ class RigShapes:
 
         unknown = [n for n in weights if n not in self.names]
         if unknown:
-            raise UsageError(f"the mesh has no blend shape {', '.join(unknown)}")
+            raise AssetError(f"no blend shape {', '.join(unknown)} on the mesh", prim=self.mesh_path,
+                             attribute="skel:blendShapes")
         w = np.zeros(len(self.names), dtype=np.float32)
         for n, v in weights.items():
             w[self.names.index(n)] = v
