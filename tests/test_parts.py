@@ -37,6 +37,8 @@ def test_the_ict_sample_is_what_build_ict_makes(tmp_path):
     assert proc.returncode == 0, proc.stderr
     strip = lambda p: [l for l in p.read_text().splitlines() if "provenance:created" not in l]  # noqa: E731
     assert strip(out) == strip(SAMPLE), "samples/ict_face.usda is stale: run python samples/build_ict.py"
+    shapes = "ict_face_arkit.usdc"  # its blend shapes (a binary sublayer): byte for byte
+    assert (tmp_path / shapes).read_bytes() == (SAMPLE.parent / shapes).read_bytes(), f"samples/{shapes} is stale"
 
 
 @pytest.fixture(scope="module")
