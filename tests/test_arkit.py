@@ -217,9 +217,11 @@ def test_usdskel_plays_the_written_skelanimation_as_the_solved_pose(faces, tmp_p
     assert np.abs(skin - mine).max() < 2e-5
     kp = rigshapes.keypoints_on(f.rig, skin)
     at = [f.rig.labels.index(l) for l in doc["fit"]["keypoints"]]
-    smiling = f.rig.smiles["duchenne"].smiling if f.rig.smiles["duchenne"].smiling is not None else None
+    from usdsmile.measure import fit_to
+
+    duchenne = fit_to(f.rig, f.rig.smiles["duchenne"])
     lf, rf = f.rig.keypoints["LF"].neutral, f.rig.keypoints["RF"].neutral
-    want = np.array([smiling[f.rig.smiles["duchenne"].labels.index(l)] for l in doc["fit"]["keypoints"]])
+    want = np.array([duchenne.smiling[duchenne.labels.index(l)] for l in doc["fit"]["keypoints"]])
     assert np.linalg.norm(kp[at] - want, axis=1).max() <= 0.01 * np.linalg.norm(lf - rf)
     assert run_cli("validate", tmp_path / "d.usda", "--strict").returncode == 0
 
