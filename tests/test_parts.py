@@ -240,6 +240,7 @@ def test_validate_reports_a_broken_attachment(tmp_path, defect, expected):
 
     asset = tmp_path / "ict.usda"
     shutil.copy(SAMPLE, asset)
+    shutil.copy(SAMPLE.parent / "ict_face_arkit.usdc", tmp_path)  # its blend shapes, which it sublayers
     layer = Sdf.Layer.FindOrOpen(str(asset))
     where, value = defect
     spec = layer.GetObjectAtPath(where)

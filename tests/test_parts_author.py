@@ -26,6 +26,7 @@ def bare_ict(tmp_path):
 
     asset = tmp_path / "bare_ict.usda"
     shutil.copy(SAMPLE, asset)
+    shutil.copy(SAMPLE.parent / "ict_face_arkit.usdc", tmp_path)  # its blend shapes, which it sublayers
     layer = Sdf.Layer.FindOrOpen(str(asset))
     Usd.Stage.Open(layer).RemovePrim("/ICTFace/SmileRig")
     layer.Save()
