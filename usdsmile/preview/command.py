@@ -18,6 +18,7 @@ from usdsmile.preview.scene import (
     Panel,
     load_face,
     mesh_panel,
+    motion_panel,
     neutral_panel,
     smile_title,
     smiling_panel,
@@ -126,20 +127,26 @@ def _common(face: Face, other: Face, smile: str | None) -> list[str]:
     return [chosen]
 
 
-def _panels(face: Face, name: str | None, other: Face | None, pose: bool) -> tuple[list[Panel], str]:
-    """The viewports and the title for one picture."""
+def _panels(face: Face, name: str | None, other: Face | None, pose: bool) -> tuple[list[Panel], str, int]:
+    """The viewports, the title and the number of columns for one picture: neutral |
+    smiling | motion, one row per face (two with ``other``, on one ES colour scale)."""
     if face.rig is None:
-        return [mesh_panel(face)], face.name
-    if other is not None:
-        a = smiling_panel(face, name, pose=pose, normalise=True, caption=f"{face.name} ({face.smiles[name].mode})")
-        b = smiling_panel(other, name, pose=pose, normalise=True,
-                          caption=f"{other.name} ({other.smiles[name].mode})")
-        top = max(a.clim[1], b.clim[1])
-        a.clim = b.clim = (0.0, top)
-        return [a, b], smile_title(face, name, sep="\n").split("\n", 1)[1] + f"\n{face.name} vs {other.name}"
+        return [mesh_panel(face)], face.name, 1
     if name is None:
-        return [neutral_panel(face)], f"{face.name}\nno smile sets"
-    return [neutral_panel(face), smiling_panel(face, name, pose=pose)], smile_title(face, name)
+        return [neutral_panel(face)], f"{face.name}\nno smile sets", 1
+    if other is None:
+        return ([neutral_panel(face), smiling_panel(face, name, pose=pose), motion_panel(face, name)],
+                smile_title(face, name), 3)
+    rows = [(f, motion_panel(f, name, normalise=True)) for f in (face, other)]
+    top = max(m.clim[1] for _, m in rows)
+    panels = []
+    for f, motion in rows:
+        motion.clim = (top / 100, top)
+        panels += [neutral_panel(f, caption=f"{f.name}: neutral"),
+                   smiling_panel(f, name, pose=pose, normalise=True,
+                                 caption=f"{f.name}: smiling ({f.smiles[name].mode} mode)"), motion]
+    title = smile_title(face, name, sep="\n").split("\n", 1)[1] + f"\n{face.name} vs {other.name}"
+    return panels, title, 3
 
 
 def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str | os.PathLike | None = None,
@@ -212,10 +219,10 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         tiles = []
         with bar(len(names), "contact sheet") as shown:
             for name in names:
-                panels, title = _panels(face, name, other, pose)
+                panels, title, columns = _panels(face, name, other, pose)
                 label = title.replace("\n", ": ", 1).replace("\n", ", ")
                 scene = build_scene(panels, size=(tw, th), view=view, labels=labels,
-                                    title="" if sheet_labels else title, caption=None)
+                                    title="" if sheet_labels else title, caption=None, columns=columns)
                 try:
                     tiles.append((screenshot(scene), label))
                 finally:
@@ -228,9 +235,9 @@ def inspect(face_path: str | os.PathLike, *, smile: str | None = None, out: str 
         result.seconds = time.perf_counter() - started
         return result
 
-    panels, title = _panels(face, names[0], other, pose)
+    panels, title, columns = _panels(face, names[0], other, pose)
     scene = build_scene(panels, size=(width, height), view=view, title=title, labels=labels,
-                        off_screen=not interactive)
+                        off_screen=not interactive, columns=columns)
     try:
         if interactive:
             show(scene)

@@ -6,7 +6,7 @@ reads the pixels back, :func:`keypoint_pixels` says where the camera put each ma
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -24,7 +24,9 @@ NEUTRAL_SKIN = (0.82, 0.80, 0.78)
 EYE = (0.93, 0.93, 0.93)
 BACKGROUND = (0.16, 0.17, 0.20)
 TEXT = (0.95, 0.95, 0.95)
-CMAP = "viridis"  # no magenta in it
+HEAT = ((0.86, 0.85, 0.83), (0.98, 0.86, 0.35), (0.96, 0.52, 0.12), (0.80, 0.12, 0.08), (0.42, 0.02, 0.04))
+HEAT_STOPS = (0.0, 0.3, 0.55, 0.8, 1.0)
+HEAT_ARROW = (0.08, 0.22, 0.85)  # blue on the warm colours
 
 MARKER_RADIUS = 0.045  # in ES
 AXIS_LENGTH = 0.6  # in ES
@@ -39,6 +41,8 @@ class Scene:
     plotter: object  # pyvista.Plotter
     panels: list[Panel]
     size: tuple[int, int]
+    labellers: dict = field(default_factory=dict)  # viewport -> annotate.ViewportLabels
+    placements: dict = field(default_factory=dict)  # viewport -> [labels.Placement] (image pixels)
 
     def close(self) -> None:
         self.plotter.close()
@@ -56,6 +60,7 @@ def camera_position(view: str, centre: np.ndarray, distance: float):
 
 VIEW_ANGLE = 30.0  # degrees, vertical
 FILL = (0.92, 0.76)  # the share of a viewport's width and height the face may fill
+LABEL_FILL = (0.72, 0.72)  # ... leaving margins for the key points' labels
 
 
 def fit_camera(points, view: str, aspect: float, view_angle: float = VIEW_ANGLE,
@@ -102,22 +107,42 @@ def _pyvista():
     return pyvista
 
 
-LABEL_DEPTH = 0.25  # in ES behind O, seen from the camera: no label further back
+def heat_lut(lo: float, hi: float):
+    """A log-scale lookup table over (lo, hi): pale (still) through yellow and orange to
+    dark red; no magenta in it (the markers are magenta)."""
+    from vtkmodules.vtkCommonCore import vtkLookupTable
+
+    lut = vtkLookupTable()
+    lut.SetNumberOfTableValues(256)
+    from usdsmile.preview.colourbar import ramp
+
+    for i, c in enumerate(ramp(HEAT_STOPS, HEAT)):
+        lut.SetTableValue(i, *c, 1.0)
+    lut.SetScaleToLog10()
+    lut.SetRange(lo, hi)
+    return lut
 
 
-def _draw_panel(plotter, panel: Panel, font: int, show_labels: bool, title: str = "",
-                towards_camera: np.ndarray = np.array([0.0, 0.0, 1.0])) -> None:
+def _heat_mesh(plotter, surf, panel: Panel, font: int) -> None:
+    from usdsmile.preview.colourbar import add_colour_bar
+
+    lo, hi = panel.clim
+    lo = max(lo, hi * 1e-6)
+    surf.point_data["displacement"] = np.clip(np.asarray(panel.scalars, dtype=np.float64), lo, hi)
+    lut = heat_lut(lo, hi)
+    actor = plotter.add_mesh(surf, scalars="displacement", smooth_shading=True, show_scalar_bar=False)
+    actor.mapper.lookup_table = lut
+    actor.mapper.SetScalarRange(lo, hi)
+    add_colour_bar(plotter.renderer, lut, lo, hi, panel.scalar_title, font, plotter.window_size)
+
+
+def _draw_panel(plotter, panel: Panel, font: int, title: str = "") -> None:
     pv = _pyvista()
 
     surf = pv.PolyData(np.asarray(panel.points, dtype=np.float64), _faces(panel.triangles))
-    if panel.scalars is not None:
-        surf.point_data["displacement"] = np.asarray(panel.scalars, dtype=np.float64)
-        plotter.add_mesh(surf, scalars="displacement", cmap=CMAP, clim=panel.clim, smooth_shading=True,
-                         show_scalar_bar=False)
-        plotter.add_scalar_bar(panel.scalar_title, n_labels=3, fmt="%.3g", color=TEXT, vertical=False,
-                               title_font_size=font, label_font_size=font, position_x=0.35,
-                               position_y=0.02, width=0.6, height=0.1)
-    else:
+    if panel.heat and panel.scalars is not None:
+        _heat_mesh(plotter, surf, panel, font)
+    else:  # the neutral and the smiling face: one material, one light kit
         plotter.add_mesh(surf, color=NEUTRAL_SKIN, smooth_shading=True)
     for centre, radius in panel.eyes:
         plotter.add_mesh(pv.Sphere(radius=radius, center=centre, theta_resolution=24, phi_resolution=24),
@@ -126,54 +151,44 @@ def _draw_panel(plotter, panel: Panel, font: int, show_labels: bool, title: str 
         plotter.add_mesh(pv.PolyData(np.asarray(points, dtype=np.float64), _faces(triangles)),
                          color=colour, opacity=opacity, smooth_shading=True)
     if panel.axes is not None:  # O and the frame's axes: on top, so the skin cannot hide them
-        overlay = _overlay(plotter)
+        overlay = _overlay(plotter, 1)
         for axis, colour in zip(panel.axes, AXES):
             arrow = pv.Arrow(start=(0, 0, 0), direction=axis, tip_length=0.2, tip_radius=0.04,
                              shaft_radius=0.015, scale=AXIS_LENGTH)
             overlay.AddActor(_actor(arrow, colour))
-        if ORIGIN in panel.keypoints:
-            overlay.AddActor(_actor(pv.Sphere(radius=MARKER_RADIUS * 1.3, center=panel.keypoints[ORIGIN]),
-                                    ORIGIN_COLOUR))
-    if panel.keypoints:
-        labels = [l for l in panel.keypoints if l != ORIGIN]
-        if labels:
-            pts = np.array([panel.keypoints[l] for l in labels])
-            ball = pv.Sphere(radius=MARKER_RADIUS, theta_resolution=12, phi_resolution=12)
-            plotter.add_mesh(pv.PolyData(pts).glyph(geom=ball, scale=False, orient=False),
-                             color=MARKER, lighting=False)
-        if show_labels:  # leave out the labels of key points on the far side of the head
-            origin = panel.keypoints.get(ORIGIN, np.zeros(3))
-            all_labels = [l for l, p in panel.keypoints.items()
-                          if (np.asarray(p) - origin) @ towards_camera > -LABEL_DEPTH]
-            # beside the marker (to its right, seen from the camera), not over it
-            right = np.cross((0.0, 1.0, 0.0), towards_camera)
-            right = right / (np.linalg.norm(right) or 1.0)
-            shift = right * MARKER_RADIUS * 1.4 + np.array([0.0, 1.0, 0.0]) * MARKER_RADIUS * 0.3
-            plotter.add_point_labels(np.array([panel.keypoints[l] for l in all_labels]) + shift, all_labels,
-                                     font_size=max(6, font - 2), text_color=TEXT, shape_color=(0.1, 0.1, 0.1),
-                                     shape_opacity=0.45, show_points=False, always_visible=True,
-                                     margin=1, bold=False, reset_camera=False)
+        if ORIGIN in panel.keypoints:  # and O over its axes (the Z arrow points at a front camera)
+            _overlay(plotter, 2).AddActor(_actor(pv.Sphere(radius=MARKER_RADIUS * 1.3,
+                                                           center=panel.keypoints[ORIGIN]), ORIGIN_COLOUR))
+    names = [l for l in panel.keypoints if l != ORIGIN]
+    if names:
+        pts = np.array([panel.keypoints[l] for l in names])
+        ball = pv.Sphere(radius=MARKER_RADIUS * (0.7 if panel.heat else 1.0), theta_resolution=12,
+                         phi_resolution=12)
+        plotter.add_mesh(pv.PolyData(pts).glyph(geom=ball, scale=False, orient=False),
+                         color=MARKER, lighting=False)
     if panel.arrows is not None and len(panel.arrows[0]):
         start, end = panel.arrows
+        colour = HEAT_ARROW if panel.heat else ARROW
         plotter.add_mesh(pv.line_segments_from_points(np.stack([start, end], axis=1).reshape(-1, 3)),
-                         color=ARROW, line_width=max(2, font // 5), lighting=False)
-        plotter.add_arrows(start, end - start, mag=1.0, color=ARROW, lighting=False)
-    _text(plotter, f"{title}\n{panel.caption}" if title else panel.caption, (0.02, 0.98), font)
+                         color=colour, line_width=max(2, font // 4), lighting=False)
+        plotter.add_arrows(start, end - start, mag=1.0, color=colour, lighting=False)
+    text = "\n".join(t for t in (title, panel.caption, panel.legend) if t)
+    return _text(plotter, text, (0.02, 0.985), font)
 
 
-def _overlay(plotter):
-    """A renderer drawn over the current viewport (layer 1), sharing its camera."""
+def _overlay(plotter, layer: int = 1):
+    """A renderer drawn over the current viewport (``layer`` 1, 2...), sharing its camera."""
     from vtkmodules.vtkRenderingCore import vtkRenderer
 
     base = plotter.renderer
     overlay = vtkRenderer()
-    overlay.SetLayer(1)
+    overlay.SetLayer(layer)
     overlay.SetViewport(base.GetViewport())
     overlay.SetActiveCamera(base.GetActiveCamera())
     overlay.InteractiveOff()
     overlay.SetBackgroundAlpha(0.0)
     window = plotter.ren_win
-    window.SetNumberOfLayers(max(2, window.GetNumberOfLayers()))
+    window.SetNumberOfLayers(max(layer + 1, window.GetNumberOfLayers()))
     window.AddRenderer(overlay)
     base._usdsmile_overlays = getattr(base, "_usdsmile_overlays", []) + [overlay]
     return overlay
@@ -191,39 +206,60 @@ def _actor(mesh, colour):
     return actor
 
 
-def _text(plotter, text: str, xy: tuple[float, float], px: int, *, right: bool = False) -> None:
-    """Text at normalised viewport coordinates ``xy`` (its top-left, or top-right), ``px`` high."""
-    actor = plotter.add_text(text, position=xy, viewport=True, font_size=max(1, px // 2), color=TEXT)
-    actor.prop.SetVerticalJustificationToTop()
+def _text(plotter, text: str, xy: tuple[float, float], px: int, *, right: bool = False):
+    """Text at normalised viewport coordinates ``xy`` (its top-left, or top-right), ``px``
+    pixels high, wrapped and shrunk to fit the viewport; its (x0, y0, x1, y1) image box."""
+    from usdsmile.preview.annotate import fit_text, text_size, viewport_pixels
+    from vtkmodules.vtkRenderingCore import vtkTextActor
+
+    x0, y0, x1, y1 = viewport_pixels(plotter.renderer, plotter.window_size)
+    text, px = fit_text(text, px, (x1 - x0) * (1 - 2 * min(xy[0], 1 - xy[0])) - 2)
+    actor = vtkTextActor()
+    actor.SetInput(text)
+    actor.GetPositionCoordinate().SetCoordinateSystemToNormalizedViewport()
+    actor.SetPosition(*xy)
+    prop = actor.GetTextProperty()
+    prop.SetFontSize(px)
+    prop.SetColor(*TEXT)
+    prop.SetVerticalJustificationToTop()
     if right:
-        actor.prop.SetJustificationToRight()
+        prop.SetJustificationToRight()
+    plotter.renderer.AddViewProp(actor)
+    w, h = text_size(text, px)
+    left = x0 + xy[0] * (x1 - x0) - (w if right else 0)
+    top = y0 + (1 - xy[1]) * (y1 - y0)
+    return (left - 2, top - 2, left + w + 2, top + h + 2)
 
 
 def build_scene(panels: Sequence[Panel], *, size: tuple[int, int] = (1600, 900), view: str = "front",
                 title: str = "", off_screen: bool = True, labels: bool = True,
-                caption: str | None = None) -> Scene:
-    """Panels side by side (cameras linked) in a pyvista plotter; nothing is rendered yet.
+                caption: str | None = None, columns: int | None = None) -> Scene:
+    """Panels in a grid of ``columns`` (default: one row), cameras linked, in a pyvista
+    plotter; the key-point labels are placed (``scene.placements``), nothing is rendered yet.
 
     ``title`` goes over the first viewport; ``caption`` (a contact-sheet label drawn by
-    VTK when OpenImageIO has no font) over the last.
+    VTK when OpenImageIO has no font) over it.
     """
+    from usdsmile.preview import annotate
+
     pv = _pyvista()
 
     if view not in VIEWS:
         raise ValueError(f"view must be one of {', '.join(VIEWS)}, got {view!r}")
     width, height = (int(v) for v in size)
-    plotter = pv.Plotter(off_screen=off_screen, shape=(1, len(panels)), window_size=(width, height),
+    cols = int(columns or len(panels))
+    rows = -(-len(panels) // cols)
+    plotter = pv.Plotter(off_screen=off_screen, shape=(rows, cols), window_size=(width, height),
                          border=False)
-    font = max(7, min(18, height // 32))
+    font = max(7, min(18, (height // rows) // 32, (width // cols) // 26))
     position, focal, _ = camera_position(view, np.zeros(3), 1.0)
     towards = np.asarray(position) - np.asarray(focal)
+    title = "\n".join(t for t in (caption, title) if t)
+    boxes = []
     for i, panel in enumerate(panels):
-        plotter.subplot(0, i)
+        plotter.subplot(i // cols, i % cols)
         plotter.set_background(BACKGROUND)
-        _draw_panel(plotter, panel, font, labels, title if i == 0 else "", towards)
-    if caption:
-        plotter.subplot(0, len(panels) - 1)
-        _text(plotter, caption, (0.98, 0.98), font + 2, right=True)
+        boxes.append(_draw_panel(plotter, panel, font, title if i == 0 else ""))
     if len(panels) > 1:
         plotter.link_views()
     for renderer in plotter.renderers:  # overlays follow their viewport's (now shared) camera
@@ -231,11 +267,26 @@ def build_scene(panels: Sequence[Panel], *, size: tuple[int, int] = (1600, 900),
             overlay.SetActiveCamera(renderer.GetActiveCamera())
     plotter.subplot(0, 0)
     allpts = np.vstack([p.points for p in panels])
-    aspect = (width / len(panels)) / height
-    plotter.camera_position = fit_camera(allpts, view, aspect, VIEW_ANGLE)
+    aspect = (width / cols) / (height / rows)
+    labelled = labels and any(p.labelled and p.keypoints for p in panels)
+    plotter.camera_position = fit_camera(allpts, view, aspect, VIEW_ANGLE, LABEL_FILL if labelled else FILL)
     plotter.camera.view_angle = VIEW_ANGLE
     plotter.renderer.reset_camera_clipping_range()
-    return Scene(plotter, list(panels), (width, height))
+    built = Scene(plotter, list(panels), (width, height))
+    if labelled:
+        for i, (panel, box) in enumerate(zip(panels, boxes)):
+            names = annotate.visible_labels(panel, towards) if panel.labelled else []
+            if names:
+                built.labellers[i] = annotate.ViewportLabels(plotter.renderers[i], panel, max(7, font - 2),
+                                                             names, [box], (width, height))
+        relabel(built)
+    return built
+
+
+def relabel(scene: Scene) -> None:
+    """Place every viewport's labels again for the camera as it is now."""
+    for i, labeller in scene.labellers.items():
+        scene.placements[i] = labeller.update(MARKER_RADIUS, AXIS_LENGTH)
 
 
 def screenshot(scene: Scene) -> np.ndarray:
@@ -267,9 +318,12 @@ def turntable(scene: Scene, frames: int):
     for _ in range(int(frames)):
         yield screenshot(scene)
         camera.Azimuth(360.0 / frames)
+        relabel(scene)
         scene.plotter.render()
 
 
 def show(scene: Scene) -> None:
-    """Open the interactive window (needs a display)."""
+    """Open the interactive window (needs a display); the labels follow the camera."""
+    if scene.labellers:
+        scene.plotter.camera.AddObserver("ModifiedEvent", lambda *_: relabel(scene))
     scene.plotter.show()

@@ -179,7 +179,7 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
     # crowded labels first: the number of anchors within three box heights
     spread = np.linalg.norm(anchors[:, None] - anchors[None], axis=-1)
     crowd = (spread < 3 * sizes[:, 1].max(initial=1.0)).sum(axis=1)
-    order = sorted(range(n), key=lambda i: (-crowd[i], -np.linalg.norm(anchors[i] - centre), labels[i]))
+    order = sorted(range(n), key=lambda i: (-np.linalg.norm(anchors[i] - centre), -crowd[i], labels[i]))
     boxes = np.zeros((0, 4))
     leaders = np.zeros((0, 2, 2))
     out: dict[int, Placement] = {}
@@ -188,6 +188,11 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
         outward = a - centre
         if np.linalg.norm(outward) < 1e-6:
             outward = np.array([-1.0, 1.0])  # a point at the centre: down-left
+        ideal = None
+        if len(hull) >= 3:  # just outside the outline, on the ray from the centre through the key point
+            u = outward / np.linalg.norm(outward)
+            reach = float(np.max((hull - centre) @ u)) + 0.5 * abs(sizes[i] @ np.abs(u)) + 2 * gap
+            ideal = centre + u * max(reach, float(np.linalg.norm(a - centre)))
         others = np.delete(markers, i, axis=0)
         own = markers[i:i + 1]
         chosen = None
@@ -215,11 +220,13 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
             ends = nearest_on_boxes(np.repeat(a[None], len(cand), axis=0), cand)
             lines = np.stack([np.repeat(a[None], len(cand), axis=0), ends], axis=1)
             cost = np.linalg.norm(ends - a, axis=1)
+            if ideal is not None:  # keep to the label's own side of the face: neighbours stay neighbours
+                cost = 0.35 * cost + np.linalg.norm((cand[:, :2] + cand[:, 2:]) / 2 - ideal, axis=1)
             if len(boxes):  # a leader through another box is not allowed; one crossing a leader costs
                 clear = ~segments_hit_boxes(lines, boxes).any(axis=1)
                 cand, lines, cost = cand[clear], lines[clear], cost[clear]
                 if len(leaders) and len(cand):
-                    cost = cost + 4 * sizes[i, 1] * segments_cross(lines, leaders).sum(axis=1)
+                    cost = cost + 12 * sizes[i, 1] * segments_cross(lines, leaders).sum(axis=1)
             if len(cand):
                 k = int(np.argmin(cost))
                 chosen = (cand[k], lines[k], stage)

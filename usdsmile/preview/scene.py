@@ -14,8 +14,11 @@ and ``front`` always looks down -Z of the face frame at the face.
 The smiling mesh is neutral + :func:`usdsmile.mesh.shapes.mesh_offsets` (the shared
 deformation; nothing is re-implemented here), then turned about O by the set's
 head rotation (:func:`usdsmile.core.rotation.pose`); ``pose=False`` draws it unturned.
-Its colours are |offset| of the deformation alone (the rigid head turn is not a
-displacement of the face), in the stage's units, or in ES when comparing faces.
+It is drawn in the same neutral material as the neutral face. The motion is a panel
+of its own (:func:`motion_panel`): the neutral face coloured by |offset| of the
+deformation alone (the rigid head turn is not a displacement of the face), in mm for
+metric stages (else the stage's units), or in ES when comparing faces, with the key
+points' displacement arrows scaled up by :func:`arrow_scale`.
 """
 
 from __future__ import annotations
@@ -64,6 +67,7 @@ class Face:
     parts: list = field(default_factory=list)  # preview.parts.Part: the rig's attached meshes
     eyeballs: tuple = ()  # usdsmile.mesh.eyeball.Eyeball (face frame) the lids slide over
     _basis: object = None
+    meters_per_unit: float = 0.0  # the stage's metersPerUnit (0: unknown)
 
     @property
     def name(self) -> str:
@@ -159,7 +163,8 @@ def load_face(path: str | os.PathLike, *, rig_path: str | None = None, flag: str
         from usdsmile.usd.anatomy import eyeballs
 
         balls = tuple(eyeballs(stage, rig))
-    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), parts, balls)
+    return Face(file, mesh, rig, frame, units, _eyes(stage, mesh.path), parts, balls,
+                meters_per_unit=float(UsdGeom.GetStageMetersPerUnit(stage)))
 
 
 @dataclass
@@ -177,6 +182,9 @@ class Panel:
     axes: np.ndarray | None = field(default_factory=lambda: np.eye(3))  # rows X, Y, Z; None: no axes
     eyes: list[tuple[np.ndarray, float]] = field(default_factory=list)  # (centre, radius)
     parts: list[tuple[np.ndarray, np.ndarray, tuple]] = field(default_factory=list)  # (points, tris, (colour, opacity))
+    heat: bool = False  # colour the skin by ``scalars`` (the motion panel); else the neutral material
+    labelled: bool = True  # the key points get name labels (the motion panel's markers do not)
+    legend: str = ""  # a line under the colour bar: the arrows' scale
 
 
 def _eye_spheres(face: Face, turn: np.ndarray | None = None) -> list[tuple[np.ndarray, float]]:
@@ -205,10 +213,9 @@ def neutral_panel(face: Face, *, caption: str | None = None) -> Panel:
 
 def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool = False,
                   caption: str | None = None) -> Panel:
-    """The smiling mesh coloured by |offset|; key points, displacement arrows, turned axes.
-
-    ``normalise``: colours in ES (comparable between faces) instead of the stage's units.
-    """
+    """The smiling mesh in the neutral material; key points, turned axes. ``scalars`` holds
+    |offset| (in ES with ``normalise``, else the stage's units) for callers; the picture
+    shows it in :func:`motion_panel`."""
     rig = face.rig
     s = rig.smiles[smile]
     offsets = shapes.mesh_offsets(rig, s, face.basis())  # mesh-local
@@ -236,15 +243,62 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
         scalars, title = magnitude / face.size, "displacement (ES)"
     else:
         scalars, title = magnitude, f"displacement ({face.units})"
-    moved = np.linalg.norm(end - start, axis=1) > 1e-9
     if caption is None:
         turned = ("head turn " + ", ".join(f"{a:g}" for a in s.rotation) + f" deg {s.rotation_order}"
                   if pose and np.any(s.rotation) else "head unturned" if np.any(s.rotation) else "")
         caption = "smiling" + (f" ({turned})" if turned else "")
     return Panel(caption, points, face.mesh.triangles, scalars=scalars, scalar_title=title,
                  clim=(0.0, float(magnitude.max() / (face.size if normalise else 1.0)) or 1.0),
-                 keypoints=kps, arrows=(start[moved], end[moved]), axes=turn.T.copy(),
+                 keypoints=kps, arrows=None, axes=turn.T.copy(),
                  eyes=_eye_spheres(face, turn), parts=parts)
+
+
+def display_units(face: Face, normalise: bool) -> tuple[float, str]:
+    """(factor from mesh units, name) of the motion panel's colours: ES when comparing
+    faces, mm on metric stages (an animator's unit for 0.3-10 mm moves), else the stage's."""
+    if normalise:
+        return 1.0 / face.size, "ES"
+    if face.units in ("m", "cm", "mm", "dm", "km") and face.meters_per_unit > 0:
+        return face.meters_per_unit / 0.001, "mm"
+    return 1.0, face.units
+
+
+ARROW_REACH = 0.4  # in ES: the longest scaled arrow reaches about this far
+
+
+def arrow_scale(lengths, reach: float = ARROW_REACH) -> float:
+    """The 1-2-3-5 factor (at least 1) that makes the longest arrow about ``reach`` ES long."""
+    top = float(np.max(lengths, initial=0.0))
+    if top <= 0 or top >= reach:
+        return 1.0
+    want = reach / top
+    exp = 10.0 ** math.floor(math.log10(want))
+    return max(1.0, max(m * exp for m in (1, 2, 3, 5, 10) if m * exp <= want * 1.000001))
+
+
+def motion_panel(face: Face, smile: str, *, normalise: bool = False, caption: str | None = None,
+                 clim: tuple[float, float] | None = None) -> Panel:
+    """The neutral face coloured by how far each vertex moves in ``smile`` (head turn left
+    out), with the key points' displacement arrows scaled up by :func:`arrow_scale`."""
+    rig = face.rig
+    s = rig.smiles[smile]
+    factor, unit = display_units(face, normalise)
+    magnitude = np.linalg.norm(shapes.mesh_offsets(rig, s, face.basis()), axis=1) * factor
+    target = shapes.smiling_positions(rig, s)
+    labels = [l for l in rig.labels if l in target]
+    start = np.array([rig.keypoints[l].neutral for l in labels]).reshape(-1, 3) / face.size
+    move = np.array([target[l] for l in labels]).reshape(-1, 3) / face.size - start
+    lengths = np.linalg.norm(move, axis=1)
+    k = arrow_scale(lengths)
+    moved = lengths > 1e-9
+    kps = {l: rig.keypoints[l].neutral / face.size for l in labels}
+    top = float(magnitude.max()) or 1.0
+    return Panel(caption or "motion: how far each point moves\n(the head turn left out)", face.to_drawing(face.mesh.points), face.mesh.triangles,
+                 scalars=magnitude, scalar_title=f"displacement ({unit})", clim=clim or (top / 100, top),
+                 keypoints=kps, arrows=(start[moved], start[moved] + k * move[moved]), axes=None,
+                 eyes=_eye_spheres(face), heat=True, labelled=False,
+                 legend=f"arrows ×{k:g} (true length)" if k == 1 else f"arrows ×{k:g}",
+                 parts=[(face.to_drawing(p.points), p.triangles, style(p)) for p in face.parts])
 
 
 def smile_title(face: Face, smile: str | None, sep: str = "\n") -> str:
