@@ -456,17 +456,21 @@ def test_asset_without_rig_draws_the_mesh_and_says_so(gl, bare_face, tmp_path):
 @pytest.mark.gl
 def test_compare_draws_both_faces_on_one_colour_scale(gl, villain_smiling, tmp_path):
     hero, villain = scene.load_face(SAMPLES / "hero.usda"), scene.load_face(villain_smiling)
-    panels, title = command._panels(hero, "knowing", villain, True)
-    assert panels[0].clim == panels[1].clim and panels[0].scalar_title == "displacement (ES)"
+    panels, title, columns = command._panels(hero, "knowing", villain, True)
+    # neutral, smiling and motion for each face; the two motion panels on one ES scale
+    assert columns == 3 and [p.heat for p in panels] == [False, False, True] * 2
+    motion = panels[2], panels[5]
+    assert motion[0].clim == motion[1].clim and motion[0].scalar_title == "displacement (ES)"
     # the same smile, transferred: similar displacement in ES on both faces
-    assert panels[1].scalars.max() == pytest.approx(panels[0].scalars.max(), rel=0.5)
+    assert motion[1].scalars.max() == pytest.approx(motion[0].scalars.max(), rel=0.5)
     out = tmp_path / "cmp.jpg"
     proc = run_cli("inspect", SAMPLES / "hero.usda", "--smile", "knowing", "--compare", villain_smiling,
                    "--size", "480x270", "-o", out)
     assert proc.returncode == 0, proc.stderr
     img = read(out)
-    assert_not_blank(img[:, :240])
-    assert_not_blank(img[:, 240:])
+    for row in (img[:135], img[135:]):  # one row per face: neutral | smiling | motion
+        for col in range(3):
+            assert_not_blank(row[:, col * 160:(col + 1) * 160])
 
 
 @pytest.mark.gl

@@ -68,30 +68,38 @@ def text_size(text: str, font: int) -> tuple[int, int]:
     return int(w), int(h)
 
 
+def _wrap(text: str, size: int, width: float, split) -> list[str]:
+    lines = []
+    for line in text.split("\n"):
+        current = ""
+        for word in split(line):
+            trial = f"{current} {word}" if current else word
+            if current and text_size(trial, size)[0] > width:
+                lines.append(current)
+                current = word
+            else:
+                current = trial
+        lines.append(current)
+    return lines
+
+
 def fit_text(text: str, font: int, width: float, smallest: int = 7) -> tuple[str, int]:
-    """``text`` wrapped at ", " and " (" (then shrunk) until every line is at most
-    ``width`` pixels wide: (text, font)."""
-    for size in range(font, smallest - 1, -1):
-        lines = []
-        for line in text.split("\n"):
-            words = line.replace(", ", ",\u0000").replace(" (", "\u0000(").split("\u0000")
-            current = ""
-            for word in words:
-                trial = f"{current} {word}" if current else word
-                if current and text_size(trial, size)[0] > width:
-                    lines.append(current)
-                    current = word
-                else:
-                    current = trial
-            lines.append(current)
-        if all(text_size(l, size)[0] <= width for l in lines):
-            return "\n".join(lines), size
+    """``text`` wrapped at ", " and " (" (then shrunk, then wrapped at every space) until
+    every line is at most ``width`` pixels wide: (text, font)."""
+    phrases = lambda l: l.replace(", ", ",\0").replace(" (", "\0(").split("\0")  # noqa: E731
+    for split, sizes in ((phrases, range(font, smallest - 1, -1)), (str.split, [smallest])):
+        for size in sizes:
+            lines = _wrap(text, size, width, split)
+            if all(text_size(l, size)[0] <= width for l in lines):
+                return "\n".join(lines), size
     return "\n".join(lines), smallest
 
 
-def visible_labels(panel, towards_camera) -> list[str]:
+def visible_labels(panel, towards_camera, view: str = "front") -> list[str]:
     """The labels drawn: every key point of a front view; in other views those not more
     than LABEL_DEPTH behind O as seen from the camera (the far side of the head)."""
+    if view == "front":
+        return list(panel.keypoints)
     origin = np.asarray(panel.keypoints.get(ORIGIN, np.zeros(3)))
     return [l for l, p in panel.keypoints.items()
             if (np.asarray(p) - origin) @ towards_camera > -LABEL_DEPTH]

@@ -107,6 +107,26 @@ def render_label(buf, x: int, y: int, text: str, size: int, *, colour=LABEL) -> 
     return bool(ok)
 
 
+def fit_label(text: str, size: int, width: int, smallest: int = 8) -> tuple[str, int]:
+    """(text, size) that ``render_text`` draws at most ``width`` pixels wide: the size
+    shrunk down to ``smallest``, then the text cut short with "..." (never clipped)."""
+    import OpenImageIO as oiio
+
+    name = font()
+    face = "" if name in (None, "(default)") else name
+
+    def wide(t: str, s: int) -> int:
+        roi = oiio.ImageBufAlgo.text_size(t, s, face)
+        return roi.width if roi.defined else 0
+
+    for s in range(int(size), smallest - 1, -1):
+        if wide(text, s) <= width:
+            return text, s
+    while len(text) > 1 and wide(text + "...", smallest) > width:
+        text = text[:-1]
+    return text.rstrip(" ,:") + "...", smallest
+
+
 def grid(n: int, size: tuple[int, int], *, header: int = 0, band: int = 0,
          aspect: float = 16 / 9) -> tuple[int, int, int, int]:
     """(columns, rows, tile width, tile height) for ``n`` tiles in a ``size`` sheet,
@@ -143,14 +163,14 @@ def sheet(tiles: Sequence[tuple[np.ndarray, str]], size: tuple[int, int], *, hea
     canvas = oiio.ImageBuf(oiio.ImageSpec(width, height, 3, "uint8"))
     oiio.ImageBufAlgo.fill(canvas, BACKGROUND)
     if head:
-        render_label(canvas, text // 2, int(text * 1.35), header, int(text * 1.15))
+        render_label(canvas, text // 2, int(text * 1.35), *fit_label(header, int(text * 1.15), width - text))
     for i, (image, label) in enumerate(tiles):
         img = as_rgb8(image)
         if img.shape[:2] != (th, tw):
             raise ValueError(f"tile {i} must be ({th}, {tw}, 3), got {img.shape}")
         x, y = (i % cols) * tw, head + (i // cols) * (th + band)
         if band:
-            render_label(canvas, x + text // 2, y + int(text * 1.2), label, text)
+            render_label(canvas, x + text // 2, y + int(text * 1.2), *fit_label(label, text, tw - text))
         if not oiio.ImageBufAlgo.paste(canvas, x, y + band, 0, 0, image_buf(img)):
             raise RuntimeError(f"OpenImageIO could not paste tile {i}: {oiio.geterror()}")
     return pixels(canvas)

@@ -275,7 +275,7 @@ def build_scene(panels: Sequence[Panel], *, size: tuple[int, int] = (1600, 900),
     built = Scene(plotter, list(panels), (width, height))
     if labelled:
         for i, (panel, box) in enumerate(zip(panels, boxes)):
-            names = annotate.visible_labels(panel, towards) if panel.labelled else []
+            names = annotate.visible_labels(panel, towards, view) if panel.labelled else []
             if names:
                 built.labellers[i] = annotate.ViewportLabels(plotter.renderers[i], panel, max(7, font - 2),
                                                              names, [box], (width, height))
