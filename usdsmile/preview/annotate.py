@@ -62,6 +62,27 @@ def _measure(texts, font: int, pad: int) -> np.ndarray:
     return np.array(out, dtype=np.float64).reshape(-1, 2)
 
 
+def add_text(renderer, text: str, font: int, colour, xy, *, display: bool = True,
+             justify: str = "left"):
+    """A 2-D text actor, its top at ``xy`` (display pixels, or normalised viewport
+    coordinates with ``display=False``), ``justify`` left, centred or right."""
+    from vtkmodules.vtkRenderingCore import vtkTextActor
+
+    actor = vtkTextActor()
+    actor.SetInput(text)
+    coord = actor.GetPositionCoordinate()
+    coord.SetCoordinateSystemToDisplay() if display else coord.SetCoordinateSystemToNormalizedViewport()
+    actor.SetPosition(*xy)
+    prop = actor.GetTextProperty()
+    prop.SetFontSize(font)
+    prop.SetColor(*colour)
+    prop.SetVerticalJustificationToTop()
+    {"left": prop.SetJustificationToLeft, "centred": prop.SetJustificationToCentered,
+     "right": prop.SetJustificationToRight}[justify]()
+    renderer.AddViewProp(actor)
+    return actor
+
+
 def text_size(text: str, font: int) -> tuple[int, int]:
     """(width, height) in pixels of ``text`` at ``font`` in VTK's default font."""
     w, h = _measure([text], font, 0)[0]
@@ -96,9 +117,10 @@ def fit_text(text: str, font: int, width: float, smallest: int = 7) -> tuple[str
 
 
 def visible_labels(panel, towards_camera, view: str = "front") -> list[str]:
-    """The labels drawn: every key point of a front view; in other views those not more
-    than LABEL_DEPTH behind O as seen from the camera (the far side of the head)."""
-    if view == "front":
+    """The labels drawn: every key point of a front or three-quarter view; in a side view
+    those not more than LABEL_DEPTH behind O as seen from the camera (the far side of
+    the head hides the others)."""
+    if view != "side":
         return list(panel.keypoints)
     origin = np.asarray(panel.keypoints.get(ORIGIN, np.zeros(3)))
     return [l for l, p in panel.keypoints.items()

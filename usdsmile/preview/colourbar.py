@@ -32,9 +32,9 @@ def add_colour_bar(renderer, lut, lo: float, hi: float, title: str, font: int, w
     """Draw the bar at the bottom of ``renderer``'s viewport; its (x0, y0, x1, y1) image box."""
     from vtkmodules.vtkCommonCore import vtkPoints, vtkUnsignedCharArray
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
-    from vtkmodules.vtkRenderingCore import vtkActor2D, vtkCoordinate, vtkPolyDataMapper2D, vtkTextActor
+    from vtkmodules.vtkRenderingCore import vtkActor2D, vtkCoordinate, vtkPolyDataMapper2D
 
-    from usdsmile.preview.annotate import text_size, viewport_pixels
+    from usdsmile.preview.annotate import add_text, text_size, viewport_pixels
     from usdsmile.preview.drawing import TEXT
 
     x0, y0, x1, y1 = viewport_pixels(renderer, window_size)
@@ -69,18 +69,8 @@ def add_colour_bar(renderer, lut, lo: float, hi: float, title: str, font: int, w
     bar.SetMapper(mapper)
     renderer.AddViewProp(bar)
 
-    def text(s, x, y_top, centred=True):
-        actor = vtkTextActor()
-        actor.SetInput(s)
-        prop = actor.GetTextProperty()
-        prop.SetFontSize(font)
-        prop.SetColor(*TEXT)
-        prop.SetVerticalJustificationToTop()
-        if centred:
-            prop.SetJustificationToCentered()
-        actor.GetPositionCoordinate().SetCoordinateSystemToDisplay()
-        actor.SetPosition(x, height - 1 - y_top)
-        renderer.AddViewProp(actor)
+    def text(s, x, y_top):
+        add_text(renderer, s, font, TEXT, (x, height - 1 - y_top), justify="centred")
 
     for value, at in ticks(lo, hi):
         s = label(value)

@@ -209,22 +209,11 @@ def _actor(mesh, colour):
 def _text(plotter, text: str, xy: tuple[float, float], px: int, *, right: bool = False):
     """Text at normalised viewport coordinates ``xy`` (its top-left, or top-right), ``px``
     pixels high, wrapped and shrunk to fit the viewport; its (x0, y0, x1, y1) image box."""
-    from usdsmile.preview.annotate import fit_text, text_size, viewport_pixels
-    from vtkmodules.vtkRenderingCore import vtkTextActor
+    from usdsmile.preview.annotate import add_text, fit_text, text_size, viewport_pixels
 
     x0, y0, x1, y1 = viewport_pixels(plotter.renderer, plotter.window_size)
     text, px = fit_text(text, px, (x1 - x0) * (1 - 2 * min(xy[0], 1 - xy[0])) - 2)
-    actor = vtkTextActor()
-    actor.SetInput(text)
-    actor.GetPositionCoordinate().SetCoordinateSystemToNormalizedViewport()
-    actor.SetPosition(*xy)
-    prop = actor.GetTextProperty()
-    prop.SetFontSize(px)
-    prop.SetColor(*TEXT)
-    prop.SetVerticalJustificationToTop()
-    if right:
-        prop.SetJustificationToRight()
-    plotter.renderer.AddViewProp(actor)
+    add_text(plotter.renderer, text, px, TEXT, xy, display=False, justify="right" if right else "left")
     w, h = text_size(text, px)
     left = x0 + xy[0] * (x1 - x0) - (w if right else 0)
     top = y0 + (1 - xy[1]) * (y1 - y0)
