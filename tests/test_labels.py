@@ -13,19 +13,34 @@ def ellipse(cx, cy, rx, ry, n=200):
     return np.stack([cx + rx * np.cos(t), cy + ry * np.sin(t)], axis=1)
 
 
-def test_convex_hull_of_a_square_with_inner_points():
-    pts = np.array([[0, 0], [2, 0], [2, 2], [0, 2], [1, 1], [0.5, 1.5]])
-    hull = L.convex_hull(pts)
-    assert sorted(map(tuple, hull)) == [(0, 0), (0, 2), (2, 0), (2, 2)]
+def fan(outline):
+    """The outline's points plus its centre, and the fan of triangles that fills it."""
+    pts = np.vstack([outline, outline.mean(axis=0)])
+    n = len(outline)
+    return pts, np.array([[n, i, (i + 1) % n] for i in range(n)])
 
 
-def test_box_polygon_overlap_by_separating_axes():
-    tri = np.array([[0, 0], [10, 0], [0, 10]])
-    boxes = np.array([[1, 1, 2, 2],  # inside
-                      [6, 6, 8, 8],  # beyond the hypotenuse, inside the triangle's bounds
-                      [-5, -5, 20, 20],  # around it
-                      [4, 4, 6, 6]])  # across the hypotenuse
-    assert L.boxes_hit_polygon(boxes, tri).tolist() == [True, False, True, True]
+def test_silhouette_covers_the_filled_triangles_and_not_the_outside():
+    pts, tris = fan(ellipse(100, 100, 60, 40, n=12))  # coarse: 12 big triangles
+    sil = L.Silhouette(pts, (0, 0, 200, 200), cell=4, close=0, triangles=tris)
+    boxes = np.array([[95, 95, 105, 105],  # the middle
+                      [150, 95, 158, 105],  # inside, near the right end (x to 160)
+                      [5, 5, 30, 30],  # a corner, outside
+                      [100, 150, 120, 170],  # below (y to 140)
+                      [30, 90, 38, 110]])  # left of the left end (x from 40)
+    assert sil.hits(boxes).tolist() == [True, True, False, False, False]
+    # points alone leave the coarse mesh's inside hollow: the triangles fill it
+    hollow = L.Silhouette(pts[:-1], (0, 0, 200, 200), cell=4, close=0)
+    assert not hollow.hits([[80, 90, 90, 100]])[0]
+
+
+def test_triangle_samples_are_no_farther_apart_than_asked():
+    tri = np.array([[0, 0], [40, 0], [0, 40]], dtype=float)
+    pts = L.triangle_samples(tri, [[0, 1, 2]], 4.0)
+    grid = np.stack(np.meshgrid(np.arange(1, 39), np.arange(1, 39)), -1).reshape(-1, 2)
+    inside = grid[grid.sum(axis=1) < 39]
+    gaps = np.min(np.linalg.norm(inside[:, None] - pts[None], axis=-1), axis=1)
+    assert gaps.max() <= 4.0
 
 
 def test_segments_through_boxes_and_crossings():
@@ -51,13 +66,16 @@ def test_every_label_is_placed_inside_clear_of_the_face_and_apart(seed):
     names, anchors, outline = face_like(seed=seed)
     sizes = np.tile([28.0, 16.0], (len(names), 1))
     region = (0, 0, 533, 900)
-    out = L.place(names, anchors, sizes, region, outline=outline, gap=3)
+    pts, tris = fan(outline)
+    out = L.place(names, anchors, sizes, region, outline=pts, triangles=tris, gap=3)
     assert [p.label for p in out] == names  # none dropped, in order
     boxes = np.array([p.box for p in out])
     assert np.all(boxes[:, :2] >= 0) and np.all(boxes[:, 2] <= 533) and np.all(boxes[:, 3] <= 900)
     assert L.min_gap(out) >= 3 - 1e-9
     assert all(p.stage == 1 for p in out)  # room enough: all outside the face
-    assert not L.boxes_hit_polygon(boxes, L.convex_hull(outline)).any()
+    # off the face: no box corner inside the ellipse
+    corners = boxes[:, [[0, 1], [2, 1], [0, 3], [2, 3]]].reshape(-1, 2)
+    assert np.all(((corners[:, 0] - 266) / 160) ** 2 + ((corners[:, 1] - 450) / 220) ** 2 > 1)
     for p, a in zip(out, anchors):  # the leader joins the key point to its box
         assert p.leader[0] == pytest.approx(tuple(a))
         x, y = p.leader[1]
@@ -74,7 +92,9 @@ def test_obstacles_and_segments_are_kept_clear():
     sizes = np.tile([28.0, 16.0], (len(names), 1))
     title = [0, 0, 533, 80]
     axis = [[[266, 450], [266, 100]]]  # a vertical line up through the top margin
-    out = L.place(names, anchors, sizes, (0, 0, 533, 900), outline=outline, obstacles=[title], segments=axis)
+    pts, tris = fan(outline)
+    out = L.place(names, anchors, sizes, (0, 0, 533, 900), outline=pts, triangles=tris, obstacles=[title],
+                  segments=axis)
     boxes = np.array([p.box for p in out])
     assert not L.boxes_overlap(boxes, [title]).any()
     assert not L.segments_hit_boxes(np.array(axis), boxes).any()
@@ -84,7 +104,8 @@ def test_when_the_outside_is_too_small_labels_go_over_the_face_not_away():
     names, anchors, outline = face_like(seed=1)
     sizes = np.tile([28.0, 16.0], (len(names), 1))
     region = (100, 225, 432, 675)  # the viewport is hardly larger than the face
-    out = L.place(names, anchors, sizes, region, outline=outline)
+    pts, tris = fan(outline)
+    out = L.place(names, anchors, sizes, region, outline=pts, triangles=tris)
     assert len(out) == len(names)
     assert L.min_gap(out) >= 3 - 1e-9
     assert any(p.stage > 1 for p in out)

@@ -192,7 +192,8 @@ class ViewportLabels:
         pad = max(2, self.font // 6)
         self.used_font, self.placements = placer.place_with_fonts(
             self.names, anchors, lambda f: _measure(self.names, f, pad), fonts, region,
-            outline=outline, obstacles=self.obstacles, segments=np.array(walls).reshape(-1, 2, 2),
+            outline=placer.Silhouette(outline, region, triangles=panel.triangles), obstacles=self.obstacles,
+            segments=np.array(walls).reshape(-1, 2, 2),
             gap=GAP, marker=px)
         self._draw()
         return self.placements

@@ -5,16 +5,18 @@ chooses a text box for every label, never dropping one:
 
 1. **outside the face**: each label is tried along rays from its key point, fanning out
    from the direction away from the face's centre, at growing distances, and kept only
-   where its box is inside the viewport, clear of the face's outline (the convex hull of
-   the projected mesh), of every other box (by ``gap`` pixels), of every key-point
+   where its box is inside the viewport, clear of the face (:class:`Silhouette`: the cells
+   the projected mesh covers), of every other box (by ``gap`` pixels), of every key-point
    marker, of the obstacles (title, colour bar, legend) and of the obstacle segments
    (the projected frame axes), and where its leader line (key point to the nearest point
-   of the box) crosses no other box. Among those the shortest leader wins, with a
-   penalty for crossing a leader already drawn.
+   of the box) crosses no other box; crossing a leader already drawn is penalised.
 2. where no such place exists: the same search allowed over the face;
-3. then: any free place in the viewport (a grid search).
+3. then: any free place in the viewport (a grid search), a leader allowed under a box.
 
-Labels in crowded places are placed first. If a label still finds no free place,
+Each label goes as near as it can to its ideal place, the first place off the face on
+the ray from the centre of the key points through its own (so neighbours stay
+neighbours and leaders rarely cross), shorter leaders preferred; labels far from the
+centre are placed first. If a label still finds no free place,
 :func:`place` reports it (``Placement.free`` False) and the caller shrinks the font and
 tries again (:func:`place_with_fonts`).
 """
@@ -43,46 +45,65 @@ class Placement:
         return self.stage < 4
 
 
-def convex_hull(points) -> np.ndarray:
-    """The convex hull (counter-clockwise in x-right/y-up terms, (m, 2)) of 2-D points
-    (Andrew's monotone chain); fewer than 3 distinct points give them as they are."""
-    pts = np.unique(np.asarray(points, dtype=np.float64).reshape(-1, 2), axis=0)
-    if len(pts) < 3:
-        return pts
+class Silhouette:
+    """Where the face covers the image, on a grid of ``cell``-pixel squares: the projected
+    mesh points splatted into cells, gaps closed by ``close`` cells (a dense mesh's
+    points are closer than a cell or two), with a summed-area table so that
+    :meth:`hits` answers for many boxes at once."""
 
-    def half(seq):
-        out: list = []
-        for p in seq:
-            while len(out) >= 2 and _cross(out[-2], out[-1], p) <= 0:
-                out.pop()
-            out.append(p)
-        return out
+    def __init__(self, points, region, cell: float = 4.0, close: int = 1, triangles=None):
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if triangles is not None and len(triangles):
+            pts = np.vstack([pts, triangle_samples(pts, triangles, cell)])
+        self.x0, self.y0 = float(region[0]), float(region[1])
+        self.cell = float(cell)
+        nx = max(1, int(math.ceil((region[2] - region[0]) / cell)))
+        ny = max(1, int(math.ceil((region[3] - region[1]) / cell)))
+        grid = np.zeros((ny, nx), dtype=bool)
+        ix = np.floor((pts[:, 0] - self.x0) / cell).astype(int)
+        iy = np.floor((pts[:, 1] - self.y0) / cell).astype(int)
+        ok = (ix >= 0) & (iy >= 0) & (ix < nx) & (iy < ny)
+        grid[iy[ok], ix[ok]] = True
+        for _ in range(int(close)):  # dilate by one cell (8-neighbourhood)
+            g = grid.copy()
+            g[1:] |= grid[:-1]
+            g[:-1] |= grid[1:]
+            g[:, 1:] |= grid[:, :-1]
+            g[:, :-1] |= grid[:, 1:]
+            g[1:, 1:] |= grid[:-1, :-1]
+            g[:-1, :-1] |= grid[1:, 1:]
+            g[1:, :-1] |= grid[:-1, 1:]
+            g[:-1, 1:] |= grid[1:, :-1]
+            grid = g
+        self.grid = grid
+        self.table = np.pad(grid.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
 
-    lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    def hits(self, boxes) -> np.ndarray:
+        """(k,) bool: which boxes (k, 4) cover a cell of the face."""
+        b = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
+        ny, nx = self.grid.shape
+        c0 = np.clip(np.floor((b[:, 0] - self.x0) / self.cell).astype(int), 0, nx)
+        r0 = np.clip(np.floor((b[:, 1] - self.y0) / self.cell).astype(int), 0, ny)
+        c1 = np.clip(np.ceil((b[:, 2] - self.x0) / self.cell).astype(int), 0, nx)
+        r1 = np.clip(np.ceil((b[:, 3] - self.y0) / self.cell).astype(int), 0, ny)
+        t = self.table
+        return (t[r1, c1] - t[r0, c1] - t[r1, c0] + t[r0, c0]) > 0
 
 
-def _cross(o, a, b) -> float:
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def boxes_hit_polygon(boxes: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    """(k,) bool: which boxes (k, 4: x0, y0, x1, y1) overlap a convex polygon (m, 2)
-    (separating-axis test: the box's two axes and the polygon's edge normals)."""
-    boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
-    poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
-    if len(poly) < 3 or not len(boxes):
-        return np.zeros(len(boxes), dtype=bool)
-    lo, hi = poly.min(axis=0), poly.max(axis=0)
-    apart = (boxes[:, 2] <= lo[0]) | (boxes[:, 0] >= hi[0]) | (boxes[:, 3] <= lo[1]) | (boxes[:, 1] >= hi[1])
-    edges = np.roll(poly, -1, axis=0) - poly
-    normals = np.stack([-edges[:, 1], edges[:, 0]], axis=1)  # (m, 2)
-    proj_poly = poly @ normals.T  # (m vertices, m normals)
-    pmin, pmax = proj_poly.min(axis=0), proj_poly.max(axis=0)
-    corners = np.stack([boxes[:, [0, 1]], boxes[:, [2, 1]], boxes[:, [2, 3]], boxes[:, [0, 3]]], axis=1)
-    proj = corners @ normals.T  # (k, 4, m)
-    apart |= ((proj.max(axis=1) <= pmin) | (proj.min(axis=1) >= pmax)).any(axis=1)
-    return ~apart
+def triangle_samples(points, triangles, spacing: float) -> np.ndarray:
+    """Points on each 2-D triangle no farther apart than about ``spacing`` (a barycentric
+    grid per triangle, as fine as its longest edge needs, at most 16 steps)."""
+    tri = np.asarray(points, dtype=np.float64)[np.asarray(triangles, dtype=np.int64).reshape(-1, 3)]
+    edge = np.max(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2), axis=1)
+    steps = np.clip(np.ceil(edge / spacing), 1, 16).astype(int)
+    out = [tri.mean(axis=1)]
+    for n in np.unique(steps[steps > 1]):
+        group = tri[steps == n]
+        i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
+        keep = i + j <= n
+        w = np.stack([i[keep], j[keep], n - i[keep] - j[keep]], axis=1) / n  # (m, 3)
+        out.append(np.einsum("mk,tkd->tmd", w, group).reshape(-1, 2))
+    return np.vstack(out)
 
 
 def boxes_overlap(a: np.ndarray, b: np.ndarray, gap: float = 0.0) -> np.ndarray:
@@ -161,18 +182,22 @@ def _candidates(anchor, outward, size, region, stage: int) -> np.ndarray:
 
 
 def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstacles=(), segments=(),
-          gap: float = 3.0, marker: float = 4.0) -> list[Placement]:
+          gap: float = 3.0, marker: float = 4.0, triangles=None) -> list[Placement]:
     """Place every label (none dropped): ``anchors`` (n, 2) pixels, ``sizes`` (n, 2) box
     width and height, ``region`` (x0, y0, x1, y1) the viewport, ``outline`` the face's
-    projected points (their convex hull is kept clear), ``obstacles`` (k, 4) boxes,
+    projected points and ``triangles`` its faces (the :class:`Silhouette` they cover is
+    kept clear), ``obstacles`` (k, 4) boxes,
     ``segments`` (s, 2, 2) lines to keep clear, ``marker`` the radius kept clear around
     every anchor. Returns the placements in the order of ``labels``."""
     n = len(labels)
     anchors = np.asarray(anchors, dtype=np.float64).reshape(n, 2)
     sizes = np.asarray(sizes, dtype=np.float64).reshape(n, 2)
     region = tuple(float(v) for v in region)
-    hull = convex_hull(outline) if outline is not None and len(outline) else np.zeros((0, 2))
-    centre = hull.mean(axis=0) if len(hull) >= 3 else anchors.mean(axis=0) if n else np.zeros(2)
+    if isinstance(outline, Silhouette) or outline is None or not len(outline):
+        face = outline
+    else:
+        face = Silhouette(outline, region, triangles=triangles)
+    centre = (anchors.min(axis=0) + anchors.max(axis=0)) / 2 if n else np.zeros(2)
     fixed = np.asarray(obstacles, dtype=np.float64).reshape(-1, 4)
     walls = np.asarray(segments, dtype=np.float64).reshape(-1, 2, 2)
     markers = np.concatenate([anchors - marker, anchors + marker], axis=1)
@@ -189,10 +214,13 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
         if np.linalg.norm(outward) < 1e-6:
             outward = np.array([-1.0, 1.0])  # a point at the centre: down-left
         ideal = None
-        if len(hull) >= 3:  # just outside the outline, on the ray from the centre through the key point
+        if face is not None:  # the first place off the face on the ray from the centre through the key point
             u = outward / np.linalg.norm(outward)
-            reach = float(np.max((hull - centre) @ u)) + 0.5 * abs(sizes[i] @ np.abs(u)) + 2 * gap
-            ideal = centre + u * max(reach, float(np.linalg.norm(a - centre)))
+            steps = centre + np.arange(0.0, math.hypot(region[2] - region[0], region[3] - region[1]),
+                                       2.0)[:, None] * u
+            clear = np.nonzero(~face.hits(_boxes_at(steps, sizes[i])))[0]
+            clear = clear[np.linalg.norm(steps[clear] - centre, axis=1) >= np.linalg.norm(a - centre)]
+            ideal = steps[clear[0]] if len(clear) else None
         others = np.delete(markers, i, axis=0)
         own = markers[i:i + 1]
         chosen = None
@@ -207,10 +235,10 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
                      lambda c: ~boxes_overlap(c, np.vstack([others, own, fixed]), 1.0).any(axis=1)]
             if len(walls):
                 tests.append(lambda c: ~segments_hit_boxes(walls, c).any(axis=0))
-            if len(leaders):
+            if len(leaders) and stage < 3:  # the last resort may lay a box over a leader
                 tests.append(lambda c: ~segments_hit_boxes(leaders, c).any(axis=0))
-            if stage == 1 and len(hull) >= 3:
-                tests.append(lambda c: ~boxes_hit_polygon(c, hull))
+            if stage == 1 and face is not None:
+                tests.append(lambda c: ~face.hits(c))
             for test in tests:  # cheap tests first, each on what the last one kept
                 if not len(cand):
                     break
@@ -221,10 +249,14 @@ def place(labels: Sequence[str], anchors, sizes, region, *, outline=None, obstac
             lines = np.stack([np.repeat(a[None], len(cand), axis=0), ends], axis=1)
             cost = np.linalg.norm(ends - a, axis=1)
             if ideal is not None:  # keep to the label's own side of the face: neighbours stay neighbours
-                cost = 0.35 * cost + np.linalg.norm((cand[:, :2] + cand[:, 2:]) / 2 - ideal, axis=1)
-            if len(boxes):  # a leader through another box is not allowed; one crossing a leader costs
+                cost = cost + 0.6 * np.linalg.norm((cand[:, :2] + cand[:, 2:]) / 2 - ideal, axis=1)
+            if len(boxes):  # a leader through another box is not allowed (but in the last resort,
+                # where it runs under the box); one crossing a leader costs
                 clear = ~segments_hit_boxes(lines, boxes).any(axis=1)
-                cand, lines, cost = cand[clear], lines[clear], cost[clear]
+                if stage == 3:
+                    cost = cost + 1e3 * ~clear
+                else:
+                    cand, lines, cost = cand[clear], lines[clear], cost[clear]
                 if len(leaders) and len(cand):
                     cost = cost + 12 * sizes[i, 1] * segments_cross(lines, leaders).sum(axis=1)
             if len(cand):
