@@ -50,6 +50,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
+    p.add_argument("--html", metavar="OUT.html", help="write one self-contained web page instead: the face "
+                   "in three.js, a slider per smile, key points, the baked clip (docs/export.md)")
     add_rig_flag(p)
     add_rig_flag(p, "--compare-rig", "OTHER's")
     add_json_flag(p, "inspect", "what was drawn and written (instead of the file names)")
@@ -57,6 +59,8 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
+    if args.html:
+        return _html(args)
     from usdsmile.preview.command import inspect
 
     result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
@@ -73,4 +77,18 @@ def run(args) -> int:
         return 0
     for path in result.written:
         print(path)
+    return 0
+
+
+def _html(args) -> int:
+    from usdsmile.export import write_html
+
+    result = write_html(args.face, args.html, smile=args.smile, rig=args.rig)
+    if args.json:
+        from . import print_json
+
+        print_json("inspect", {"asset": str(args.face), "written": [result.written], "smiles": result.smiles,
+                               "html": result.to_json()})
+        return 0
+    print(result.written)
     return 0
