@@ -109,6 +109,7 @@ main {{ display: flex; gap: 8px; padding: 0 8px; }}
 <header><strong>{title}</strong><span id="sliders"></span>
 <label><input type="checkbox" id="toggle-marker" checked> key points</label>
 <label><input type="checkbox" id="toggle-label" checked> labels</label>
+<label><input type="checkbox" id="toggle-pose" checked> head turn</label>
 <button id="play">play baked clip</button></header>
 <main><div class="view" id="view-neutral"><span class="caption">neutral</span></div>
 <div class="view" id="view-smiling"><span class="caption">smiling</span></div></main>

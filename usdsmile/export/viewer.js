@@ -7,6 +7,8 @@
 //   setWeight(name, w)      move a smile's slider (0..1): morph weight, head turn, key points
 //   weights()               {name: weight}
 //   showKeyPoints(on), showLabels(on)
+//   setPose(on)             turn the head by the smiles' rotation (default on)
+//   morphWeights()          {name: weight} the smiling view's face shows now (sliders or clip)
 //   play(name = "bake"), stop(), seek(seconds, name = "bake")   the baked clip (if exported)
 //   clips                   animation names
 //   project(label, view)    [x, y] page pixels of a key point in the "neutral" or "smiling" view
@@ -98,6 +100,7 @@ async function main() {
 
   const weights = Object.fromEntries(smiles.map((s) => [s, 0]));
   let playing = null;
+  let posed = true;
   const clock = new THREE.Clock();
 
   function render() {
@@ -120,7 +123,7 @@ async function main() {
       if (!r) continue;
       q.multiply(new THREE.Quaternion().slerp(new THREE.Quaternion(...r), weights[name]));
     }
-    v.head.quaternion.copy(q);
+    v.head.quaternion.copy(posed ? q : new THREE.Quaternion());
     for (const kp of Object.values(v.keypoints)) {
       const p = kp.neutral.clone();
       for (const name of smiles) {
@@ -195,6 +198,21 @@ async function main() {
     return [rect.left + ((p.x + 1) / 2) * rect.width, rect.top + ((1 - p.y) / 2) * rect.height];
   }
 
+  function setPose(on) {
+    posed = !!on;
+    const box = document.getElementById("toggle-pose");
+    if (box) box.checked = posed;
+    applyWeights();
+    render();
+  }
+
+  function morphWeights() {
+    const mesh = views.smiling.meshes[0];
+    if (!mesh) return {};
+    return Object.fromEntries(Object.entries(mesh.morphTargetDictionary)
+      .map(([name, i]) => [name, mesh.morphTargetInfluences[i]]));
+  }
+
   const panel = document.getElementById("sliders");
   for (const name of smiles) {
     const row = document.createElement("label");
@@ -208,6 +226,7 @@ async function main() {
     panel.appendChild(row);
   }
   document.getElementById("toggle-marker").addEventListener("change", (e) => show("marker", e.target.checked));
+  document.getElementById("toggle-pose").addEventListener("change", (e) => setPose(e.target.checked));
   document.getElementById("toggle-label").addEventListener("change", (e) => show("label", e.target.checked));
   const playButton = document.getElementById("play");
   const clips = gltf.animations.map((a) => a.name);
@@ -219,7 +238,7 @@ async function main() {
   }
 
   Object.assign(window.usdsmile, {
-    smiles, clips, setWeight, weights: () => ({ ...weights }), render, project, play, stop, seek,
+    smiles, clips, setWeight, setPose, morphWeights, weights: () => ({ ...weights }), render, project, play, stop, seek,
     showKeyPoints: (on) => show("marker", on), showLabels: (on) => show("label", on),
   });
   applyWeights();
