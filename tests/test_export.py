@@ -1,0 +1,206 @@
+"""``usdsmile export``: glTF 2.0 morph targets that equal the USD BlendShapes, in metres and +Y up,
+that the Khronos validator passes, with the bake's clip.
+
+Real stages on disk: the hero (cm, Y up), the villain after a transfer (m, Z up: the axis
+and unit conversion) and the ICT-FaceKit face (14 meshes: skin and attached parts).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from usdsmile.cli import main
+from usdsmile.export import export, point_offsets, read_glb, validator
+
+SAMPLES = Path(__file__).resolve().parents[1] / "samples"
+F32 = np.finfo(np.float32).eps
+
+
+def _usd_shapes(path, smile):
+    """prim -> (dense mesh-local BlendShape offsets, mesh points, local-to-world) of every mesh
+    of the rig that has ``smile``'s BlendShape."""
+    from pxr import Usd, UsdGeom
+
+    from usdsmile.usd import skel, usdio
+    from usdsmile.usd.attachments import read_attachments
+
+    stage = usdio.open_stage(path)
+    rig = usdio.read_rig(stage)
+    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    out = {}
+    for prim in [rig.mesh] + [a.mesh for a in read_attachments(stage, rig)]:
+        pts = usdio.read_mesh(stage, prim, topology=False).points
+        shape = skel.read_blend_shape(stage, prim, smile, len(pts))
+        if shape is not None:
+            l2w = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(prim)))
+            out[prim] = (shape, pts, l2w)
+    return out, UsdGeom.GetStageMetersPerUnit(stage), UsdGeom.GetStageUpAxis(stage)
+
+
+def _equal_f32(a, b, what):
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    assert a.shape == b.shape, what
+    scale = max(float(np.abs(b).max()), 1e-30)
+    err = float(np.abs(a - b).max())
+    assert err <= 4 * F32 * scale, f"{what}: max error {err:.3g} for offsets up to {scale:.3g}"
+
+
+@pytest.fixture(scope="module")
+def villain_knowing(tmp_path_factory):
+    """The hero's knowing smile transferred onto the villain (a Z-up, metre stage): BlendShape."""
+    from usdsmile.transfer import transfer
+
+    out = tmp_path_factory.mktemp("villain") / "villain_knowing.usda"
+    transfer(SAMPLES / "hero.usda", SAMPLES / "villain.usda", "knowing", out=out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def ict_baked(tmp_path_factory):
+    """The ICT face baked (UsdSkel): BlendShapes on the skin and on the surface-attached parts."""
+    from usdsmile.bake import bake
+
+    out = tmp_path_factory.mktemp("ict") / "ict.bake.usda"
+    bake(SAMPLES / "ict_face.usda", "duchenne", as_="skel", out=out)
+    return out
+
+
+def test_round_trip_equals_the_usd_blendshapes_z_up_metres(villain_knowing, tmp_path):
+    glb = tmp_path / "villain.glb"
+    result = export(villain_knowing, glb)
+    assert result.sources == {"knowing": "blendshape"}
+    back = read_glb(glb)
+    assert back["upAxis"] == "Z" and back["metersPerUnit"] == 1.0
+    shapes, mpu, up = _usd_shapes(villain_knowing, "knowing")
+    assert list(shapes) == ["/Villain/Face"] and up == "Z"
+    usd, pts, l2w = shapes["/Villain/Face"]
+    mesh = back["meshes"]["/Villain/Face"]
+    # in the mesh's USD space, as the BlendShape holds them
+    _equal_f32(point_offsets(mesh, "knowing", len(pts), usd_space=True), usd, "USD space")
+    # in glTF's: world Z up -> +Y, metres
+    to_y_up = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]], dtype=np.float64) * mpu
+    _equal_f32(point_offsets(mesh, "knowing", len(pts)), usd @ l2w[:3, :3] @ to_y_up, "glTF space")
+    world = pts @ l2w[:3, :3] + l2w[3, :3]
+    pov = mesh["point_of_vertex"]
+    expected = world @ to_y_up if pov is None else (world @ to_y_up)[pov]
+    _equal_f32(mesh["positions"], expected, "positions")
+    # the face stands up in glTF: its height is along +Y (the villain's is world Z)
+    ext = mesh["positions"].max(axis=0) - mesh["positions"].min(axis=0)
+    assert ext[1] > ext[2] and 0.05 < ext[1] < 1.0, ext
+
+
+def test_multi_part_face_every_mesh_and_the_bake_agree(ict_baked, tmp_path):
+    """Every mesh of the ICT rig is in the file; each morph target equals the BlendShape the bake
+    wrote on that mesh, and exporting the unbaked asset (offsets computed as the bake computes
+    them) gives the same targets."""
+    baked = export(ict_baked, tmp_path / "baked.glb")
+    computed = export(SAMPLES / "ict_face.usda", tmp_path / "computed.glb")
+    assert baked.sources == {"duchenne": "blendshape"} and computed.sources == {"duchenne": "computed"}
+    a, b = read_glb(tmp_path / "baked.glb"), read_glb(tmp_path / "computed.glb")
+    assert len(a["meshes"]) == 14 and set(a["meshes"]) == set(b["meshes"])
+    shapes, _, _ = _usd_shapes(ict_baked, "duchenne")
+    assert "/ICTFace/Skin" in shapes and len(shapes) >= 2  # the skin and surface-attached parts
+    for prim, (usd, pts, _) in shapes.items():
+        got = point_offsets(a["meshes"][prim], "duchenne", len(pts), usd_space=True)
+        _equal_f32(got, usd, prim)
+        _equal_f32(point_offsets(b["meshes"][prim], "duchenne", len(pts), usd_space=True), usd, f"{prim} computed")
+    skin = a["meshes"]["/ICTFace/Skin"]
+    assert skin["point_of_vertex"] is not None  # faceVarying UVs split the skin's points
+    assert len(np.unique(skin["point_of_vertex"])) == len(shapes["/ICTFace/Skin"][1])
+    moving = [p for p, m in a["meshes"].items() if m["targets"]]
+    assert set(moving) == set(shapes)  # rigid, eye and static parts carry no target
+
+
+def test_key_points_head_rotation_and_the_baked_clip(tmp_path):
+    from pygltflib import GLTF2
+
+    from usdsmile.core import timing
+    from usdsmile.core.frame import to_mesh
+    from usdsmile.usd import usdio
+
+    glb = tmp_path / "hero.glb"
+    result = export(SAMPLES / "hero.usda", glb, smile="knowing", bake="1:48")
+    assert result.animations == ["knowing", "bake"]
+    g = GLTF2.load_binary(str(glb))
+    back = read_glb(glb)
+    stage = usdio.open_stage(SAMPLES / "hero.usda")
+    rig = usdio.read_rig(stage)
+    # key points: named nodes at the neutral positions, in metres (the hero is in cm, Y up)
+    neutral = to_mesh(rig.neutral(rig.labels), rig.frame) * 0.01
+    for label, p in zip(rig.labels, neutral):
+        np.testing.assert_allclose(back["keypoints"][label], p, atol=1e-9)
+    # the clip's weights are the bake's timing curve, frame by frame
+    tl = timing.build("knowing", frames=(1, 48))
+    anim = next(a for a in g.animations if a.name == "bake")
+    blob = g.binary_blob()
+
+    def data(i):
+        acc = g.accessors[i]
+        view = g.bufferViews[acc.bufferView]
+        width = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[acc.type]
+        return np.frombuffer(blob, np.float32, acc.count * width, view.byteOffset).reshape(acc.count, -1)
+
+    face_node = next(i for i, n in enumerate(g.nodes) if n.name == "/Hero/Face")
+    head_node = next(i for i, n in enumerate(g.nodes) if n.name == "Head")
+    by_target = {(c.target.node, c.target.path): anim.samplers[c.sampler] for c in anim.channels}
+    weights = by_target[(face_node, "weights")]
+    np.testing.assert_allclose(data(weights.input)[:, 0], tl.times, atol=1e-6)
+    np.testing.assert_allclose(data(weights.output)[:, 0], tl.weights[:, 0], atol=1e-6)
+    quats = data(by_target[(head_node, "rotation")].output)
+    apex = tl.apex_frames()[0] - tl.start
+    head = g.nodes[head_node].extras["usdsmile"]["rotation"]["knowing"]
+    assert abs(abs(float(np.dot(quats[apex], head))) - 1.0) < 1e-6  # the apex turns the head fully
+    np.testing.assert_allclose(quats[0], [0, 0, 0, 1], atol=1e-7)  # and the first frame not at all
+    assert np.degrees(2 * np.arccos(min(1.0, abs(head[3])))) > 1.0  # knowing turns the head
+
+
+def _validator_or_skip():
+    why = validator.available()
+    if why:
+        if os.environ.get("CI"):
+            pytest.fail(f"CI must run the glTF validator: {why}")
+        pytest.skip(why)
+
+
+def test_khronos_validator_passes_the_samples_exports(villain_knowing, tmp_path):
+    _validator_or_skip()
+    files = [tmp_path / "hero.glb", tmp_path / "ict.glb", tmp_path / "villain.glb", tmp_path / "plain.glb"]
+    export(SAMPLES / "hero.usda", files[0], bake="1:48")
+    export(SAMPLES / "ict_face.usda", files[1], bake="1:24")
+    export(villain_knowing, files[2])
+    export(SAMPLES / "villain.usda", files[3])  # no smile at all
+    reports = validator.reports(*files)
+    for report in reports:
+        issues = report["issues"]
+        assert issues["numErrors"] == 0 and issues["numWarnings"] == 0, (report["file"], issues["messages"][:5])
+    assert reports[1]["info"]["hasMorphTargets"] and reports[1]["info"]["drawCallCount"] == 14
+    assert reports[0]["info"]["animationCount"] == 3
+
+
+def _digest(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def test_cli_errors_are_one_line_and_write_nothing(tmp_path, capsys):
+    hero = SAMPLES / "hero.usda"
+    before = _digest(hero)
+    out = tmp_path / "x.glb"
+    assert main(["export", str(hero), "-o", str(tmp_path / "x.usda")]) == 2
+    assert main(["export", str(hero), "-o", str(out), "--smile", "bogus"]) == 1
+    assert main(["export", str(SAMPLES / "villain.usda"), "-o", str(out), "--bake", "1:48"]) == 1
+    assert main(["export", str(hero), "-o", str(out), "--bake", "9:3"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 4 and all(l.startswith("usdsmile export: error: ") for l in err), err
+    assert "unknown smile name 'bogus'" in err[1] and "no smile sets to bake" in err[2]
+    assert not out.exists() and _digest(hero) == before
+    assert main(["export", str(hero), "-o", str(out), "--smile", "knowing", "--json"]) == 0
+    import json
+
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["format"] == "usdsmile.export" and doc["smiles"] == ["knowing"]
+    assert doc["meshes"]["/Hero/Face"]["targets"] == ["knowing"] and out.stat().st_size == doc["bytes"]
