@@ -95,6 +95,26 @@ def _uvs(prim, counts_total: int, n_points: int):
     return None, False
 
 
+def _authored_normals(prim, n_points: int, m) -> np.ndarray | None:
+    """The mesh's own per-point normals carried to glTF space (unit, float32), or None when it
+    has none per point (faceVarying ones would split vertices: the normals are computed)."""
+    from pxr import UsdGeom
+
+    mesh = UsdGeom.Mesh(prim)
+    attr = mesh.GetNormalsAttr()
+    if not attr.HasAuthoredValue() or mesh.GetNormalsInterpolation() not in (UsdGeom.Tokens.vertex,
+                                                                           UsdGeom.Tokens.varying):
+        return None
+    value = attr.Get()
+    if value is None or len(value) != n_points:
+        return None
+    n = space.transform_vectors(np.asarray(value, dtype=np.float32), m)
+    length = np.sqrt(np.einsum("ij,ij->i", n, n))
+    if not np.all(np.isfinite(length)) or length.min() < 1e-12:
+        return None
+    return (n / length[:, None]).astype(np.float32)
+
+
 def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_gltf: np.ndarray) -> Part:
     """The glTF mesh of the Mesh at ``prim_path`` (``to_world``: its local-to-world, row-vector)."""
     from pxr import UsdGeom
@@ -116,8 +136,11 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
     vertex_of_corner, point_of_vertex = space.split_vertices(
         corner_points, space.uv_keys(uv) if per_corner else None)
     points = space.transform_points(mesh.points, m)
-    point_tris = corner_points[corners]
-    normals = space.vertex_normals(points, point_tris)
+    in_order = not flip and bool(counts.size) and counts.min() == 3 == counts.max()
+    point_tris = corner_points.reshape(-1, 3) if in_order else corner_points[corners]  # triangles: no gather
+    normals = _authored_normals(prim, len(mesh.points), m)
+    if normals is None:
+        normals = space.vertex_normals(points, point_tris)
     if point_of_vertex is None:
         positions, vnormals = points, normals
         uvs = None if uv is None else uv
@@ -129,7 +152,7 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
             uvs[vertex_of_corner] = uv
     if uvs is not None:
         uvs = np.column_stack([uvs[:, 0], 1.0 - uvs[:, 1]])
-    indices = vertex_of_corner[corners].reshape(-1)
+    indices = point_tris.reshape(-1) if point_of_vertex is None else vertex_of_corner[corners].reshape(-1)
     return Part(prim_path, mode, positions.astype(np.float32), vnormals.astype(np.float32),
                 indices.astype(np.uint32), None if uvs is None else uvs.astype(np.float32),
                 point_of_vertex, m)

@@ -28,18 +28,23 @@ def world_to_gltf(meters_per_unit: float, up_axis: str) -> np.ndarray:
 def transform_points(points, m) -> np.ndarray:
     """(n, 3) points through the row-vector (4, 4) transform ``m`` (float64)."""
     m = np.asarray(m, dtype=np.float64)
-    return np.asarray(points, dtype=np.float64) @ m[:3, :3] + m[3, :3]
+    out = np.dot(np.asarray(points, dtype=np.float64), m[:3, :3])  # BLAS: matmul's (n, 3) @ (3, 3) is slow
+    out += m[3, :3]
+    return out
 
 
 def transform_vectors(vectors, m) -> np.ndarray:
     """(..., 3) offsets through the linear part of ``m`` (translation does not move an offset)."""
-    return np.asarray(vectors, dtype=np.float64) @ np.asarray(m, dtype=np.float64)[:3, :3]
+    v = np.asarray(vectors, dtype=np.float64)
+    return np.dot(v.reshape(-1, 3), np.asarray(m, dtype=np.float64)[:3, :3]).reshape(v.shape)
 
 
 def fan_corners(counts) -> np.ndarray:
     """(t, 3) corner (face-vertex) indices of the fan triangulation of polygons of ``counts``
     corners: face f with corners s..s+c-1 gives (s, s+k, s+k+1), k = 1..c-2."""
     counts = np.asarray(counts, dtype=np.int64)
+    if len(counts) and counts.min() == 3 and counts.max() == 3:  # all triangles: the corners in order
+        return np.arange(3 * len(counts), dtype=np.int64).reshape(-1, 3)
     keep = counts >= 3
     starts = (np.cumsum(counts) - counts)[keep]
     n_tri = counts[keep] - 2
@@ -57,9 +62,9 @@ def split_vertices(corner_points, corner_uv_keys=None):
     of each corner's UV value (None: UVs per point, nothing to split). Returns
     ``(vertex_of_corner (m,), point_of_vertex (v,))``; with no split, vertices are points.
     """
-    corner_points = np.asarray(corner_points, dtype=np.int64)
     if corner_uv_keys is None:
-        return corner_points, None
+        return np.asarray(corner_points), None
+    corner_points = np.asarray(corner_points, dtype=np.int64)
     pairs = np.stack([corner_points, np.asarray(corner_uv_keys, dtype=np.int64)], axis=1)
     unique, vertex_of_corner = np.unique(pairs, axis=0, return_inverse=True)
     return vertex_of_corner.reshape(-1), unique[:, 0]
@@ -73,25 +78,25 @@ def uv_keys(values) -> np.ndarray:
 
 
 def vertex_normals(points, triangles) -> np.ndarray:
-    """(n, 3) unit area-weighted normals of ``points`` over counter-clockwise ``triangles``;
-    a point on no triangle (or only degenerate ones) gets +Y, so every normal is unit length."""
-    p = np.asarray(points, dtype=np.float64)
-    t = np.asarray(triangles, dtype=np.int64)
-    face = np.cross(p[t[:, 1]] - p[t[:, 0]], p[t[:, 2]] - p[t[:, 0]])
-    n = np.zeros_like(p)
-    for k in range(3):
-        _accumulate(n, t[:, k], face)
-    length = np.linalg.norm(n, axis=1)
+    """(n, 3) unit area-weighted normals (float32) of ``points`` over counter-clockwise
+    ``triangles``; a point on no triangle (or only degenerate ones) gets +Y, so every normal
+    is unit length. Column by column in float32: a million-point face takes a fraction of a
+    second, where row gathers and ``np.cross`` in float64 took seconds."""
+    p = np.asarray(points, dtype=np.float32)
+    t = np.asarray(triangles)
+    x, y, z = (np.ascontiguousarray(p[:, c]) for c in range(3))
+    i0, i1, i2 = (np.ascontiguousarray(t[:, k]) for k in range(3))
+    ux, uy, uz = x[i1] - x[i0], y[i1] - y[i0], z[i1] - z[i0]
+    vx, vy, vz = x[i2] - x[i0], y[i2] - y[i0], z[i2] - z[i0]
+    face = (uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx)
+    n = np.empty((len(p), 3), dtype=np.float64)
+    for c in range(3):
+        n[:, c] = sum(np.bincount(i, weights=face[c], minlength=len(p)) for i in (i0, i1, i2))
+    length = np.sqrt(np.einsum("ij,ij->i", n, n))
     ok = length > 1e-30
     n[ok] /= length[ok, None]
     n[~ok] = (0.0, 1.0, 0.0)
-    return n
-
-
-def _accumulate(out, index, values) -> None:
-    """``out[index] += values`` with repeats summed (``np.add.at``, by bincount: much faster)."""
-    for c in range(3):
-        out[:, c] += np.bincount(index, weights=values[:, c], minlength=len(out))
+    return n.astype(np.float32)
 
 
 def is_similarity(m3, tol: float = 1e-6) -> bool:
