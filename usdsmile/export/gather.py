@@ -108,7 +108,7 @@ def _authored_normals(prim, n_points: int, m) -> np.ndarray | None:
     value = attr.Get()
     if value is None or len(value) != n_points:
         return None
-    n = space.transform_vectors(np.asarray(value, dtype=np.float32), m)
+    n = space.transform_vectors(value, m, np.float32)
     length = np.sqrt(np.einsum("ij,ij->i", n, n))
     if not np.all(np.isfinite(length)) or length.min() < 1e-12:
         return None
@@ -160,10 +160,8 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
 
 def part_offsets(part: Part, offsets) -> np.ndarray:
     """(v, 3) float32 glTF-space offsets of ``part``'s vertices from (n, 3) mesh-local USD offsets."""
-    off = space.transform_vectors(offsets, part.to_gltf)
-    if part.point_of_vertex is not None:
-        off = off[part.point_of_vertex]
-    return off.astype(np.float32)
+    off = space.transform_vectors(offsets, part.to_gltf, np.float32)
+    return off if part.point_of_vertex is None else off[part.point_of_vertex]
 
 
 def smile_offsets(stage, rig, names, cache_dir=None) -> tuple[dict, dict]:

@@ -33,10 +33,12 @@ def transform_points(points, m) -> np.ndarray:
     return out
 
 
-def transform_vectors(vectors, m) -> np.ndarray:
-    """(..., 3) offsets through the linear part of ``m`` (translation does not move an offset)."""
-    v = np.asarray(vectors, dtype=np.float64)
-    return np.dot(v.reshape(-1, 3), np.asarray(m, dtype=np.float64)[:3, :3]).reshape(v.shape)
+def transform_vectors(vectors, m, dtype=np.float64) -> np.ndarray:
+    """(..., 3) offsets through the linear part of ``m`` (translation does not move an offset),
+    computed in ``dtype`` (float32: what glTF stores, from USD's float32 offsets and normals, a
+    few ulp from the float64 product at a fraction of its time on a million points)."""
+    v = np.asarray(vectors, dtype=dtype)
+    return np.dot(v.reshape(-1, 3), np.asarray(m, dtype=dtype)[:3, :3]).reshape(v.shape)
 
 
 def fan_corners(counts) -> np.ndarray:
