@@ -107,10 +107,12 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         layer, glb = Path(tmp) / "face.usdc", Path(tmp) / "face.glb"
         usd_s = best(lambda: write_usd(layer, pts, tris, normals, uv, offsets), args.repeat)
-        holder = {}
+        holder = {"read": []}
 
         def export():
+            t = time.perf_counter()
             holder["scene"] = scene_from_layer(layer, list(offsets))
+            holder["read"].append(time.perf_counter() - t)
             holder["bytes"] = gltfio.write_glb(holder["scene"], glb)
 
         exp_s = best(export, args.repeat)
@@ -118,6 +120,7 @@ def main() -> None:
         print(f"USD layer (.usdc, {layer.stat().st_size / 1e6:.1f} MB)            {usd_s:7.3f} s   (baseline)")
         print(f"export: read layer + convert + GLB ({holder['bytes'] / 1e6:.1f} MB) {exp_s:7.3f} s   "
               f"ratio {exp_s / usd_s:.2f}  (goal <= 2: {'met' if exp_s / usd_s <= 2 else 'NOT met'})")
+        print(f"  of which reading + converting (best)     {min(holder['read']):7.3f} s")
         print(f"GLB writing alone (pygltflib)              {write_s:7.3f} s   ratio {write_s / usd_s:.2f}")
 
 

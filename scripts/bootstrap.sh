@@ -9,7 +9,8 @@
 #      chromium-driver (the headless browser the inspect --html page is tested in) and
 #      nodejs/npm if there is no node, when they are missing.
 #   2. Makes a virtual environment in .venv (USDSMILE_VENV overrides) with Python >= 3.11
-#      (PYTHON overrides the interpreter) and installs usdsmile with its inspect and test extras.
+#      (PYTHON overrides the interpreter) and installs usdsmile with its inspect, export and
+#      test extras.
 #   3. Vendors three.js and the Khronos glTF validator into web/node_modules (`npm ci` with
 #      web/package-lock.json; skipped when node_modules already matches the lock).
 #   4. Runs the main job on samples/: validate both faces, transfer the hero's knowing
@@ -42,7 +43,7 @@ PY
 [ -x "$VENV/bin/python" ] || "$PYTHON" -m venv "$VENV"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 # constraints.txt: usd-core at the minimum pyproject.toml declares (the version CI tests)
-"$VENV/bin/python" -m pip install --quiet -e '.[inspect,test]' -c constraints.txt
+"$VENV/bin/python" -m pip install --quiet -e '.[inspect,export,test]' -c constraints.txt
 
 # three.js (inlined into inspect --html pages) and gltf-validator, pinned by web/package-lock.json;
 # skipped when web/node_modules already holds exactly the locked packages (npm's own record of

@@ -204,3 +204,23 @@ def test_cli_errors_are_one_line_and_write_nothing(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     assert doc["format"] == "usdsmile.export" and doc["smiles"] == ["knowing"]
     assert doc["meshes"]["/Hero/Face"]["targets"] == ["knowing"] and out.stat().st_size == doc["bytes"]
+
+
+def test_without_pygltflib_or_three_it_says_so_in_one_line(tmp_path, monkeypatch, capsys):
+    import subprocess
+    import sys
+
+    out = tmp_path / "face.glb"
+    code = ("import sys; sys.modules['pygltflib'] = None\n"  # as if not installed
+            "from usdsmile.cli import main\n"
+            f"sys.exit(main(['export', {str(SAMPLES / 'hero.usda')!r}, '-o', {str(out)!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env=dict(os.environ, PYTHONPATH=str(SAMPLES.parent)))
+    assert proc.returncode == 1 and not out.exists()
+    assert proc.stderr.strip() == ("usdsmile export: error: glTF needs pygltflib, which is not installed: "
+                                   "pip install 'usdsmile[export]'")
+    monkeypatch.setenv("USDSMILE_WEB_DIR", str(tmp_path / "no-web"))
+    page = tmp_path / "face.html"
+    assert main(["inspect", str(SAMPLES / "hero.usda"), "--html", str(page)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "three.js is not vendored" in err[0] and not page.exists()

@@ -42,6 +42,8 @@ def test_the_inspect_extra_holds_pyvista_and_openimageio_and_the_version_has_one
     inspect = sorted(r.split(">")[0].strip().lower() for r in reqs if 'extra == "inspect"' in r)
     assert core == ["fast-simplification", "numpy", "scipy", "usd-core"]
     assert inspect == ["openimageio", "pyvista"]
+    export = sorted(r.split(">")[0].strip().lower() for r in reqs if 'extra == "export"' in r)
+    assert export == ["pygltflib"]  # usdsmile export / inspect --html
     assert meta["version"] == usdsmile.__version__
     pyproject = (ROOT / "pyproject.toml").read_text()
     assert 'dynamic = ["version"]' in pyproject and "\nversion =" not in pyproject.split("[tool.")[0]

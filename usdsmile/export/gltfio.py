@@ -24,11 +24,21 @@ import os
 
 import numpy as np
 
-from usdsmile.core.errors import InputError
+from usdsmile.core.errors import InputError, MissingDependencyError
 
 FLOAT, UINT = 5126, 5125
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 FORMAT = "usdsmile.glb"
+
+
+def pygltflib():
+    """The pygltflib module, or one line saying how to install it."""
+    try:
+        import pygltflib as module
+    except ImportError:
+        raise MissingDependencyError("glTF needs pygltflib, which is not installed: "
+                                     "pip install 'usdsmile[export]'") from None
+    return module
 
 
 class _Blob:
@@ -73,6 +83,7 @@ def _node(gltf, **kw) -> int:
 
 def build(scene):
     """The pygltflib ``GLTF2`` of ``scene`` (binary chunk set)."""
+    pygltflib()
     from pygltflib import GLTF2, Asset, Attributes, Buffer, Material, Mesh, PbrMetallicRoughness, Primitive
     from pygltflib import Scene as GScene
 
@@ -188,7 +199,7 @@ def read_glb(path: str | os.PathLike) -> dict:
     "positions", "point_of_vertex" (or None), "targets": {smile: (v, 3) float32 glTF offsets}}},
     "keypoints": {label: (3,)}, "animations": [names]}``. A file usdsmile did not write, or a
     broken one, raises :class:`InputError`."""
-    from pygltflib import GLTF2
+    GLTF2 = pygltflib().GLTF2
 
     try:
         gltf = GLTF2.load_binary(os.fspath(path))
