@@ -46,6 +46,8 @@ SETTINGS: dict[str, Setting] = {s.name: s for s in (
             "1: fsync every output and its folder before the rename that publishes it"),
     Setting("USDSMILE_CACHE_DIR", "path", None,
             "the deformation-basis cache folder (default $XDG_CACHE_HOME/usdsmile or ~/.cache/usdsmile)"),
+    Setting("USDSMILE_WEB_DIR", "path", None,
+            "the folder whose node_modules holds three.js and gltf-validator (default: the checkout's web/)"),
 )}
 
 _FLAGS = {"1": True, "true": True, "yes": True, "on": True,

@@ -13,7 +13,6 @@ from __future__ import annotations
 import base64
 import html
 import json
-import os
 import re
 from pathlib import Path
 
@@ -29,7 +28,9 @@ VIEW_SIZE = (520, 560)
 
 def web_dir() -> Path:
     """``$USDSMILE_WEB_DIR``, else the checkout's ``web/`` (beside the package)."""
-    env = os.environ.get("USDSMILE_WEB_DIR")
+    from usdsmile.core import environment
+
+    env = environment.get("USDSMILE_WEB_DIR")
     return Path(env) if env else Path(__file__).resolve().parents[2] / "web"
 
 
