@@ -11,12 +11,14 @@ from __future__ import annotations
 import io
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from usdsmile.export import page as pagemod
 
+ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 DRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
 FLAGS = ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -69,7 +71,7 @@ def hero_page(tmp_path_factory):
     from usdsmile.export import write_html
 
     out = tmp_path_factory.mktemp("page") / "hero.html"
-    result = write_html("samples/hero.usda", out, smile="knowing", bake="1:48")
+    result = write_html(ROOT / "samples" / "hero.usda", out, smile="knowing", bake="1:48")
     return out, result
 
 

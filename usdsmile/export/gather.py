@@ -86,7 +86,7 @@ def _uvs(prim, counts_total: int, n_points: int):
     values = pv.ComputeFlattened()
     if values is None:
         return None, False
-    values = np.asarray(values, dtype=np.float64).reshape(-1, 2)
+    values = np.asarray(values, dtype=np.float32).reshape(-1, 2)
     interp = pv.GetInterpolation()
     if interp == UsdGeom.Tokens.faceVarying and len(values) == counts_total:
         return values, True
@@ -127,8 +127,10 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
         raise AssetError("its transform shears or scales unevenly; glTF morph offsets and the head "
                          "rotation cannot be carried", file=file, prim=prim_path, attribute="xformOpOrder")
     counts = mesh.face_vertex_counts
-    corners = space.fan_corners(counts)
     flip = (np.linalg.det(m[:3, :3]) < 0) != (UsdGeom.Mesh(prim).GetOrientationAttr().Get() == "leftHanded")
+    # triangles in order (the common case, and a million-point face's) need no corner table
+    in_order = not flip and bool(counts.size) and counts.min() == 3 == counts.max()
+    corners = None if in_order else space.fan_corners(counts)
     if flip:
         corners = corners[:, ::-1]
     uv, per_corner = _uvs(prim, int(counts.sum()), len(mesh.points))
@@ -136,8 +138,7 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
     vertex_of_corner, point_of_vertex = space.split_vertices(
         corner_points, space.uv_keys(uv) if per_corner else None)
     points = space.transform_points(mesh.points, m)
-    in_order = not flip and bool(counts.size) and counts.min() == 3 == counts.max()
-    point_tris = corner_points.reshape(-1, 3) if in_order else corner_points[corners]  # triangles: no gather
+    point_tris = corner_points.reshape(-1, 3) if in_order else corner_points[corners]
     normals = _authored_normals(prim, len(mesh.points), m)
     if normals is None:
         normals = space.vertex_normals(points, point_tris)
@@ -148,14 +149,18 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
         positions, vnormals = points[point_of_vertex], normals[point_of_vertex]
         uvs = None
         if uv is not None:
-            uvs = np.zeros((len(point_of_vertex), 2))
+            uvs = np.zeros((len(point_of_vertex), 2), dtype=np.float32)
             uvs[vertex_of_corner] = uv
     if uvs is not None:
-        uvs = np.column_stack([uvs[:, 0], 1.0 - uvs[:, 1]])
-    indices = point_tris.reshape(-1) if point_of_vertex is None else vertex_of_corner[corners].reshape(-1)
-    return Part(prim_path, mode, positions.astype(np.float32), vnormals.astype(np.float32),
-                indices.astype(np.uint32), None if uvs is None else uvs.astype(np.float32),
-                point_of_vertex, m)
+        uvs = np.column_stack([uvs[:, 0], np.float32(1.0) - uvs[:, 1]])
+    if point_of_vertex is None:
+        indices = point_tris.reshape(-1)
+    else:
+        indices = vertex_of_corner if in_order else vertex_of_corner[corners].reshape(-1)
+    indices = np.ascontiguousarray(indices)  # non-negative: int32 is read as uint32 without a copy
+    indices = indices.view(np.uint32) if indices.dtype == np.int32 else indices.astype(np.uint32)
+    return Part(prim_path, mode, positions.astype(np.float32), vnormals.astype(np.float32, copy=False),
+                indices, None if uvs is None else uvs.astype(np.float32, copy=False), point_of_vertex, m)
 
 
 def part_offsets(part: Part, offsets) -> np.ndarray:

@@ -144,7 +144,7 @@ def build(scene):
         _animation(gltf, blob, c.name, c.times, c.weights, c.head, c.keypoints, scene, head, kp_nodes,
                    morph_nodes, extras={"frames": list(c.frames), "fps": c.fps})
     gltf.buffers.append(Buffer(byteLength=blob.size))
-    gltf.set_binary_blob(blob.bytes())
+    gltf.set_binary_blob(memoryview(blob.bytes()))  # pygltflib slices it per view: no copies
     return gltf
 
 
