@@ -224,3 +224,47 @@ def test_without_pygltflib_or_three_it_says_so_in_one_line(tmp_path, monkeypatch
     assert main(["inspect", str(SAMPLES / "hero.usda"), "--html", str(page)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "three.js is not vendored" in err[0] and not page.exists()
+
+
+def test_the_eyeballs_turn_with_the_gaze_as_bake_turns_them(tmp_path):
+    """The hero's knowing smile moves the pupils (2.5 mm); on the ICT face the eyeballs are the
+    pupils' eye prims. The glTF clip's gaze is the bake's ``xformOp:orient:smileGaze``, frame
+    by frame: the same angle about the same world axis."""
+    from pxr import Gf, Usd, UsdGeom
+    from pygltflib import GLTF2
+
+    from usdsmile.bake import bake
+    from usdsmile.transfer import transfer
+
+    face, baked, glb = tmp_path / "ict_knowing.usda", tmp_path / "ict_knowing.bake.usda", tmp_path / "g.glb"
+    transfer(SAMPLES / "hero.usda", SAMPLES / "ict_face.usda", "knowing", out=face)
+    bake(face, "knowing", frames="1:48", out=baked)
+    export(face, glb, smile="knowing", bake="1:48")
+    g = GLTF2.load_binary(str(glb))
+    blob = g.binary_blob()
+    anim = next(a for a in g.animations if a.name == "bake")
+    stage = Usd.Stage.Open(str(baked))
+    w2g = np.eye(3) * UsdGeom.GetStageMetersPerUnit(stage)  # the ICT face is Y up
+    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    turned = 0.0
+    for label, prim in (("LH", "/ICTFace/EyeballLeft"), ("RH", "/ICTFace/EyeballRight")):
+        node = next(i for i, n in enumerate(g.nodes) if n.name == f"Gaze_{label}")
+        assert [g.nodes[c].name for c in g.nodes[g.nodes[node].children[0]].children] == [prim]
+        sampler = next(anim.samplers[c.sampler] for c in anim.channels
+                       if c.target.node == node and c.target.path == "rotation")
+        acc = g.accessors[sampler.output]
+        quats = np.frombuffer(blob, np.float32, acc.count * 4, g.bufferViews[acc.bufferView].byteOffset).reshape(-1, 4)
+        attr = stage.GetPrimAtPath(prim).GetAttribute("xformOp:orient:smileGaze")
+        eye_axes = np.array(Gf.Matrix4d(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(prim))))[:3, :3]
+        for i, frame in enumerate(range(1, 49)):
+            q = attr.Get(frame)
+            usd_angle = 2 * np.arctan2(np.linalg.norm(np.array(q.GetImaginary())), abs(q.GetReal()))
+            gl_angle = 2 * np.arctan2(np.linalg.norm(quats[i, :3].astype(np.float64)), abs(float(quats[i, 3])))
+            assert abs(usd_angle - gl_angle) < 1e-5, (label, frame, usd_angle, gl_angle)
+            if usd_angle > 1e-4:
+                axis_usd = np.array(q.GetImaginary()) @ eye_axes @ w2g * np.sign(q.GetReal())
+                axis_gl = quats[i, :3] * np.sign(quats[i, 3])
+                cos = axis_usd @ axis_gl / np.linalg.norm(axis_usd) / np.linalg.norm(axis_gl)
+                assert cos > 0.9999, (label, frame, cos)
+            turned = max(turned, usd_angle)
+    assert np.degrees(turned) > 0.5  # the eyes did turn

@@ -68,6 +68,7 @@ class Scene:
     smiling: dict  # smile -> (k, 3) glTF
     sources: dict  # smile -> "blendshape" or "computed"
     clip: Clip | None = None
+    eyes: list = field(default_factory=list)  # usdsmile.export.gaze.Eye: the gaze of each bound pupil
     front: tuple = (0.0, 0.0, 1.0)  # glTF direction the face looks (face frame +Z)
     up: tuple = (0.0, 1.0, 0.0)  # glTF direction of the face frame's +Y
 
@@ -292,6 +293,7 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
                                                               rig.frame), skin_to_gltf)
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     scene.front, scene.up = tuple(map(float, axes[0])), tuple(map(float, axes[1]))
+    tl = None
     if bake is not None:
         if not names:
             raise AssetError("has no smile sets to bake", file=rig.file, prim=rig.path,
@@ -304,4 +306,8 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
         scene.clip = Clip("bake", np.asarray(tl.times, dtype=np.float64), weights,
                           _head_quat(rig, mo.head, skin_to_gltf),
                           _face_to_gltf(rig, mo.keypoints, skin_to_gltf), (tl.start, tl.end), tl.fps)
+    from usdsmile.export import gaze
+
+    scene.eyes = gaze.eyes(stage, rig, parts, names, w2g, lambda r: _head_quat(rig, r, skin_to_gltf), tl,
+                           {n: shapes.smiling_positions(rig, rig.smiles[n]) for n in names})
     return scene

@@ -6,7 +6,9 @@ Layout of what :func:`write_glb` writes (docs/export.md):
   its ``rotation`` is what the animations turn) -> node ``HeadOffset`` (back by O) -> one
   node per USD mesh (named by its prim path) and node ``KeyPoints`` with a child per key
   point (``LA`` ... ``K``, at its neutral position); a ``static`` attached mesh hangs from
-  ``Face`` instead, as it does not turn with the head.
+  ``Face`` instead, as it does not turn with the head; the meshes at or under a pupil's eye
+  prim hang from ``Gaze_<pupil>`` (at the eyeball's centre, turned by the gaze) ->
+  ``GazeOffset_<pupil>``.
 * each mesh: POSITION, NORMAL, TEXCOORD_0 (where the asset has ``primvars:st``), one morph
   target per smile (POSITION offsets), ``extras.targetNames`` the smiles in target order;
   ``_USD_POINT`` (the USD point of each vertex) where faceVarying UVs split points.
@@ -96,7 +98,7 @@ def build(scene):
     blob = _Blob(gltf)
     gltf.materials.append(Material(name="skin", doubleSided=True, pbrMetallicRoughness=PbrMetallicRoughness(
         baseColorFactor=[0.86, 0.68, 0.58, 1.0], metallicFactor=0.0, roughnessFactor=0.7)))
-    head_children, face_children, morph_nodes = [], [], []
+    head_children, face_children, morph_nodes, node_of = [], [], [], {}
     for part in scene.parts:
         attrs = Attributes(POSITION=blob.accessor(part.positions, "VEC3", target=ARRAY_BUFFER, minmax=True),
                            NORMAL=blob.accessor(part.normals, "VEC3", target=ARRAY_BUFFER))
@@ -116,6 +118,7 @@ def build(scene):
         node = _node(gltf, name=part.prim, mesh=len(gltf.meshes) - 1,
                      extras={"usdsmile": {"prim": part.prim, "mode": part.mode,
                                           "toGltf": [float(x) for x in part.to_gltf.reshape(-1)]}})
+        node_of[part.prim] = node
         (head_children if part.follows_head else face_children).append(node)
         if names:
             morph_nodes.append((node, names))
@@ -125,6 +128,16 @@ def build(scene):
             "usdsmile": {"keyPoint": label, "smiling": {n: [float(x) for x in scene.smiling[n][i]]
                                                         for n in scene.smiles}}}))
     keypoints = _node(gltf, name="KeyPoints", children=kp_nodes)
+    eye_nodes = []
+    for eye in scene.eyes:  # the eyeballs turn about their centres (gaze), inside the head's turn
+        turned = [node_of[m] for m in eye.meshes]
+        head_children = [n for n in head_children if n not in turned]
+        c = [float(x) for x in eye.centre]
+        back = _node(gltf, name=f"GazeOffset_{eye.label}", translation=[-x for x in c], children=turned)
+        eye_nodes.append(_node(gltf, name=f"Gaze_{eye.label}", translation=c, rotation=[0.0, 0.0, 0.0, 1.0],
+                               children=[back], extras={"usdsmile": {"pupil": eye.label, "prim": eye.prim, "gaze": {
+                                   n: [float(x) for x in q] for n, q in eye.rotation.items()}}}))
+    head_children += eye_nodes
     pivot = [float(x) for x in scene.pivot]
     offset = _node(gltf, name="HeadOffset", translation=[-x for x in pivot], children=head_children + [keypoints])
     head = _node(gltf, name="Head", translation=pivot, rotation=[0.0, 0.0, 0.0, 1.0], children=[offset],
@@ -138,17 +151,26 @@ def build(scene):
         w[1, j] = 1.0
         quats = np.array([[0.0, 0.0, 0.0, 1.0], scene.head[name]])
         kps = np.stack([scene.neutral, scene.smiling[name]])
-        _animation(gltf, blob, name, np.array([0.0, 1.0]), w, quats, kps, scene, head, kp_nodes, morph_nodes)
+        gazes = [np.array([[0.0, 0.0, 0.0, 1.0], eye.rotation[name]]) for eye in scene.eyes]
+        _animation(gltf, blob, name, np.array([0.0, 1.0]), w, quats, kps, scene, head, kp_nodes, morph_nodes,
+                   gaze=list(zip(eye_nodes, gazes)))
     if scene.clip is not None:
         c = scene.clip
         _animation(gltf, blob, c.name, c.times, c.weights, c.head, c.keypoints, scene, head, kp_nodes,
-                   morph_nodes, extras={"frames": list(c.frames), "fps": c.fps})
+                   morph_nodes, extras={"frames": list(c.frames), "fps": c.fps},
+                   gaze=[(n, e.clip) for n, e in zip(eye_nodes, scene.eyes)])
     gltf.buffers.append(Buffer(byteLength=blob.size))
     gltf.set_binary_blob(memoryview(blob.bytes()))  # pygltflib slices it per view: no copies
     return gltf
 
 
-def _animation(gltf, blob, name, times, weights, quats, keypoints, scene, head, kp_nodes, morph_nodes, extras=None):
+def _unit(q) -> np.ndarray:
+    q = np.asarray(q, dtype=np.float64)
+    return (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32)
+
+
+def _animation(gltf, blob, name, times, weights, quats, keypoints, scene, head, kp_nodes, morph_nodes, extras=None,
+               gaze=()):
     from pygltflib import Animation, AnimationChannel, AnimationChannelTarget, AnimationSampler
 
     anim = Animation(name=name, channels=[], samplers=[], extras=extras or {})
@@ -162,8 +184,9 @@ def _animation(gltf, blob, name, times, weights, quats, keypoints, scene, head, 
     for node, names in morph_nodes:
         cols = [scene.smiles.index(n) for n in names]
         channel(node, "weights", np.asarray(weights, dtype=np.float32)[:, cols].reshape(-1), "SCALAR")
-    q = np.asarray(quats, dtype=np.float64)
-    channel(head, "rotation", (q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32), "VEC4")
+    channel(head, "rotation", _unit(quats), "VEC4")
+    for node, q in gaze:
+        channel(node, "rotation", _unit(q), "VEC4")
     for i, node in enumerate(kp_nodes):
         channel(node, "translation", np.asarray(keypoints[:, i], dtype=np.float32), "VEC3")
     gltf.animations.append(anim)

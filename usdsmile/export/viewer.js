@@ -94,6 +94,8 @@ async function main() {
       node.add(label);
       view.keypoints[kp.keyPoint] = { node, marker, label, neutral: node.position.clone(), smiling: kp.smiling };
     }
+    view.gazes = [];
+    root.traverse((o) => { const g = o.userData.usdsmile; if (g && g.gaze) view.gazes.push([o, g.gaze]); });
     view.mixer = new THREE.AnimationMixer(root);
     views[name] = view;
   }
@@ -124,6 +126,13 @@ async function main() {
       q.multiply(new THREE.Quaternion().slerp(new THREE.Quaternion(...r), weights[name]));
     }
     v.head.quaternion.copy(posed ? q : new THREE.Quaternion());
+    for (const [node, gaze] of v.gazes) {
+      const g = new THREE.Quaternion();
+      for (const name of smiles) {
+        if (gaze[name]) g.multiply(new THREE.Quaternion().slerp(new THREE.Quaternion(...gaze[name]), weights[name]));
+      }
+      node.quaternion.copy(g);
+    }
     for (const kp of Object.values(v.keypoints)) {
       const p = kp.neutral.clone();
       for (const name of smiles) {
