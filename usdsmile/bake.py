@@ -55,7 +55,7 @@ from usdsmile.usd.animate import (
 from usdsmile.usd.edit import check_not_input, editing, same_file
 from usdsmile.usd.tokens import Set, set_attr
 
-MODES = ("skel", "points", "keypoints", "trajectory")
+MODES = ("skel", "points", "keypoints", "trajectory", "livelink")
 DEFAULT_FPS = 24.0
 BAKE_SUFFIX = ".bake"
 KEYPOINTS_FORMAT = "usdsmile.keypoints"
@@ -86,7 +86,7 @@ class BakeResult:
                 "frames": list(self.frames), "written": self.written, "dry_run": self.dry_run,
                 "outputs": self.outputs, "segments": self.segments,
                 "moving_points": self.moving_points, "pivot": self.pivot, "eyes": self.eyes,
-                "prims": self.prims, **({"trajectory": self.report} if self.report else {})}
+                "prims": self.prims, **({self.mode: self.report} if self.report else {})}
 
 
 def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
@@ -191,11 +191,19 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
     """``usdsmile bake``: see the module doc. ``frames`` is ``"A:B"`` or (A, B), inclusive.
     ``rig``: the SmileRig to bake in a stage with several; ``dry_run``: write nothing (the
     result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files); ``rate`` and
-    ``calibration``: ``as_="trajectory"`` only (usdsmile.bake_trajectory, docs/robot.md)."""
+    ``calibration``: ``as_="trajectory"`` only (usdsmile.bake_trajectory, docs/robot.md); ``rate``
+    also for ``as_="livelink"`` (usdsmile.bake_livelink)."""
     frames, fps = _check_flags(smiles_spec, frames, fps, as_, curve, onset, offset)
     asset = Path(face_path)
-    if (rate is not None or calibration is not None) and as_ != "trajectory":
-        raise UsageError("--rate and --calibration go with --as trajectory")
+    if calibration is not None and as_ != "trajectory":
+        raise UsageError("--calibration goes with --as trajectory")
+    if rate is not None and as_ not in ("trajectory", "livelink"):
+        raise UsageError("--rate goes with --as trajectory or --as livelink")
+    if as_ == "livelink":
+        from usdsmile.bake_livelink import bake_livelink
+
+        return bake_livelink(asset, smiles_spec, frames, fps, curve, onset, offset, rate=rate, out=out,
+                             rig_path=rig, dry_run=dry_run)
     if as_ == "trajectory":
         from usdsmile.bake_trajectory import DEFAULT_RATE, bake_trajectory
 

@@ -1,5 +1,5 @@
 """``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME] [--onset S]
-[--offset S] [--as skel|points|keypoints|trajectory] [--rate HZ] [--calibration ROBOT.yaml] [--pivot O|LABEL|X,Y,Z]
+[--offset S] [--as skel|points|keypoints|trajectory|livelink] [--rate HZ] [--calibration ROBOT.yaml] [--pivot O|LABEL|X,Y,Z]
 [--rig PATH] [-o OUT] [--dry-run] [--json]``."""
 
 from __future__ import annotations
@@ -22,11 +22,12 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--onset", type=float, metavar="S", help="seconds from neutral to apex (default: per type)")
     p.add_argument("--offset", type=float, metavar="S", help="seconds from apex back to neutral; 0 ends at "
                    "the apex (default: per type)")
-    p.add_argument("--as", dest="as_", choices=["skel", "points", "keypoints", "trajectory"], default="skel",
+    p.add_argument("--as", dest="as_", choices=["skel", "points", "keypoints", "trajectory", "livelink"], default="skel",
                    help="skel: UsdSkel blend shapes + head joint (default); points: time-sampled points "
                    "+ head rotation; keypoints: key-point tracks as JSON and CSV; trajectory: fixed-rate samples with "
-                   "velocities and accelerations for a robot face (docs/robot.md)")
-    p.add_argument("--rate", type=float, metavar="HZ", help="trajectory: samples per second (default 50)")
+                   "velocities and accelerations for a robot face (docs/robot.md); livelink: a Live Link Face CSV "
+                   "of the face's own ARKit blend shapes, solved per sample")
+    p.add_argument("--rate", type=float, metavar="HZ", help="trajectory, livelink: samples per second (default 50; livelink 60)")
     p.add_argument("--calibration", metavar="ROBOT.yaml", help="trajectory: the actuators (YAML, docs/robot.md): "
                    "adds OUT.joint_trajectory.json and the rosbag2 folder OUT.rosbag2")
     p.add_argument("--pivot", default="O", metavar="O|LABEL|X,Y,Z",
