@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("USDSMILE_FSYNC", "0", False),
     ("USDSMILE_FSYNC", "", False),
     ("USDSMILE_CACHE_DIR", "/tmp/x", "/tmp/x"),
+    ("SOURCE_DATE_EPOCH", "1700000000", 1700000000),
 ])
 def test_a_well_formed_value_is_read(name, text, value):
     assert environment.get(name, {name: text}) == value
@@ -36,6 +37,7 @@ def test_a_well_formed_value_is_read(name, text, value):
     ("USDSMILE_LOCK_TIMEOUT", "5min"), ("USDSMILE_LOCK_TIMEOUT", "-1"),
     ("USDSMILE_PROGRESS_DELAY", "nan"), ("USDSMILE_MAX_INPUT_BYTES", "1e9"),
     ("USDSMILE_PROGRESS", "sometimes"), ("USDSMILE_FSYNC", "2"),
+    ("SOURCE_DATE_EPOCH", "yesterday"),
 ])
 def test_a_malformed_value_is_a_usage_error_naming_the_variable(name, text):
     with pytest.raises(UsageError, match=rf"^{name}=.*: expected "):
@@ -53,7 +55,7 @@ def test_the_modules_read_their_setting_through_the_one_table():
 
 def test_every_setting_is_documented_with_its_default():
     text = (ROOT / "docs" / "security.md").read_text()
-    rows = dict(re.findall(r"^\| `(USDSMILE_\w+)` \| [^|]+ \| ([^|]+) \|", text, re.M))
+    rows = dict(re.findall(r"^\| `([A-Z_]+)` \| [^|]+ \| ([^|]+) \|", text, re.M))
     assert set(rows) == set(environment.SETTINGS)
     for name, setting in environment.SETTINGS.items():
         shown = rows[name].strip()

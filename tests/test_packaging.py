@@ -29,9 +29,10 @@ def core_install(tmp_path_factory) -> dict:
 
 
 def test_installing_the_core_pulls_usd_core_numpy_scipy_and_no_vtk(core_install):
-    # fast-simplification: the large-mesh solver's decimation (a small C++ extension on numpy)
+    # fast-simplification: the large-mesh solver's decimation (a small C++ extension on numpy);
+    # PyYAML: batch JOBS files
     names = {name.replace("_", "-") for name in core_install}
-    assert names == {"usdsmile", "usd-core", "numpy", "scipy", "fast-simplification"}
+    assert names == {"usdsmile", "usd-core", "numpy", "scipy", "fast-simplification", "pyyaml"}
     assert not HEAVY & set(core_install)
 
 
@@ -40,7 +41,7 @@ def test_the_inspect_extra_holds_pyvista_and_openimageio_and_the_version_has_one
     reqs = meta["requires_dist"]
     core = sorted(r.split(">")[0].split("=")[0].strip().lower() for r in reqs if "extra ==" not in r)
     inspect = sorted(r.split(">")[0].strip().lower() for r in reqs if 'extra == "inspect"' in r)
-    assert core == ["fast-simplification", "numpy", "scipy", "usd-core"]
+    assert core == ["fast-simplification", "numpy", "pyyaml", "scipy", "usd-core"]
     assert inspect == ["openimageio", "pyvista"]
     assert meta["version"] == usdsmile.__version__
     pyproject = (ROOT / "pyproject.toml").read_text()

@@ -34,6 +34,12 @@ class Pose:
 
 
 def now_iso() -> str:
+    """Now in UTC, or ``SOURCE_DATE_EPOCH`` when set (reproducible outputs: docs/batch.md)."""
+    from usdsmile.core import environment
+
+    epoch = environment.get("SOURCE_DATE_EPOCH")
+    if epoch is not None:
+        return _dt.datetime.fromtimestamp(epoch, _dt.timezone.utc).isoformat().replace("+00:00", "Z")
     return _dt.datetime.now(_dt.timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
 
 

@@ -31,6 +31,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
     ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
+    ("batch", "run many usdsmile tasks from one jobs file: a local pool, a Dask cluster or a farm (OpenJD)"),
     ("upgrade", "migrate a face asset to the current usdSmile schema versions, losing nothing"),
     ("schema_path", "print what to put on PXR_PLUGINPATH_NAME: the schema and its validators"),
 )

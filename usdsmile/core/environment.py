@@ -1,4 +1,4 @@
-"""Every ``USDSMILE_*`` environment setting, read by one set of rules (pure, no USD).
+"""Every ``USDSMILE_*`` environment setting (and ``SOURCE_DATE_EPOCH``), read by one set of rules (pure, no USD).
 
 Each setting has a kind, a default and one parser; unset or empty means the default.
 A malformed value is a :class:`~usdsmile.core.errors.UsageError` naming the variable
@@ -24,7 +24,7 @@ from usdsmile.core.errors import UsageError
 @dataclass(frozen=True)
 class Setting:
     name: str
-    kind: str  # "seconds", "bytes", "choice", "flag", "path"
+    kind: str  # "seconds", "bytes", "whole", "choice", "flag", "path"
     default: object
     help: str
     choices: tuple[str, ...] = ()
@@ -44,6 +44,8 @@ SETTINGS: dict[str, Setting] = {s.name: s for s in (
             choices=("auto", "always", "never")),
     Setting("USDSMILE_FSYNC", "flag", False,
             "1: fsync every output and its folder before the rename that publishes it"),
+    Setting("SOURCE_DATE_EPOCH", "whole", None,
+            "seconds since 1970 to stamp as provenance `created` instead of now (reproducible outputs)"),
     Setting("USDSMILE_CACHE_DIR", "path", None,
             "the deformation-basis cache folder (default $XDG_CACHE_HOME/usdsmile or ~/.cache/usdsmile)"),
 )}
@@ -70,6 +72,10 @@ def parse(name: str, text: str | None) -> object:
     if setting.kind == "bytes":
         if not (text.isascii() and text.isdigit()) or len(text) > 20 or int(text) <= 0:
             raise UsageError(f"{name}={text[:40]!r}: expected a positive whole number of bytes")
+        return int(text)
+    if setting.kind == "whole":
+        if not (text.isascii() and text.isdigit()) or len(text) > 12:
+            raise UsageError(f"{name}={text[:40]!r}: expected a whole number of seconds since 1970")
         return int(text)
     if setting.kind == "choice":
         if text.lower() not in setting.choices:

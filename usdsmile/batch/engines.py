@@ -1,0 +1,166 @@
+"""Where tasks run: a local pool of worker processes, or a Dask distributed cluster.
+
+Both are existing engines (``concurrent.futures`` with spawned processes; ``distributed``)
+driven by one loop, :func:`execute`: it submits every task whose predecessors are done,
+journals each result as it arrives (before counting it), retries a failed task up to
+``retry`` times, and marks a task ``blocked`` when one it waits for failed. The engines
+only run :func:`usdsmile.batch.worker.run_task`; the order, the journal and the report
+are the same whichever runs it.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Callable
+
+from usdsmile.batch import journal, worker
+from usdsmile.core.errors import UsageError
+
+
+def _die_with_parent() -> None:
+    """Spawned worker: end when the batch does (a SIGKILLed batch leaves no worker writing)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+        if os.getppid() == 1:  # the parent already went
+            os._exit(1)
+    worker.warm()
+
+
+class LocalEngine:
+    """``-j N`` worker processes on this machine, each importing USD once."""
+
+    name = "local"
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self._pool = self._new()
+
+    def _new(self):
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        return ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_die_with_parent)
+
+    def submit(self, *args):
+        try:
+            return self._pool.submit(worker.run_task, *args)
+        except RuntimeError:  # a worker died (killed, out of memory): start a new pool
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = self._new()
+            return self._pool.submit(worker.run_task, *args)
+
+    def wait_any(self, futures):
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        return wait(futures, return_when=FIRST_COMPLETED).done
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+class DaskEngine:
+    """A Dask distributed cluster: ``tcp://HOST:PORT`` (a running scheduler) or ``local``."""
+
+    name = "dask"
+
+    def __init__(self, address: str, jobs: int):
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise UsageError("--dask needs the 'distributed' package (pip install 'usdsmile[batch]')") from None
+        self._cluster = None
+        if address == "local":
+            self._cluster = LocalCluster(n_workers=jobs, threads_per_worker=1, processes=True,
+                                         dashboard_address=None)
+            address = self._cluster.scheduler_address
+        try:
+            self._client = Client(address, timeout=30)
+        except OSError as exc:
+            if self._cluster is not None:
+                self._cluster.close()
+            raise UsageError(f"--dask {address}: no Dask scheduler answers there ({exc})") from None
+        self._client.run(worker.warm)
+
+    def submit(self, *args):
+        return self._client.submit(worker.run_task, *args, pure=False)
+
+    def wait_any(self, futures):
+        from distributed import wait
+
+        return wait(list(futures), return_when="FIRST_COMPLETED").done
+
+    def close(self) -> None:
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def log_path(log_dir: Path, task) -> str:
+    return str(log_dir / f"{task.number:04d}-{task.command}.log")
+
+
+def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, retry: int = 0,
+            done: set[int] = frozenset(), on_result: Callable[[dict], None] = lambda r: None) -> dict[int, dict]:
+    """Run ``tasks`` (numbers in ``done`` are skipped as finished); each task's result record."""
+    results: dict[int, dict] = {}
+    by = {t.number: t for t in tasks}
+    finished = set(done)
+    failed: set[int] = set()
+    attempts: dict[int, int] = {}
+    todo = {t.number for t in tasks} - finished
+    running: dict = {}
+
+    def block(number: int) -> None:
+        t = by[number]
+        culprit = min(n for n in t.after if n in failed)
+        rec = {"key": t.key, "number": t.number, "line": t.line, "command": t.command, "argv": t.argv,
+               "status": "blocked", "exit": None, "seconds": 0.0, "log": "",
+               "message": f"not run: {by[culprit].label} failed"}
+        results[number] = rec
+        failed.add(number)
+        todo.discard(number)
+        on_result(rec)
+
+    while todo or running:
+        progressed = True
+        while progressed:  # block what waits for a failure, submit what is ready
+            progressed = False
+            for n in sorted(todo - set(running.values())):
+                t = by[n]
+                if t.after & failed:
+                    block(n)
+                    progressed = True
+                elif t.after <= finished:
+                    fut = engine.submit(t.to_json(), str(base), log_path(log_dir, t))
+                    running[fut] = n
+                    attempts[n] = attempts.get(n, 0) + 1
+        if not running:
+            break
+        for fut in engine.wait_any(list(running)):
+            n = running.pop(fut)
+            t = by[n]
+            try:
+                rec = fut.result()
+            except Exception as exc:  # the worker itself failed (killed, out of memory)
+                rec = {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
+                       "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
+                       "message": f"the worker running it failed: {type(exc).__name__}: {exc}"[:500],
+                       "files": journal.digests(t.reads + t.writes)}
+            rec["attempts"] = attempts[n]
+            if rec["status"] != "ok" and attempts[n] <= retry:
+                continue  # stays in todo: submitted again on the next pass
+            journal.append(journal_path, {k: v for k, v in rec.items() if k != "log"})
+            results[n] = rec
+            todo.discard(n)
+            (finished if rec["status"] == "ok" else failed).add(n)
+            on_result(rec)
+    return results

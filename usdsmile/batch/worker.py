@@ -1,0 +1,84 @@
+"""Running one task inside a long-lived worker: the ``usdsmile`` command, in process.
+
+A worker imports OpenUSD and usdsmile once (:func:`warm`) and then runs task after task
+through :func:`usdsmile.cli.main`, so a task costs its work, not a fresh interpreter. The
+task's stdout and stderr (USD's own C++ messages included: the file descriptors are
+redirected, not just ``sys.stdout``) go to its log file. The same function runs a task
+whichever engine called it: the local pool, a Dask worker or a farm chunk.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import time
+
+from usdsmile.batch import journal
+
+
+def warm() -> None:
+    """Import what every task needs, once per worker process."""
+    import pxr.Usd  # noqa: F401
+    import pxr.UsdGeom  # noqa: F401
+    import pxr.UsdSkel  # noqa: F401
+
+    import usdsmile.cli  # noqa: F401
+    import usdsmile.transfer  # noqa: F401
+    import usdsmile.validate.runner  # noqa: F401
+    from usdsmile.core import progress
+
+    progress.configure("never")
+
+
+@contextlib.contextmanager
+def _captured(log_path: str):
+    os.makedirs(os.path.dirname(log_path) or ".", exist_ok=True)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = os.dup(1), os.dup(2)
+    py = sys.stdout, sys.stderr
+    with open(log_path, "w", encoding="utf-8", errors="replace") as log:
+        os.dup2(log.fileno(), 1)
+        os.dup2(log.fileno(), 2)
+        sys.stdout = sys.stderr = log
+        try:
+            yield log
+        finally:
+            log.flush()
+            sys.stdout, sys.stderr = py
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def _last_line(log_path: str) -> str:
+    try:
+        with open(log_path, encoding="utf-8", errors="replace") as fh:
+            lines = [ln.rstrip() for ln in fh if ln.strip()]
+    except OSError:
+        return ""
+    errors = [ln for ln in lines if ": error: " in ln or ln.startswith("usdsmile ")]
+    return (errors or lines or [""])[-1][:500]
+
+
+def run_task(task: dict, base: str, log_path: str) -> dict:
+    """Run one planned task (``Task.to_json()``) in folder ``base``; its result record."""
+    from usdsmile import cli
+
+    start = time.perf_counter()
+    cwd = os.getcwd()
+    os.chdir(base)
+    try:
+        with _captured(log_path) as log:
+            print(f"$ usdsmile {' '.join(task['argv'])}", file=log, flush=True)
+            code = cli.main(["--no-progress", *task["argv"]])
+    finally:
+        os.chdir(cwd)
+    seconds = time.perf_counter() - start
+    status = "ok" if code == 0 else "failed"
+    return {"key": task["key"], "number": task["number"], "line": task["line"], "command": task["command"],
+            "argv": task["argv"], "status": status, "exit": int(code), "seconds": round(seconds, 3),
+            "message": "" if code == 0 else _last_line(log_path), "log": log_path,
+            "files": journal.digests(task["reads"] + task["writes"])}
