@@ -158,9 +158,20 @@ def _install_sigterm() -> None:
         signal.signal(signal.SIGTERM, _on_sigterm)
 
 
+_PARSER: list[argparse.ArgumentParser] = []
+
+
+def _parser() -> argparse.ArgumentParser:
+    """The one parser of this process: building it (eleven commands' flags) costs more than
+    a small validate, and a batch worker calls :func:`main` once a task."""
+    if not _PARSER:
+        _PARSER.append(build_parser())
+    return _PARSER[0]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit code (never raises SystemExit)."""
-    parser = build_parser()
+    parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version (0) or a usage error (2)
