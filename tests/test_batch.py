@@ -170,3 +170,25 @@ def test_a_batch_killed_halfway_loses_no_finished_task_and_ends_as_an_uninterrup
     assert all(keys.count(k) == 1 for k in done_first)  # no finished task ran twice
     assert _outputs(killed) == _outputs(whole) and len(_outputs(whole)) == 6
     assert not [p for p in (killed / "out").iterdir() if ".usdsmile-tmp-" in p.name]
+
+
+def test_a_batch_stopped_by_sigterm_stops_its_tasks_leaves_no_temporary_and_resumes(tmp_path):
+    lines = "\n".join(f"  - transfer hero.usda villain.usda --smile knowing -o out/v{i}.usda" for i in range(8))
+    jobs = _folder(tmp_path, "tasks:\n" + lines + "\n")
+    env = dict(os.environ, PYTHONPATH=str(ROOT), **EPOCH)
+    proc = subprocess.Popen([sys.executable, "-m", "usdsmile", "batch", str(jobs), "-j", "2"], cwd=tmp_path,
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = Path(str(jobs) + ".journal")
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and not journal.exists():
+        time.sleep(0.05)
+    assert proc.poll() is None, "the batch ended before it could be stopped"
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, err
+    assert "terminated (SIGTERM)" in err.strip().splitlines()[-1]
+    assert not [p for p in tmp_path.rglob("*") if ".usdsmile-tmp-" in p.name]
+    finished = len(journal.read_text().splitlines())
+    assert 1 <= finished < 8
+    rerun = _body(_batch(jobs, "-j", "2", "--json"))
+    assert rerun["counts"] == {"ok": 8 - finished, "done": finished, "failed": 0, "blocked": 0}

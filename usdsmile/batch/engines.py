@@ -10,6 +10,7 @@ are the same whichever runs it.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -63,7 +64,13 @@ class LocalEngine:
 
         return wait(futures, return_when=FIRST_COMPLETED).done
 
-    def close(self) -> None:
+    def close(self, interrupted: bool = False) -> None:
+        """Shut the pool; ``interrupted`` (Ctrl-C, SIGTERM): stop the running tasks first,
+        each of which then removes its temporary files as a stopped command does."""
+        if interrupted:
+            for proc in list(getattr(self._pool, "_processes", {}).values()):
+                with contextlib.suppress(OSError, AttributeError):
+                    proc.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -98,7 +105,10 @@ class DaskEngine:
 
         return wait(list(futures), return_when="FIRST_COMPLETED").done
 
-    def close(self) -> None:
+    def close(self, interrupted: bool = False) -> None:
+        if interrupted:
+            with contextlib.suppress(Exception):
+                self._client.cancel(list(self._client.futures.values()) if hasattr(self._client, "futures") else [])
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()

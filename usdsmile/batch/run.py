@@ -90,10 +90,12 @@ def run_batch(jobs: str, *, workers: int | None = None, retry: int = 0, fmt: str
     results: dict[int, dict] = dict(done)
     if todo:
         engine = engines.DaskEngine(dask, n) if dask else engines.LocalEngine(min(n, len(todo)))
+        interrupted = True
         try:
             results.update(engines.execute(tasks, engine, base, logs, jpath, retry=retry, done=set(done),
                                            on_result=on_result))
+            interrupted = False
         finally:
-            engine.close()
+            engine.close(interrupted)
     records = [results[t.number] for t in tasks if t.number in results]
     return Outcome(jobs, engine_name, records, time.perf_counter() - start)

@@ -63,6 +63,20 @@ def _last_line(log_path: str) -> str:
     return (errors or lines or [""])[-1][:500]
 
 
+def _sigterm(handler=None):
+    """The SIGTERM handler now; with ``handler``: put it back. (The command installs its own,
+    which stops the task cleanly, for the time it runs.) No-op off the main thread (Dask)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    if handler is None:
+        return signal.getsignal(signal.SIGTERM)
+    signal.signal(signal.SIGTERM, handler)
+    return handler
+
+
 def run_task(task: dict, base: str, log_path: str) -> dict:
     """Run one planned task (``Task.to_json()``) in folder ``base``; its result record."""
     from usdsmile import cli
@@ -70,12 +84,14 @@ def run_task(task: dict, base: str, log_path: str) -> dict:
     start = time.perf_counter()
     cwd = os.getcwd()
     os.chdir(base)
+    on_term = _sigterm()
     try:
         with _captured(log_path) as log:
             print(f"$ usdsmile {' '.join(task['argv'])}", file=log, flush=True)
             code = cli.main(["--no-progress", *task["argv"]])
     finally:
         os.chdir(cwd)
+        _sigterm(on_term)  # between tasks a SIGTERM just ends the worker (nothing of its own to clean)
     seconds = time.perf_counter() - start
     status = "ok" if code == 0 else "failed"
     return {"key": task["key"], "number": task["number"], "line": task["line"], "command": task["command"],
