@@ -30,6 +30,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("transfer", "put one face's smile on another: key points and the whole mesh"),
     ("validate", "check face assets for CI: schema, geometry, parameter sets, stage"),
     ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
+    ("solve", "a smile as weights of the rig's own ARKit blend shapes (JSON, SkelAnimation, Live Link CSV)"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
     ("batch", "run many usdsmile tasks from one jobs file: a local pool, a Dask cluster or a farm (OpenJD)"),
     ("export", "write a face's smiles as glTF 2.0 morph targets (.glb), outside USD"),
