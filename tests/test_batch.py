@@ -131,7 +131,8 @@ def test_jobs_from_standard_input_as_json_with_a_glob_over_existing_files(tmp_pa
 
 
 def test_a_batch_on_the_multi_part_ict_face(tmp_path):
-    shutil.copy(SAMPLES / "ict_face.usda", tmp_path / "ict_face.usda")
+    for name in ("ict_face.usda", "ict_face_arkit.usdc"):  # the face and its blend-shape sublayer
+        shutil.copy(SAMPLES / name, tmp_path / name)
     jobs = _folder(tmp_path, "tasks:\n  - transfer hero.usda ict_face.usda --smile knowing -o out/ict.usda\n"
                              "  - validate out/ict.usda --strict\n", faces=("hero",))
     proc = _batch(jobs, "--json")
