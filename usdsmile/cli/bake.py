@@ -33,7 +33,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--pivot", default="O", metavar="O|LABEL|X,Y,Z",
                    help="centre of the head rotation in the face frame (default O)")
     p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
-                   "keypoints the stem of OUT.json and OUT.csv")
+                   "keypoints the stem of OUT.json and OUT.csv, for trajectory the stem of OUT.json "
+                   "(and its calibrated outputs), for livelink OUT.csv")
     add_rig_flag(p)
     add_dry_run_flag(p, "what would be written (the new layer)")
     add_json_flag(p, "bake")
