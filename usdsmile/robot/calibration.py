@@ -1,6 +1,6 @@
 """The calibration file: how a robot's actuators follow a face (YAML, schema in docs/robot.md).
 
-Pure Python + PyYAML (the ``robot`` extra). Each actuator is one joint of the
+Pure Python + PyYAML (a core dependency). Each actuator is one joint of the
 ``JointTrajectory``::
 
     position = home + s * gain * (sum_i c_i * channel_i(t) - sum_i c_i * channel_i(neutral))
@@ -185,7 +185,7 @@ def load(path) -> Calibration:
         import yaml
     except ImportError:
         raise MissingDependencyError("reading a calibration needs PyYAML",
-                                     hint="pip install 'usdsmile[robot]'") from None
+                                     hint="a dependency of usdsmile: pip install PyYAML") from None
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
