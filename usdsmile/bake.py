@@ -161,7 +161,7 @@ def motion(rig: FaceRig, tl: timing.Timeline) -> Motion:
 def _timeline(rig: FaceRig, spec: str, frames, fps, curve, onset, offset) -> timing.Timeline:
     if not rig.smiles:
         raise AssetError("has no smile sets to bake", file=rig.file, prim=rig.path,
-                         hint="usdsmile transfer gives it one")
+                         hint="usdsmile transfer gives it one; --library takes one from the smile library")
     resolve = lambda name: catalogue.select(name, rig.smiles, file=rig.file, prim=rig.path)  # noqa: E731
     return timing.build(spec, frames=frames, fps=fps, curve=curve, onset=onset, offset=offset,
                         resolve=resolve)
@@ -185,19 +185,22 @@ def _check_flags(spec, frames, fps, as_, curve, onset, offset):
 def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: float = DEFAULT_FPS,
          curve: str | None = None, onset: float | None = None, offset: float | None = None,
          as_: str = "skel", pivot: str | None = None, out: str | os.PathLike | None = None,
-         cache_dir=None, rig: str | None = None, dry_run: bool = False) -> BakeResult:
+         cache_dir=None, rig: str | None = None, dry_run: bool = False, library: bool = False) -> BakeResult:
     """``usdsmile bake``: see the module doc. ``frames`` is ``"A:B"`` or (A, B), inclusive.
     ``rig``: the SmileRig to bake in a stage with several; ``dry_run``: write nothing (the
-    result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files)."""
+    result's ``diff`` shows the new layer of a USD mode, ``outputs`` the files); ``library``: the
+    smiles named come from the smile library (transferred onto the face, :mod:`usdsmile.library.use`)."""
     frames, fps = _check_flags(smiles_spec, frames, fps, as_, curve, onset, offset)
     asset = Path(face_path)
     if as_ == "keypoints":
-        return _bake_keypoints(asset, smiles_spec, frames, fps, curve, onset, offset, pivot, out, rig, dry_run)
+        return _bake_keypoints(asset, smiles_spec, frames, fps, curve, onset, offset, pivot, out, rig, dry_run,
+                               library)
     target = Path(out) if out is not None else default_output(asset)
     rig_path = rig
     with editing(asset, target, dry_run=dry_run) as edit:
         stage = edit.stage
-        rig = usdio.read_rig(stage, rig_path, editable=True).with_(file=str(asset))
+        rig = _with_library(usdio.read_rig(stage, rig_path, editable=True).with_(file=str(asset)), smiles_spec,
+                            library)
         tl = _timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
         pivot_face = parse_pivot(pivot, rig)
         mo = motion(rig, tl)
@@ -273,8 +276,16 @@ def keypoints_csv(doc: dict) -> str:
     return buf.getvalue()
 
 
+def _with_library(rig: FaceRig, spec: str, library: bool) -> FaceRig:
+    if not library:
+        return rig
+    from usdsmile.library.use import with_library
+
+    return with_library(rig, spec)
+
+
 def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot, out, rig_path,
-                    dry_run) -> BakeResult:
+                    dry_run, library=False) -> BakeResult:
     from pxr import UsdGeom
 
     json_path, csv_path = keypoint_outputs(out, asset)
@@ -284,7 +295,7 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
             raise UsageError("output is the asset itself", file=str(p))
         check_not_input(p, (stage,))
         atomic.check_writable(p)
-    rig = usdio.read_rig(stage, rig_path).with_(file=str(asset))
+    rig = _with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)
     mo = motion(rig, tl)

@@ -86,21 +86,36 @@ def _same(dst_path) -> UsageError:
 def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: str, *,
              mode: str | None = None, out: str | os.PathLike | None = None, dry_run: bool = False,
              common: bool = False, mesh: bool = True, cache_dir=None, compact: bool = False,
-             src_rig: str | None = None, dst_rig: str | None = None) -> TransferResult:
-    """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"``. ``src_rig`` and
-    ``dst_rig`` name the rigs in stages that have several (a shot); with both, SRC and DST may
-    be one stage (from one character to another)."""
-    src_path, dst_path = Path(src_path), Path(dst_path)
-    one_stage = same_file(src_path, dst_path)
-    if one_stage and not (src_rig and dst_rig):
-        raise _same(dst_path)
-    src_stage = usdio.open_stage(src_path)
-    src = usdio.read_rig(src_stage, src_rig, flag="--src-rig")
-    if not src.smiles:
-        raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
-    names = sorted(src.smiles) if smile == "all" else [catalogue.select(smile, src.smiles, file=str(src_path), prim=src.path)]
-    result = TransferResult(str(src_path), str(dst_path), None, source_rig=src.path, dry_run=dry_run)
-    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,)) as edit:
+             src_rig: str | None = None, dst_rig: str | None = None, library: bool = False) -> TransferResult:
+    """``usdsmile transfer``: see the module doc. ``smile`` may be ``"all"`` (or a list of names).
+    ``src_rig`` and ``dst_rig`` name the rigs in stages that have several (a shot); with both,
+    SRC and DST may be one stage (from one character to another). ``library`` (or ``src_path``
+    None): the smile comes from the smile library (:mod:`usdsmile.library`), not from SRC."""
+    dst_path = Path(dst_path)
+    if library or src_path is None:
+        from usdsmile import library as smile_library
+        from usdsmile.library.use import source_label
+
+        if src_rig:
+            raise UsageError("--src-rig names SRC's rig: the smile library has one")
+        src, src_stage, src_label, one_stage = smile_library.rig(), None, source_label(), False
+    else:
+        src_path = Path(src_path)
+        one_stage = same_file(src_path, dst_path)
+        if one_stage and not (src_rig and dst_rig):
+            raise _same(dst_path)
+        src_stage = usdio.open_stage(src_path)
+        src = usdio.read_rig(src_stage, src_rig, flag="--src-rig")
+        src_label = f"{src_path}:{src.path}"
+        if not src.smiles:
+            raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
+    where = {"file": str(src_path) if src_stage else src.file, "prim": src.path}
+    asked = [smile] if isinstance(smile, str) else list(smile)
+    names = sorted(src.smiles) if asked == ["all"] else list(dict.fromkeys(
+        catalogue.select(n, src.smiles, **where) for n in asked))
+    result = TransferResult(str(src_path) if src_stage else src_label, str(dst_path), None, source_rig=src.path,
+                            dry_run=dry_run)
+    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,) if src_stage else ()) as edit:
         dst = usdio.read_rig(edit.stage, dst_rig, editable=True, flag="--dst-rig")
         dst = dst.with_(file=str(dst_path))
         result.target_rig = dst.path
@@ -113,7 +128,7 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
             size = shapes.face_size(dst)
             attached = AttachedShapes(edit.stage, dst)
         for name in names:
-            moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=f"{src_path}:{src.path}")
+            moved = transfer_set(src, dst, name, mode=mode, common=common, source_label=src_label)
             rigwrite.write_smile_set(rig_prim, moved)
             result.sets.append(moved)
             if mesh:

@@ -1,5 +1,5 @@
 """``usdsmile bake FACE --smile TYPE[:A-B,...] [--frames A:B] [--fps N] [--curve NAME] [--onset S]
-[--offset S] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT] [--dry-run] [--json]``."""
+[--offset S] [--library] [--as skel|points|keypoints] [--pivot O|LABEL|X,Y,Z] [--rig PATH] [-o OUT] [--dry-run] [--json]``."""
 
 from __future__ import annotations
 
@@ -28,6 +28,8 @@ def register(sub, help_text: str) -> None:
                    help="centre of the head rotation in the face frame (default O)")
     p.add_argument("-o", "--output", metavar="OUT", help="output layer (.usda/.usdc/.usd), or for "
                    "keypoints the stem of OUT.json and OUT.csv")
+    p.add_argument("--library", action="store_true", help="take the smiles named from the smile library "
+                   "(docs/library.md), even where FACE has its own set of that name")
     add_rig_flag(p)
     add_dry_run_flag(p, "what would be written (the new layer)")
     add_json_flag(p, "bake")
@@ -39,7 +41,7 @@ def run(args) -> int:
 
     result = bake(args.face, args.smile, frames=args.frames, fps=args.fps, curve=args.curve,
                   onset=args.onset, offset=args.offset, as_=args.as_, pivot=args.pivot, out=args.output,
-                  rig=args.rig, dry_run=args.dry_run)
+                  rig=args.rig, dry_run=args.dry_run, library=args.library)
     from . import json_or_diff
 
     if json_or_diff(args, result.to_json(), result.diff):

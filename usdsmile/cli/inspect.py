@@ -43,6 +43,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--size", type=parse_size, default=(1600, 900), metavar="WxH",
                    help="image (or contact sheet) size in pixels (default 1600x900)")
     p.add_argument("--view", choices=VIEWS, default="front", help="camera (default front: down -Z of the face frame)")
+    p.add_argument("--library", action="store_true", help="draw the smile library's sets of the types --smile "
+                   "names (all: the 32) on FACE, instead of FACE's own (docs/library.md)")
     p.add_argument("--compare", metavar="OTHER",
                    help="draw the same smile on OTHER beside FACE (colours in ES, comparable)")
     p.add_argument("--no-pose", dest="pose", action="store_false",
@@ -59,9 +61,18 @@ def register(sub, help_text: str) -> None:
 def run(args) -> int:
     from usdsmile.preview.command import inspect
 
-    result = inspect(args.face, smile=args.smile, out=args.output, size=args.size, view=args.view,
-                     compare=args.compare, pose=args.pose, labels=args.labels,
-                     turntable_frames=args.turntable, rig=args.rig, compare_rig=args.compare_rig)
+    import contextlib
+
+    if args.library:
+        from usdsmile.library.use import library_layer
+
+        face = library_layer(args.face, args.smile, args.rig)
+    else:
+        face = contextlib.nullcontext(args.face)
+    with face as face_path:
+        result = inspect(face_path, smile=args.smile, out=args.output, size=args.size, view=args.view,
+                         compare=args.compare, pose=args.pose, labels=args.labels,
+                         turntable_frames=args.turntable, rig=args.rig, compare_rig=args.compare_rig)
     for warning in result.warnings:
         print(f"usdsmile inspect: warning: {warning}", file=sys.stderr)
     if args.json:

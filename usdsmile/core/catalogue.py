@@ -158,5 +158,6 @@ def select(name: str, available: Iterable[str], *, file: str | None = None,
                              file=file, prim=prim, hint=exc.hint) from None
     if chosen not in available:
         raise AssetError(f"no smile set {chosen!r} (from {name!r}); the asset has: {have}",
-                         file=file, prim=prim)
+                         file=file, prim=prim,
+                         hint="--library takes it from the smile library" if is_known(chosen) else None)
     return chosen

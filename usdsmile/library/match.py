@@ -1,0 +1,71 @@
+"""Recognise a smile: rank the library's types by their distance to a measured set (pure, no pxr).
+
+The distance between two sets is over what makes them comparable between faces, the unit-free
+``fapu`` parameters (each key point's displacement as a fraction of that face's own facial
+distance along each axis) and the head rotation::
+
+    d = sqrt( mean over the k common key points and 3 axes of (p - q)^2  +  theta^2 / 3 )
+
+with ``theta`` the angle in radians of the rotation between the two head rotations (so a 10 degree
+turn weighs like a parameter difference of 0.1 on one key point's three axes). A set stored in
+``paper`` mode is re-measured in ``fapu`` on its own face first. See docs/library.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from usdsmile.core import params
+from usdsmile.core import rotation as euler
+from usdsmile.core.errors import KeyPointError
+from usdsmile.core.model import FaceRig, SmileSet
+
+
+@dataclass(frozen=True)
+class Match:
+    type_id: str
+    distance: float
+    parameters_rms: float
+    rotation_deg: float
+
+    def to_json(self) -> dict:
+        return {"type": self.type_id, "distance": round(self.distance, 6),
+                "parameters_rms": round(self.parameters_rms, 6), "rotation_deg": round(self.rotation_deg, 4)}
+
+
+def fapu(rig: FaceRig, smile: SmileSet) -> SmileSet:
+    """``smile`` in ``fapu`` mode (re-measured on ``rig`` if it is stored in ``paper`` mode)."""
+    if smile.mode == "fapu":
+        return smile
+    from usdsmile.mesh import shapes
+
+    smiling = shapes.smiling_positions(rig, smile)
+    labels = tuple(smile.labels)
+    m = params.measure(labels, rig.neutral(labels), np.array([smiling[l] for l in labels]), mode="fapu")
+    return smile.with_(parameters=m.parameters, mode="fapu", paper_fallbacks=())
+
+
+def _angle(a: SmileSet, b: SmileSet) -> float:
+    r = euler.matrix(a.rotation, a.rotation_order) @ euler.matrix(b.rotation, b.rotation_order).T
+    return float(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
+
+
+def distance(a: SmileSet, b: SmileSet) -> Match:
+    """The distance of two ``fapu`` sets over the key points both have (see the module doc)."""
+    common = [l for l in a.labels if l in b.labels]
+    if not common:
+        raise KeyPointError(f"smile sets {a.name} and {b.name} share no key points")
+    pa = np.asarray(a.parameters)[[a.labels.index(l) for l in common]]
+    pb = np.asarray(b.parameters)[[b.labels.index(l) for l in common]]
+    ms = float(np.mean((pa - pb) ** 2))
+    theta = _angle(a, b)
+    return Match(b.name, float(np.sqrt(ms + theta * theta / 3.0)), float(np.sqrt(ms)), float(np.degrees(theta)))
+
+
+def rank(rig: FaceRig, smile: SmileSet, library: FaceRig) -> list[Match]:
+    """The library's sets, nearest to ``smile`` (measured on ``rig``) first."""
+    mine = fapu(rig, smile)
+    out = [distance(mine, s) for s in library.smiles.values()]
+    return sorted(out, key=lambda m: (m.distance, m.type_id))
