@@ -21,6 +21,7 @@ from usdsmile.core.errors import InputError
 FORMAT = "usdsmile.smile_recipes"
 VERSIONS = (1,)
 DATA = "smile_recipes.json"
+WHERE = f"usdsmile/data/{DATA}"
 
 
 @dataclass(frozen=True)
@@ -50,29 +51,25 @@ class Recipe:
         return " + ".join(parts)
 
 
-def _bad(msg: str) -> InputError:
-    return InputError(msg, file=f"usdsmile/data/{DATA}")
-
-
 @lru_cache(maxsize=1)
 def document() -> dict:
     """The recipe file as read (checked: format, version, every AU known, intensities in [0, 1])."""
     doc = json.loads(resources.files("usdsmile.data").joinpath(DATA).read_text("utf-8"))
     if doc.get("format") != FORMAT or doc.get("version") not in VERSIONS:
-        raise _bad(f"not a {FORMAT} document of version {', '.join(map(str, VERSIONS))}")
+        raise InputError(f"not a {FORMAT} document of version {', '.join(map(str, VERSIONS))}", file=WHERE)
     table = doc["au_shapes"]
     for type_id, r in doc["types"].items():
         for au, value in r["aus"].items():
             if au not in table:
-                raise _bad(f"recipe {type_id}: unknown action unit {au}")
+                raise InputError(f"recipe {type_id}: unknown action unit {au}", file=WHERE)
             sides = (value, value) if isinstance(value, (int, float)) else (value["left"], value["right"])
             if not all(0.0 <= float(v) <= 1.0 for v in sides):
-                raise _bad(f"recipe {type_id}: {au} intensity outside [0, 1]")
+                raise InputError(f"recipe {type_id}: {au} intensity outside [0, 1]", file=WHERE)
             if "both" in table[au] and sides[0] != sides[1]:
-                raise _bad(f"recipe {type_id}: {au} has one shape for both sides; give one intensity")
+                raise InputError(f"recipe {type_id}: {au} has one shape for both sides; give one intensity", file=WHERE)
         missing = [k for k in r["references"] if k not in doc["references"]]
         if missing:
-            raise _bad(f"recipe {type_id}: unknown references {', '.join(missing)}")
+            raise InputError(f"recipe {type_id}: unknown references {', '.join(missing)}", file=WHERE)
     return doc
 
 
@@ -92,7 +89,7 @@ def has(type_id: str) -> bool:
 def get(type_id: str) -> Recipe:
     doc = document()
     if type_id not in doc["types"]:
-        raise _bad(f"no recipe for smile type {type_id!r}")
+        raise InputError(f"no recipe for smile type {type_id!r}", file=WHERE)
     r = doc["types"][type_id]
     aus = {}
     for au, value in r["aus"].items():

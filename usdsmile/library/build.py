@@ -60,14 +60,16 @@ def _rot(yaw: float, pitch: float) -> np.ndarray:
     return ry @ rx
 
 
-def pupil_offsets(data: dict, frame: np.ndarray, yaw: float, pitch: float) -> dict[str, np.ndarray]:
-    """Face-frame displacement of each pupil when its eyeball turns by (yaw, pitch) about its centre."""
+def pupil_offsets(data: dict, frame: np.ndarray, yaw: float, pitch: float,
+                  points: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Face-frame displacement of each pupil when its eyeball turns by (yaw, pitch) about its centre
+    (``points``: the face's 26,719 ICT points, default ICT's generic neutral)."""
     from usdsmile.core.frame import to_face
     from usdsmile.mesh.attach import sphere_centre
 
     ranges = {str(n): range(*map(int, r)) for n, r in
               zip(data["eyeball_detail_names"], data["eyeball_detail_vertex_ranges"])}
-    points = data["neutral"].astype(np.float64)
+    points = data["neutral"].astype(np.float64) if points is None else points
     out = {}
     for label, (iris, sclera) in PUPILS.items():
         centre = to_face(sphere_centre(points[ranges[sclera].start:ranges[sclera].stop])[0][None], frame)[0]
@@ -88,51 +90,66 @@ def _posed_layer(face: Path, mesh_path: str, points: np.ndarray, out: Path) -> P
     return out
 
 
-def measure_library(face: Path | None = None, npz: Path | None = None) -> dict:
-    """The library document: every recipe measured on the ICT neutral (see the module doc)."""
-    from usdsmile.core import catalogue
+def measure_recipes(face: Path, data: dict, type_ids, points: np.ndarray | None = None):
+    """Measure the recipes ``type_ids`` on the rigged ICT face ``face`` whose neutral points (all
+    26,719, ICT order) are ``points`` (default ICT's generic neutral): yields (type id, recipe,
+    its shape weights, (yaw, pitch), the measured :class:`SmileSet`), after (neutral pose, rig)."""
     from usdsmile.measure import measure_set, pose_from_asset
 
-    face, npz = _need(face or FACE, "the rigged ICT sample"), Path(npz or NPZ)
-    data = load_ict(npz)
+    face = Path(face)
     names = [str(n) for n in data["expression_names"]]
+    points = data["neutral"].astype(np.float64) if points is None else np.asarray(points, dtype=np.float64)
     neutral_pose, rig = pose_from_asset(face)
+    yield neutral_pose, rig
     n_skin = _skin_size(face, rig.mesh)
-    base = data["neutral"][:n_skin].astype(np.float64)
-    doc_r = recipes.document()
-    bindings = repr(sorted((l, kp.binding.vertex_indices, kp.binding.weights) for l, kp in rig.keypoints.items()))
-    face_digest = _digest(data["neutral"][:n_skin], np.frombuffer(bindings.encode(), dtype=np.uint8))
-    sets = []
     with tempfile.TemporaryDirectory() as tmp:
-        for t in catalogue.types():
-            recipe = recipes.get(t.id)
-            recipe_shapes = recipes.shape_weights(recipe)
-            pts = base.copy()
-            for shape, w in recipe_shapes.items():
+        for type_id in type_ids:
+            recipe = recipes.get(type_id)
+            weights = recipes.shape_weights(recipe)
+            pts = points[:n_skin].copy()
+            for shape, w in weights.items():
                 pts = pts + w * data["expressions"][names.index(shape)][:n_skin].astype(np.float64)
-            posed = _posed_layer(face, rig.mesh, pts, Path(tmp) / f"{t.id}.usdc")
+            posed = _posed_layer(face, rig.mesh, pts, Path(tmp) / f"{type_id}.usdc")
             smiling = pose_from_asset(posed, reference=rig)[0]
             yaw, pitch = recipes.gaze(recipe)
             if yaw or pitch:
                 moved = smiling.positions.copy()
-                for label, d in pupil_offsets(data, rig.frame, yaw, pitch).items():
+                for label, d in pupil_offsets(data, rig.frame, yaw, pitch, points).items():
                     i = smiling.labels.index(label)
                     moved[i] = neutral_pose.positions[neutral_pose.labels.index(label)] + d
                 smiling = type(smiling)(smiling.labels, moved, smiling.source)
-            s = measure_set(t.id, neutral_pose, smiling, mode="fapu", rotation=np.array(recipe.head))
-            shapes_digest = _digest(*[data["expressions"][names.index(n)][:n_skin] for n in recipe_shapes],
-                                    np.array(list(recipe_shapes.values())))
-            shape_text = ", ".join(f"{n}={w:g}" for n, w in recipe_shapes.items())
-            sets.append({
-                "type": t.id, "number": t.number, "recipe": recipe.describe(), "shapes": recipe_shapes,
-                "gaze": [yaw, pitch],
-                "source": (f"FACS recipe {t.id} ({recipe.describe()}) of smile_recipes v{doc_r['version']} on "
-                           f"ICT-FaceKit light's neutral: {shape_text}; ICT shapes sha256:{shapes_digest}, "
-                           f"face sha256:{face_digest}"),
-                "notes": recipe.reasoning,
-                "rotation": [float(x) for x in s.rotation],
-                "parameters": [[float(c) for c in row] for row in s.parameters],
-            })
+            s = measure_set(type_id, neutral_pose, smiling, mode="fapu", rotation=np.array(recipe.head))
+            yield type_id, recipe, weights, (yaw, pitch), s
+
+
+def measure_library(face: Path | None = None, npz: Path | None = None) -> dict:
+    """The library document: every recipe measured on the ICT neutral (see the module doc)."""
+    from usdsmile.core import catalogue
+
+    face, npz = _need(face or FACE, "the rigged ICT sample"), Path(npz or NPZ)
+    data = load_ict(npz)
+    names = [str(n) for n in data["expression_names"]]
+    runs = measure_recipes(face, data, [t.id for t in catalogue.types()])
+    neutral_pose, rig = next(runs)
+    n_skin = _skin_size(face, rig.mesh)
+    doc_r = recipes.document()
+    bindings = repr(sorted((l, kp.binding.vertex_indices, kp.binding.weights) for l, kp in rig.keypoints.items()))
+    face_digest = _digest(data["neutral"][:n_skin], np.frombuffer(bindings.encode(), dtype=np.uint8))
+    sets = []
+    for type_id, recipe, weights, gaze, s in runs:
+        shapes_digest = _digest(*[data["expressions"][names.index(n)][:n_skin] for n in weights],
+                                np.array(list(weights.values())))
+        shape_text = ", ".join(f"{n}={w:g}" for n, w in weights.items())
+        sets.append({
+            "type": type_id, "number": catalogue.get(type_id).number, "recipe": recipe.describe(),
+            "shapes": weights, "gaze": list(gaze),
+            "source": (f"FACS recipe {type_id} ({recipe.describe()}) of smile_recipes v{doc_r['version']} on "
+                       f"ICT-FaceKit light's neutral: {shape_text}; ICT shapes sha256:{shapes_digest}, "
+                       f"face sha256:{face_digest}"),
+            "notes": recipe.reasoning,
+            "rotation": [float(x) for x in s.rotation],
+            "parameters": [[float(c) for c in row] for row in s.parameters],
+        })
     return {
         "format": FORMAT, "version": VERSION, "recipes_version": doc_r["version"],
         "created": f"{doc_r['date']}T00:00:00Z", "tool": TOOL,
