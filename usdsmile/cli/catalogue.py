@@ -59,11 +59,9 @@ def _print_type(t) -> None:
 
 
 def _match(args) -> int:
-    from usdsmile import library
     from usdsmile.core import catalogue
     from usdsmile.core.errors import UsageError
-    from usdsmile.library import match
-    from usdsmile.usd import usdio
+    from usdsmile.library.use import match_face
 
     from . import print_json
 
@@ -73,15 +71,12 @@ def _match(args) -> int:
         raise UsageError("give NAME or --match FACE, not both")
     if args.top < 1:
         raise UsageError(f"--top must be at least 1, got {args.top}")
-    rig = usdio.read_rig(usdio.open_stage(args.match), args.rig).with_(file=str(args.match))
-    name = catalogue.select(args.smile, rig.smiles, file=str(args.match), prim=rig.path)
-    ranking = match.rank(rig, rig.smiles[name], library.rig())
+    rig, name, ranking = match_face(args.match, args.smile, args.rig)
     if args.json:
         print_json("catalogue", {"asset": str(args.match), "rig": rig.path, "smile": name,
-                                 "distance": "sqrt(mean((p - q)^2) + theta^2 / 3), fapu parameters, theta in radians",
                                  "ranking": [m.to_json() for m in ranking[:args.top]]})
         return 0
-    print(f"{args.match}:{rig.path} smile {name}: nearest library types (fapu parameters and head rotation)")
+    print(f"{args.match}:{rig.path} smile {name}: nearest library types (docs/library.md, distance)")
     for i, m in enumerate(ranking[:args.top], 1):
         t = catalogue.get(m.type_id)
         print(f"{i:3d}. {m.type_id:<14} {m.distance:.4f}  (parameters rms {m.parameters_rms:.4f}, head "

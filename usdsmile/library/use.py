@@ -33,6 +33,18 @@ def names_for(smile: str) -> list[str]:
     return list(dict.fromkeys(library.resolve(name) for name, _ in timing.parse_smiles(smile)))
 
 
+def match_face(face: str | os.PathLike, smile: str, rig: str | None = None):
+    """``catalogue --match``: (FACE's rig, the set's name, the library types nearest first)."""
+    from usdsmile import library
+    from usdsmile.core import catalogue
+    from usdsmile.library import match
+    from usdsmile.usd import usdio
+
+    face_rig = usdio.read_rig(usdio.open_stage(face), rig).with_(file=str(face))
+    name = catalogue.select(smile, face_rig.smiles, file=str(face), prim=face_rig.path)
+    return face_rig, name, match.rank(face_rig, face_rig.smiles[name], library.rig())
+
+
 def library_sets(dst: FaceRig, names) -> dict[str, SmileSet]:
     """The library's sets ``names`` expressed on ``dst`` (provenance ``transferred``)."""
     from usdsmile import library
