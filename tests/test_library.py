@@ -253,3 +253,18 @@ def test_inspect_draws_a_library_type_on_a_face_that_lacks_it(tmp_path):
     assert out.stat().st_size > 1000 and json.loads(r.stdout)["smiles"] == ["shy"]
     no = usdsmile("inspect", SAMPLES / "villain.usda", "--library", "-o", out)
     assert no.returncode == 2 and "--library needs --smile" in no.stderr
+
+
+def test_the_usd_layer_is_compared_by_its_sets_not_its_text(tmp_path):
+    from usdsmile.library.__main__ import usda_differs
+
+    doc = library.document()
+    assert usda_differs(DATA / library.USDA_NAME, doc) == []
+    text = (DATA / library.USDA_NAME).read_text()
+    (tmp_path / "a.usda").write_text(text.replace("\n", "\n\n", 40))  # other spacing: the same layer
+    assert usda_differs(tmp_path / "a.usda", doc) == []
+    at = text.index("smileSet:bitter:parameters = [(") + len("smileSet:bitter:parameters = [(")
+    end = text.index(",", at)
+    value = float(text[at:end])
+    (tmp_path / "b.usda").write_text(text[:at] + repr(value * (1 + 1e-12)) + text[end:])
+    assert usda_differs(tmp_path / "b.usda", doc) == ["bitter"]

@@ -22,6 +22,29 @@ def compare(new: dict, old: dict) -> list[str]:
     return bad
 
 
+def usda_differs(path: Path, doc: dict) -> list[str]:
+    """The sets (or ``neutral``) of the USD layer at ``path`` that differ from ``doc``'s, read with
+    usdsmile's own reader (the layer's text may differ between USD versions)."""
+    import numpy as np
+
+    from usdsmile.core.errors import UsdSmileError
+    from usdsmile.library import smile_set
+    from usdsmile.usd import usdio
+
+    try:
+        rig = usdio.read_rig(usdio.open_stage(path))
+    except UsdSmileError as exc:
+        return [f"unreadable ({exc})"]
+    bad = [] if np.array_equal(rig.neutral(tuple(doc["labels"])), np.array(doc["neutral"])) else ["neutral"]
+    for e in doc["sets"]:
+        want, got = smile_set(e, doc), rig.smiles.get(e["type"])
+        if got is None or not (np.array_equal(got.parameters, want.parameters)
+                               and np.array_equal(got.rotation, want.rotation)
+                               and got.provenance == want.provenance and got.labels == want.labels):
+            bad.append(e["type"])
+    return bad + ([] if len(rig.smiles) == len(doc["sets"]) else ["extra sets"])
+
+
 def json_text(doc: dict) -> str:
     return json.dumps(doc, indent=1, ensure_ascii=False) + "\n"
 
@@ -60,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     if not bad and jpath.read_text("utf-8") != text_json:
         bad = ["smile_library.json (formatting)"]
     if not bad and (not upath.is_file() or upath.read_text("utf-8") != text_usda):
-        bad = [USDA_NAME]
+        bad = [f"{USDA_NAME}: {t}" for t in usda_differs(upath, doc)]  # another USD may print it otherwise
     if bad:
         print(f"python -m usdsmile.library: the regenerated library differs from {args.data}: {', '.join(bad)}",
               file=sys.stderr)
