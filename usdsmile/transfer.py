@@ -109,13 +109,13 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
         src_label = f"{src_path}:{src.path}"
         if not src.smiles:
             raise AssetError("has no smile sets to transfer", file=str(src_path), prim=src.path)
-    where = {"file": str(src_path) if src_stage else src.file, "prim": src.path}
+    where = {"file": str(src_path) if src_stage is not None else src.file, "prim": src.path}
     asked = [smile] if isinstance(smile, str) else list(smile)
     names = sorted(src.smiles) if asked == ["all"] else list(dict.fromkeys(
         catalogue.select(n, src.smiles, **where) for n in asked))
-    result = TransferResult(str(src_path) if src_stage else src_label, str(dst_path), None, source_rig=src.path,
+    result = TransferResult(str(src_path) if src_stage is not None else src_label, str(dst_path), None, source_rig=src.path,
                             dry_run=dry_run)
-    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,) if src_stage else ()) as edit:
+    with editing(dst_path, out, dry_run=dry_run, compact=compact, inputs=(src_stage,) if src_stage is not None else ()) as edit:
         dst = usdio.read_rig(edit.stage, dst_rig, editable=True, flag="--dst-rig")
         dst = dst.with_(file=str(dst_path))
         result.target_rig = dst.path
