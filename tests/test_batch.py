@@ -193,3 +193,22 @@ def test_a_batch_stopped_by_sigterm_stops_its_tasks_leaves_no_temporary_and_resu
     assert 1 <= finished < 8
     rerun = _body(_batch(jobs, "-j", "2", "--json"))
     assert rerun["counts"] == {"ok": 8 - finished, "done": finished, "failed": 0, "blocked": 0}
+
+
+def test_the_batch_knows_what_every_command_writes(tmp_path):
+    from usdsmile.batch import jobs as jobsfile, plan
+
+    _folder(tmp_path, "", faces=("hero",))
+    (tmp_path / "robot.yaml").write_text("x")
+    lines = ["bake hero.usda --smile knowing --as trajectory --calibration robot.yaml -o out/traj",
+             "solve hero.usda --smile knowing",
+             "export hero.usda -o out/hero.glb",
+             "inspect hero.usda --html out/hero.html",
+             "upgrade hero.usda -o out/up.usda"]
+    entries = [jobsfile.Entry(i + 1, line.split()) for i, line in enumerate(lines)]
+    tasks = plan.plan(entries, [], tmp_path, "jobs.yaml")
+    rel = [[os.path.relpath(p, tmp_path) for p in t.writes] for t in tasks]
+    assert rel == [["out/traj.json", "out/traj.joint_trajectory.json", "out/traj.rosbag2"],
+                   ["hero.knowing.arkit.json", "hero.knowing.arkit.usda", "hero.knowing.arkit.csv"],
+                   ["out/hero.glb"], ["out/hero.html"], ["out/up.usda"]]
+    assert str(tmp_path / "robot.yaml") in tasks[0].reads

@@ -26,11 +26,13 @@ from usdsmile.core.errors import InputError
 READS: dict[str, tuple[str, ...]] = {
     "validate": ("paths",),
     "transfer": ("src", "dst"),
-    "bake": ("face",),
+    "bake": ("face", "calibration"),
     "measure": ("neutral", "smiling", "into"),
     "author": ("face", "keypoints"),
     "upgrade": ("face",),
     "inspect": ("face", "compare"),
+    "export": ("face",),
+    "solve": ("face",),
 }
 
 
@@ -100,8 +102,23 @@ def outputs(command: str, ns: argparse.Namespace) -> list[str]:
 
         if ns.as_ == "keypoints":
             return [str(p) for p in keypoint_outputs(out, Path(ns.face))]
+        if ns.as_ == "trajectory":
+            from usdsmile.bake_trajectory import outputs as trajectory_outputs
+
+            return [str(p) for p in trajectory_outputs(out, Path(ns.face), ns.calibration is not None).values()]
         return [str(out or default_output(Path(ns.face)))]
+    if command == "solve":
+        from usdsmile.core.catalogue import resolve
+        from usdsmile.solve import outputs as solve_outputs
+
+        try:
+            smile = resolve(ns.smile)
+        except Exception:  # a studio's own type: the command says what it is
+            smile = ns.smile
+        return [str(p) for p in solve_outputs(out, Path(ns.face), smile)]
     if command == "inspect":
+        return [p for p in (out, getattr(ns, "html", None)) if p]
+    if command == "export":
         return [out] if out else []
     return []
 
