@@ -118,3 +118,15 @@ def test_a_step_without_a_count_ticks_and_ends_with_done_or_stopped():
         assert out.getvalue() == ""
     finally:
         progress.configure("never")
+
+
+def test_a_points_bake_counts_its_frames_and_says_when_it_writes_the_layer(tmp_path, hero):
+    out = tmp_path / "bake.usda"
+    forced = run_cli("--progress", "bake", hero, "--smile", "knowing", "--as", "points", "--frames", "1:12",
+                     "-o", out)
+    assert forced.returncode == 0, forced.stderr
+    lines = [ln.split("\r")[-1] for ln in forced.stderr.splitlines()]
+    assert any(ln.startswith("bake Face [") and "12/12" in ln for ln in lines), forced.stderr
+    assert lines[-1].startswith("writing bake.usda: done in "), forced.stderr
+    quiet = run_cli("bake", hero, "--smile", "knowing", "--as", "points", "-o", tmp_path / "quiet.usda")
+    assert quiet.returncode == 0 and quiet.stderr == ""

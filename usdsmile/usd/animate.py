@@ -105,13 +105,17 @@ def sample_points(geom, base: np.ndarray, dense: np.ndarray, tl) -> None:
     offsets ``dense`` (s, n, 3) weighted by the timeline, one sample per frame (float32)."""
     from pxr import Gf, Vt
 
+    from usdsmile.core.progress import bar
+
     points_attr, extent_attr = geom.GetPointsAttr(), geom.CreateExtentAttr()
-    for i, frame in enumerate(tl.frames):
-        w = tl.weights[i].astype(np.float32)
-        pts = base + np.tensordot(w, dense, axes=1) if np.any(w) else base
-        points_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)), float(frame))
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
+    with bar(len(tl.frames), f"bake {geom.GetPath().name}") as frames:  # a 1M-point face: seconds a frame
+        for i, frame in enumerate(tl.frames):
+            w = tl.weights[i].astype(np.float32)
+            pts = base + np.tensordot(w, dense, axes=1) if np.any(w) else base
+            points_attr.Set(Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(pts)), float(frame))
+            lo, hi = pts.min(axis=0), pts.max(axis=0)
+            extent_attr.Set(Vt.Vec3fArray([Gf.Vec3f(*map(float, lo)), Gf.Vec3f(*map(float, hi))]), float(frame))
+            frames.advance()
 
 
 def write_points(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result, jaws=None) -> None:

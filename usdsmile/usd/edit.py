@@ -228,8 +228,11 @@ def _new_layer(asset: Path, target: Path, dry_run: bool, inputs) -> Iterator[Edi
 
 def _save(layer, tmp: Path, shown: Path, *, force: bool = False) -> None:
     """Save ``layer`` (held at ``tmp``); failures name ``shown``, never the temporary file."""
+    from usdsmile.core.progress import working
+
     try:
-        ok = layer.Save(force=force)
+        with working(f"writing {shown.name}"):  # one C++ call: a ticker, shown only if it takes a while
+            ok = layer.Save(force=force)
     except Exception as exc:  # noqa: BLE001 - Tf.ErrorException: a full disk, a size limit, ...
         raise OutputError(f"USD could not save the layer: {atomic.usd_reason(exc, tmp, shown)}",
                           file=str(shown)) from None
