@@ -52,6 +52,8 @@ def register(sub, help_text: str) -> None:
     p.add_argument("--no-labels", dest="labels", action="store_false", help="key-point markers without labels")
     p.add_argument("--turntable", type=int, default=0, metavar="N",
                    help="write N frames orbiting the face: OUT.0001.png ... (or a %%04d in OUT)")
+    p.add_argument("--html", metavar="OUT.html", help="write one self-contained web page instead: the face "
+                   "in three.js, a slider per smile, key points, the baked clip (docs/export.md)")
     add_rig_flag(p)
     add_rig_flag(p, "--compare-rig", "OTHER's")
     add_json_flag(p, "inspect", "what was drawn and written (instead of the file names)")
@@ -59,17 +61,19 @@ def register(sub, help_text: str) -> None:
 
 
 def run(args) -> int:
-    from usdsmile.preview.command import inspect
-
     import contextlib
 
-    if args.library:
+    if args.library:  # the library's sets on FACE, in a temporary layer over it
         from usdsmile.library.use import library_layer
 
         face = library_layer(args.face, args.smile, args.rig)
     else:
         face = contextlib.nullcontext(args.face)
     with face as face_path:
+        if args.html:
+            return _html(args, face_path)
+        from usdsmile.preview.command import inspect
+
         result = inspect(face_path, smile=args.smile, out=args.output, size=args.size, view=args.view,
                          compare=args.compare, pose=args.pose, labels=args.labels,
                          turntable_frames=args.turntable, rig=args.rig, compare_rig=args.compare_rig)
@@ -84,4 +88,18 @@ def run(args) -> int:
         return 0
     for path in result.written:
         print(path)
+    return 0
+
+
+def _html(args, face_path) -> int:
+    from usdsmile.export import write_html
+
+    result = write_html(face_path, args.html, smile=args.smile, rig=args.rig)
+    if args.json:
+        from . import print_json
+
+        print_json("inspect", {"asset": str(args.face), "written": [result.written], "smiles": result.smiles,
+                               "html": result.to_json()})
+        return 0
+    print(result.written)
     return 0
