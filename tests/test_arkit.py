@@ -267,3 +267,13 @@ def test_a_rig_without_blend_shapes_is_refused_in_one_line(tmp_path):
         assert proc.returncode == 1 and "has no UsdSkel blend shapes" in proc.stderr, proc.stderr
         assert len(proc.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["hero.usda"]
+
+
+def test_validate_checks_the_blend_shape_sublayer_with_its_asset_not_alone(faces):
+    folder = faces["sample"].parent
+    proc = run_cli("validate", folder, "--json", "--strict")
+    assets = [a["file"] for a in json.loads(proc.stdout)["assets"]]
+    assert proc.returncode == 0 and not any(p.endswith("_arkit.usdc") for p in assets)
+    assert any(p.endswith("ict_face.usda") for p in assets)
+    alone = run_cli("validate", folder / "ict_face_arkit.usdc")  # named, it is checked: it is no asset
+    assert alone.returncode == 1 and "rig-present" in alone.stdout
