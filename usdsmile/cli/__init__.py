@@ -32,6 +32,7 @@ COMMANDS: tuple[tuple[str, str], ...] = (
     ("bake", "animate a smile: UsdSkel blend shapes, point samples or key-point tracks"),
     ("solve", "a smile as weights of the rig's own ARKit blend shapes (JSON, SkelAnimation, Live Link CSV)"),
     ("inspect", "draw a face, its key points and its smiles (pyvista, OpenImageIO)"),
+    ("batch", "run many usdsmile tasks from one jobs file: a local pool, a Dask cluster or a farm (OpenJD)"),
     ("export", "write a face's smiles as glTF 2.0 morph targets (.glb), outside USD"),
     ("upgrade", "migrate a face asset to the current usdSmile schema versions, losing nothing"),
     ("schema_path", "print what to put on PXR_PLUGINPATH_NAME: the schema and its validators"),
@@ -159,9 +160,20 @@ def _install_sigterm() -> None:
         signal.signal(signal.SIGTERM, _on_sigterm)
 
 
+_PARSER: list[argparse.ArgumentParser] = []
+
+
+def _parser() -> argparse.ArgumentParser:
+    """The one parser of this process: building it (eleven commands' flags) costs more than
+    a small validate, and a batch worker calls :func:`main` once a task."""
+    if not _PARSER:
+        _PARSER.append(build_parser())
+    return _PARSER[0]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit code (never raises SystemExit)."""
-    parser = build_parser()
+    parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version (0) or a usage error (2)
