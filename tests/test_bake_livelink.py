@@ -96,3 +96,11 @@ def test_calibration_is_for_trajectories_only(tmp_path, capsys):
     code = main(["bake", str(SAMPLES / "ict_face.usda"), "--smile", "duchenne", "--as", "livelink",
                  "--calibration", str(SAMPLES / "robot12.yaml"), "-o", str(tmp_path / "x.csv")])
     assert code == 2 and "--calibration goes with --as trajectory" in capsys.readouterr().err
+
+
+def test_library_sets_solve_too(tmp_path):
+    out = tmp_path / "warm.csv"
+    result = bake(SAMPLES / "ict_face.usda", "warm", as_="livelink", rate=20, out=out, library=True)
+    rows = livelink.read(out)
+    assert result.report["solves"] > 5
+    assert max(r["MouthSmileLeft"] for r in rows) > 0.2 and rows[0]["MouthSmileLeft"] == rows[-1]["MouthSmileLeft"] == 0

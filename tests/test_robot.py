@@ -204,9 +204,11 @@ def two_sets(tmp_path_factory):
     return path
 
 
-def test_a_sequence_exports_continuously(two_sets, tmp_path):
+@pytest.mark.parametrize("library", [False, True], ids=["own sets", "library sets"])
+def test_a_sequence_exports_continuously(two_sets, tmp_path, library):
     base = tmp_path / "seq"
-    bake(two_sets, "knowing:1-24,warm:25-60", as_="trajectory", calibration=ROBOT12, out=base)
+    face = ROOT / "samples" / "hero.usda" if library else two_sets  # --library: the measured library's sets
+    bake(face, "knowing:1-24,warm:25-60", as_="trajectory", calibration=ROBOT12, out=base, library=library)
     doc, msg, t, q, v, a = load(base)
     assert_within_limits(doc, t, q, v, a)
     lim = limits(doc)
@@ -224,8 +226,9 @@ def test_a_sequence_exports_continuously(two_sets, tmp_path):
     assert np.abs(v[near]).max() <= (lim["max_acceleration"] * 0.05).max()
     during = lambda seg: (t > (seg["start"] - 1) / doc["fps"]) & (t < (seg["end"] - 1) / doc["fps"])  # noqa: E731
     assert np.abs(q[during(knowing)]).max() > 1.0 and np.abs(q[during(warm)]).max() > 1.0
-    neck = JOINTS.index("neck_pan")
-    assert np.sign(q[during(knowing), neck].sum()) != np.sign(q[during(warm), neck].sum())  # two different sets
+    if not library:
+        neck = JOINTS.index("neck_pan")
+        assert np.sign(q[during(knowing), neck].sum()) != np.sign(q[during(warm), neck].sum())  # two sets
 
 
 def test_the_ict_face_exports(tmp_path):

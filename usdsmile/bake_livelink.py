@@ -46,7 +46,7 @@ def scaled(smile, w: float):
                        rotation=np.asarray(smile.rotation, dtype=np.float64) * w)
 
 
-def rows(face, model, tl, times, solve_set) -> tuple[list[dict], int]:
+def rows(face, smiles, model, tl, times, solve_set) -> tuple[list[dict], int]:
     """The CSV rows at ``times`` and how many solves they took (one per distinct weight)."""
     from usdsmile.core.rates import envelope_at
     from usdsmile.robot import retime
@@ -70,7 +70,7 @@ def rows(face, model, tl, times, solve_set) -> tuple[list[dict], int]:
         if smile_at[i] is not None and weight[i] > 0:
             key = (smile_at[i], round(float(weight[i]), 12))
             if key not in cache:
-                cache[key] = solve_set(face, scaled(face.rig.smiles[smile_at[i]], float(weight[i]))).channels
+                cache[key] = solve_set(face, scaled(smiles[smile_at[i]], float(weight[i]))).channels
             frame.update(cache[key])
         for column, j in zip(("HeadPitch", "HeadYaw", "HeadRoll"), head):
             frame[column] = float(np.radians(values[i, j]))
@@ -84,8 +84,8 @@ def rows(face, model, tl, times, solve_set) -> tuple[list[dict], int]:
 
 
 def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=None, out=None,
-                  rig_path=None, dry_run=False):
-    from usdsmile.bake import BakeResult, _timeline
+                  rig_path=None, dry_run=False, library=False):
+    from usdsmile.bake import BakeResult, _timeline, _with_library
     from usdsmile.bake_trajectory import check_rate, face_motion
     from usdsmile.core import atomic, livelink
     from usdsmile.rigshapes import open_face
@@ -103,12 +103,13 @@ def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=
     atomic.check_writable(path)
     check_arkit_shapes(stage, usdio.read_rig(stage, rig_path), asset)
     face = open_face(asset, rig_path)
-    tl = _timeline(face.rig.with_(file=str(asset)), spec, frames, fps, curve, onset, offset)
-    model = face_motion(face.stage, face.rig, tl)
+    rig = _with_library(face.rig.with_(file=str(asset)), spec, library)
+    tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
+    model = face_motion(face.stage, rig, tl)
     times = sample_times(tl.end - tl.start, tl.fps, rate)
-    table, solves = rows(face, model, tl, times, solve_set)
+    table, solves = rows(face, rig.smiles, model, tl, times, solve_set)
     result = BakeResult(str(asset), "livelink", tl.fps, (tl.start, tl.end),
-                        segments=[s.to_json(tl.fps) for s in tl.segments], rig=face.rig.path, dry_run=dry_run,
+                        segments=[s.to_json(tl.fps) for s in tl.segments], rig=rig.path, dry_run=dry_run,
                         outputs=[str(path)])
     result.report = {"rate": rate, "samples": len(times), "duration": float(times[-1]), "solves": solves}
     if not dry_run:

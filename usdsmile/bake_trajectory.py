@@ -127,10 +127,10 @@ def document(rig, model, solved, tl, *, asset, rate, cal, meters_per_unit) -> di
 
 
 def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=DEFAULT_RATE,
-                    calibration=None, out=None, rig_path=None, dry_run=False):
+                    calibration=None, out=None, rig_path=None, dry_run=False, library=False):
     from pxr import UsdGeom
 
-    from usdsmile.bake import BakeResult, _timeline
+    from usdsmile.bake import BakeResult, _timeline, _with_library
     from usdsmile.robot import calibration as calib
     from usdsmile.robot import retime, rosbag
     from usdsmile.robot import trajectory as tr
@@ -149,7 +149,7 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
             rosbag.check_target(p)
         else:
             atomic.check_writable(p)
-    rig = usdio.read_rig(stage, rig_path).with_(file=str(asset))
+    rig = _with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(stage, rig, tl)
     lim = limits(cal, model) if cal is not None else None
