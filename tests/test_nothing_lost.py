@@ -354,7 +354,7 @@ def test_sigterm_mid_transfer_leaves_no_temporary_copy(tmp_path, hero, villain):
     import signal
 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    for attempt in range(3):  # a loaded machine may finish the transfer before the signal lands
+    for attempt in range(8):  # a loaded machine may finish the transfer before the signal lands
         out = tmp_path / f"out{attempt}.usda"
         env["USDSMILE_CACHE_DIR"] = str(tmp_path / f"cold-cache{attempt}")  # the basis is built: slow
         proc = subprocess.Popen([sys.executable, "-m", "usdsmile", "transfer", str(hero), str(villain),
@@ -371,10 +371,14 @@ def test_sigterm_mid_transfer_leaves_no_temporary_copy(tmp_path, hero, villain):
         _, err = proc.communicate(timeout=120)
         if proc.returncode == 0:  # it had just finished: the signal came too late to mean anything
             continue
-        assert proc.returncode == 143 and "terminated" in err, err
-        assert not out.exists() and not list(tmp_path.glob(".*usdsmile-tmp-*"))
+        assert proc.returncode == 143 and "terminated (SIGTERM)" in err, err
+        assert not list(tmp_path.glob(".*usdsmile-tmp-*"))
+        if "already written" in err:  # it landed after the rename: the output is whole, and said so
+            assert f"already written {out} (complete)" in err and run_cli("validate", out).returncode == 0
+            continue
+        assert "nothing was written" in err and not out.exists()
         return
-    pytest.fail("three transfers finished before SIGTERM could reach them mid-write")
+    pytest.fail("eight transfers finished before SIGTERM could reach them mid-write")
 
 
 def test_a_clip_template_inside_a_variant_is_found_too(tmp_path):

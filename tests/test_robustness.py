@@ -234,7 +234,7 @@ def test_ctrl_c_mid_transfer_exits_130_and_leaves_the_asset_as_it_was(hero, vill
 
     monkeypatch.setattr(skelio, "write_blend_shape", interrupted)  # mid-edit, before any write
     assert main(["transfer", str(hero), str(villain), "--smile", "knowing"]) == 130
-    assert capsys.readouterr().err.strip() == "usdsmile transfer: interrupted"
+    assert capsys.readouterr().err.strip() == "usdsmile transfer: interrupted; nothing was written"
     assert villain.read_bytes() == original
     assert [p for p in villain.parent.iterdir() if p.name.startswith(".villain.")] == []
 
@@ -248,3 +248,26 @@ def test_in_place_errors_name_the_asset_never_its_working_copy(tmp_path):
     assert proc.returncode == 1
     assert proc.stderr.startswith(f"usdsmile author: error: {junk}:") and ".tmp" not in proc.stderr
     assert [p.name for p in tmp_path.iterdir()] == ["junk.usda"]
+
+
+def test_a_sigterm_just_after_the_rename_says_the_output_was_written_whole(tmp_path, hero, villain, monkeypatch,
+                                                                           capsys):
+    from usdsmile.cli import main
+    from usdsmile.core import atomic
+
+    real = atomic.os.replace
+
+    out = tmp_path / "out.usda"
+
+    def replace_then_signal(src, dst):  # a real SIGTERM, the instant the output's rename is done
+        real(src, dst)
+        if os.fspath(dst) == os.fspath(out):
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(atomic.os, "replace", replace_then_signal)
+    assert main(["transfer", str(hero), str(villain), "--smile", "knowing", "-o", str(out)]) == 143
+    monkeypatch.undo()
+    err = capsys.readouterr().err.strip()
+    assert err == f"usdsmile transfer: terminated (SIGTERM); it had already written {out} (complete); " \
+                  "nothing else was written"
+    assert main(["validate", str(out)]) == 0

@@ -182,8 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     _install_sigterm()
-    from usdsmile.core import deadline
+    from usdsmile.core import atomic, deadline
 
+    atomic.PUBLISHED.clear()
     try:
         from usdsmile.core import environment
 
@@ -199,12 +200,14 @@ def main(argv: list[str] | None = None) -> int:
             raise
         print(f"usdsmile {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except Terminated:
-        print(f"usdsmile {args.command}: terminated (SIGTERM); nothing was written", file=sys.stderr)
-        return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print(f"usdsmile {args.command}: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+        how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        done = ", ".join(map(str, atomic.PUBLISHED))
+        # the signal may land after the last rename: then say what was written, whole
+        what = f"it had already written {done} (complete); nothing else was written" if done \
+            else "nothing was written"
+        print(f"usdsmile {args.command}: {how}; {what}", file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
     except BrokenPipeError:  # `usdsmile catalogue | head`: the reader left, nothing is wrong
         import os
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from usdsmile.core.errors import EXIT_FAILURE, EXIT_OK, UsageError
+from usdsmile.core.errors import EXIT_FAILURE, EXIT_INTERRUPTED, EXIT_OK, EXIT_TERMINATED, UsageError
 
 
 def register(sub, help_text: str) -> None:
@@ -102,6 +102,13 @@ def run(args) -> int:
         outcome = batchrun.run_batch(args.jobs, workers=args.workers, retry=args.retry, fmt=args.format,
                                      journal_path=args.journal, log_dir=args.log_dir, dask=args.dask,
                                      force=args.force, on_start=on_start, on_result=on_result)
+    except KeyboardInterrupt as exc:  # Ctrl-C or SIGTERM: the finished tasks stay finished
+        from . import Terminated
+
+        how = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+        print(f"usdsmile batch: {how}; the {state['n']} tasks that finished are in the journal (a rerun "
+              "goes on from there), the running ones were stopped", file=sys.stderr)
+        return EXIT_TERMINATED if isinstance(exc, Terminated) else EXIT_INTERRUPTED
     finally:
         if state["bar"] is not None:
             state["bar"].close()

@@ -33,6 +33,9 @@ TEMP_MARK = ".usdsmile-tmp-"
 #: temporaries this process has created and not yet renamed or removed (see
 #: :func:`remove_live_temporaries`, what the open-timeout guard calls before it exits)
 _LIVE: set[Path] = set()
+#: outputs this process has published (renamed into place) since :func:`published` was last
+#: reset: what a command stopped by a signal after its last rename has, in fact, written
+PUBLISHED: list[Path] = []
 DEFAULT_LOCK_TIMEOUT = environment.SETTINGS["USDSMILE_LOCK_TIMEOUT"].default
 
 
@@ -152,8 +155,9 @@ def check_writable(path: str | os.PathLike, *, what: str = "output") -> Path:
 
 
 @contextlib.contextmanager
-def replacing(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path`` (same suffix); rename it over ``path`` on success."""
+def replacing(path: str | os.PathLike, *, record: bool = True) -> Iterator[Path]:
+    """Yield a temporary path beside ``path`` (same suffix); rename it over ``path`` on success
+    (and add it to :data:`PUBLISHED`, unless ``record`` is False: a cache file, not an output)."""
     path = real_target(path)
     check_writable(path)
     remove_stale_temporaries(path)
@@ -171,7 +175,10 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
             os.chmod(tmp_path, path.stat().st_mode & 0o7777)
         else:
             os.chmod(tmp_path, 0o666 & ~_umask())
-        os.replace(tmp_path, path)
+        with _signals_held():  # a Ctrl-C or SIGTERM lands after the bookkeeping, never between
+            os.replace(tmp_path, path)
+            if record:
+                PUBLISHED.append(path)
         if durable:
             _fsync_dir(path.parent)
     except OutputError:
@@ -183,6 +190,23 @@ def replacing(path: str | os.PathLike) -> Iterator[Path]:
             _LIVE.discard(tmp_path)
             with contextlib.suppress(FileNotFoundError):
                 tmp_path.unlink()
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM for a few instructions (main thread, POSIX); delivered after."""
+    import signal
+    import threading
+
+    held = (signal.SIGINT, signal.SIGTERM)
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def remove_live_temporaries() -> None:
@@ -208,15 +232,15 @@ def _new_temporary(path: Path) -> Path:
     raise OutputError("cannot create a temporary file beside it", file=str(path))
 
 
-def write_with(path: str | os.PathLike, writer: Callable[[Path], object]) -> Path:
+def write_with(path: str | os.PathLike, writer: Callable[[Path], object], *, record: bool = True) -> Path:
     """Call ``writer(tmp_path)`` and move the result over ``path`` atomically."""
-    with replacing(path) as tmp:
+    with replacing(path, record=record) as tmp:
         writer(tmp)
     return Path(path)
 
 
-def write_text(path: str | os.PathLike, text: str) -> Path:
-    return write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+def write_text(path: str | os.PathLike, text: str, *, record: bool = True) -> Path:
+    return write_with(path, lambda tmp: tmp.write_text(text, encoding="utf-8"), record=record)
 
 
 def export_layer(layer, path: str | os.PathLike) -> Path:

@@ -52,7 +52,7 @@ def asset_basis(stage, rig: FaceRig, *, cache_dir=None):
         try:
             from usdsmile.core.atomic import write_text
 
-            write_text(alias, face_basis.key + "\n")
+            write_text(alias, face_basis.key + "\n", record=False)  # a cache record, not an output
         except Exception:  # noqa: BLE001 - the record only saves time; never fail for it
             pass
     return face_basis, mesh
@@ -68,7 +68,7 @@ def remember_basis(asset, rig: FaceRig, key: str, *, cache_dir=None) -> None:
         stage = usdio.open_stage(asset)
         alias = _alias_path(stage, rig, usdio.read_mesh(stage, rig.mesh, topology=False), cache_dir)
         if alias is not None and key:
-            write_text(alias, key + "\n")
+            write_text(alias, key + "\n", record=False)
     except Exception:  # noqa: BLE001 - the record only saves time; never fail for it
         pass
 
