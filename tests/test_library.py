@@ -156,7 +156,8 @@ def test_library_types_go_onto_ict_faces_of_other_identities(tmp_path):
     from ictfaces import ict_face
 
     outs = []
-    for identity in ("narrow", {"identity004": 3.0, "identity006": -3.0, "identity008": 3.0}):
+    # wide: its inner lips cross by 0.47 mm at rest (0.020 eye widths), a real closed mouth
+    for identity in ("narrow", "wide", {"identity004": 3.0, "identity006": -3.0, "identity008": 3.0}):
         face = ict_face(tmp_path, identity, smile=False, name=None if isinstance(identity, str) else "other")
         out = tmp_path / f"{face.stem}_lib.usda"
         r = usdsmile("transfer", "--library", face, "--smile", "all", "--no-mesh", "-o", out)

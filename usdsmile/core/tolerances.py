@@ -47,5 +47,7 @@ class Tolerances:
 TOLERANCES = Tolerances()
 
 #: closed lips pressed together may cross: J (upper lip) may sit this far below K, in eye
-#: widths (an eye's corner-to-corner distance); author --auto and validate's face-frame agree
-LIPS_CROSS = 0.02
+#: widths (an eye's corner-to-corner distance); author --auto and validate's face-frame agree.
+#: ICT's "wide" identity crosses by 0.020 at rest (0.47 mm, its Multi-PIE inner-lip points);
+#: an upside-down frame puts J a lip height (0.3-0.8 eye widths) below K.
+LIPS_CROSS = 0.05
