@@ -103,6 +103,10 @@ def write_smile_set(rig, smile: SmileSet, *, check: bool = True):
     put(S.ROTATION_ORDER, T.Token, smile.rotation_order)
     if smile.smiling is not None:
         put(S.SMILING, T.Point3dArray, Vt.Vec3dArray.FromNumpy(np.ascontiguousarray(smile.smiling, dtype=np.float64)))
+    else:  # a set rewritten without its smiling pose: the old one (here or in a weaker layer) must not stay
+        old = rig.GetAttribute(set_attr(S.SMILING, smile.name))
+        if old and old.HasAuthoredValue():
+            old.Block()
     p = smile.provenance
     put(S.METHOD, T.Token, p.method)
     put(S.SOURCE, T.String, p.source)
