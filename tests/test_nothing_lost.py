@@ -473,3 +473,22 @@ def test_the_fast_path_confirms_the_points_content(tmp_path, hero, villain):
                    env={"USDSMILE_CACHE_DIR": str(fresh)}).returncode == 0
     assert np.array_equal(_offsets(tmp_path / "b.usda"), _offsets(tmp_path / "c.usda"))
     assert not np.array_equal(_offsets(tmp_path / "a.usda"), _offsets(tmp_path / "b.usda"))
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_a_killed_writers_temporary_is_stale_even_while_it_is_an_unreaped_zombie(tmp_path):
+    from usdsmile.core import atomic
+
+    target = tmp_path / "face.usda"
+    target.write_text("#usda 1.0\n")
+    child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    tmp = tmp_path / f".face.usda{atomic.TEMP_MARK}{child.pid}-0000abcd.usda"
+    tmp.write_text("half")
+    assert atomic.remove_stale_temporaries(target) == []  # its writer runs: not stale
+    child.kill()
+    deadline = time.monotonic() + 10
+    while Path(f"/proc/{child.pid}/stat").read_bytes().rsplit(b")", 1)[1].split()[0] != b"Z":
+        assert time.monotonic() < deadline
+        time.sleep(0.01)
+    assert atomic.remove_stale_temporaries(target) == [tmp]  # killed, not reaped: still stale
+    child.wait()

@@ -70,6 +70,16 @@ def make_folders(tasks) -> None:
             raise OutputError(f"cannot make the output folder ({exc.strerror or exc})", file=folder) from None
 
 
+def _sweep(tasks) -> None:
+    """Remove what writers killed with an earlier batch left beside these outputs (a SIGKILLed
+    batch's workers die mid-write; their temporaries are stale once they are gone)."""
+    from usdsmile.core.atomic import remove_stale_temporaries
+
+    for path in sorted({p for t in tasks for p in t.writes}):
+        if os.path.isdir(os.path.dirname(path)):
+            remove_stale_temporaries(path)
+
+
 def run_batch(jobs: str, *, workers: int | None = None, retry: int = 0, fmt: str | None = None,
               journal_path=None, log_dir=None, dask: str | None = None, force: bool = False,
               on_start=lambda todo: None, on_result=lambda r: None) -> Outcome:
@@ -97,5 +107,6 @@ def run_batch(jobs: str, *, workers: int | None = None, retry: int = 0, fmt: str
             interrupted = False
         finally:
             engine.close(interrupted)
+    _sweep(tasks)
     records = [results[t.number] for t in tasks if t.number in results]
     return Outcome(jobs, engine_name, records, time.perf_counter() - start)
