@@ -106,10 +106,7 @@ class DaskEngine:
         return wait(list(futures), return_when="FIRST_COMPLETED").done
 
     def close(self, interrupted: bool = False) -> None:
-        if interrupted:
-            with contextlib.suppress(Exception):
-                self._client.cancel(list(self._client.futures.values()) if hasattr(self._client, "futures") else [])
-        self._client.close()
+        self._client.close()  # releases this client's futures: the scheduler drops what still runs
         if self._cluster is not None:
             self._cluster.close()
 

@@ -25,10 +25,9 @@ import csv
 import fnmatch
 import glob
 import io
-import json
 import os
 import shlex
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from usdsmile.core.errors import InputError, UsageError
@@ -46,7 +45,6 @@ class Entry:
     argv: list[str]
     match: str | None = None  # the glob match this task was made from
     number: int = 0  # 1-based position among all tasks, after globbing
-    extra: dict = field(default_factory=dict)
 
     @property
     def label(self) -> str:
@@ -224,8 +222,3 @@ def read(jobs: str, fmt: str | None = None) -> tuple[list[Entry], list[tuple[str
     if not entries:
         raise InputError("holds no task", file=jobs)
     return entries, _defaults(defaults, jobs), base
-
-
-def dumps(entries: list[Entry]) -> str:
-    """The tasks as a JSON list (what a farm chunk reads back: same numbers, same argv)."""
-    return json.dumps([{"number": e.number, "line": e.line, "argv": e.argv, "match": e.match} for e in entries])

@@ -109,11 +109,12 @@ def outputs(command: str, ns: argparse.Namespace) -> list[str]:
         return [str(out or default_output(Path(ns.face)))]
     if command == "solve":
         from usdsmile.core.catalogue import resolve
+        from usdsmile.core.errors import SmileNameError
         from usdsmile.solve import outputs as solve_outputs
 
         try:
             smile = resolve(ns.smile)
-        except Exception:  # a studio's own type: the command says what it is
+        except SmileNameError:  # a studio's own type: the command says what it is
             smile = ns.smile
         return [str(p) for p in solve_outputs(out, Path(ns.face), smile)]
     if command == "inspect":

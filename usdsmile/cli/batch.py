@@ -38,17 +38,13 @@ def register(sub, help_text: str) -> None:
     p.set_defaults(func=run)
 
 
-def _write_junit(path: str, xml: str) -> None:
-    from usdsmile.core.atomic import write_text
-
-    write_text(path, xml)
-
-
 def _finish(args, outcome) -> int:
     from . import print_json
 
     if args.junit:
-        _write_junit(args.junit, outcome.junit())
+        from usdsmile.core.atomic import write_text
+
+        write_text(args.junit, outcome.junit())
     if args.json:
         print_json("batch", outcome.json_body())
     else:

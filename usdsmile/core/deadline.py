@@ -26,19 +26,18 @@ import os
 import threading
 from collections.abc import Iterator
 
-from usdsmile.core.errors import EXIT_TIMEOUT, UsageError
+from usdsmile.core import environment
+from usdsmile.core.errors import EXIT_TIMEOUT
 
 #: seconds a stage may take to open before the command gives up
-DEFAULT_SECONDS = 600.0  # = environment.SETTINGS[ENV].default (tests/test_environment.py)
 ENV = "USDSMILE_OPEN_TIMEOUT"
+DEFAULT_SECONDS = environment.SETTINGS[ENV].default
 
 _armed: dict = {}  # {"seconds": float, "prog": str, "fd": int} while armed
 
 
 def seconds_from_env(environ=None) -> float:
     """``USDSMILE_OPEN_TIMEOUT`` in seconds (``0``: no guard), or :data:`DEFAULT_SECONDS`."""
-    from usdsmile.core import environment
-
     return environment.get(ENV, environ)
 
 

@@ -22,10 +22,10 @@ import time
 from usdsmile.core import environment
 from usdsmile.core.errors import UsageError
 
-MODES = ("auto", "always", "never")
 ENV = "USDSMILE_PROGRESS"
-DELAY = 1.0  # seconds of work before a bar is drawn on a terminal (USDSMILE_PROGRESS_DELAY)
+MODES = environment.SETTINGS[ENV].choices  # auto, always, never
 DELAY_ENV = "USDSMILE_PROGRESS_DELAY"
+DELAY = environment.SETTINGS[DELAY_ENV].default  # seconds of work before a bar is drawn on a terminal
 
 
 def _delay() -> float:
