@@ -20,7 +20,9 @@ own deformation basis, caches empty on both sides):
 * loop: a hand-written loop in one Python process calling ``usdsmile.transfer.transfer``;
 * batch -j 1 (the same work on one worker) and batch -j WORKERS.
 
-Goal: batch / loop <= 1.5. Every figure is measured in this run.
+Part 3, ``--ict`` transfers onto as many ICT-FaceKit identities (faces we did not make: 26,719
+points in 14 meshes, random mixes of ICT's identity shapes, tests/ictfaces.py), the same three
+ways. Goal: batch / loop <= 1.5. Every figure is measured in this run.
 """
 
 from __future__ import annotations
@@ -127,12 +129,27 @@ for line in open(sys.argv[3]).read().splitlines():
 """
 
 
-def transfer_part(folder: Path, count: int, workers: int) -> dict:
-    src, faces = make_faces(folder, count)
+def make_ict_faces(folder: Path, count: int) -> tuple[Path, list[Path]]:
+    import numpy as np
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from ictfaces import ict_face  # tests/ictfaces.py: the ICT head of any identity, rigged
+
+    rng = np.random.default_rng(11)
+    (folder / "faces").mkdir(parents=True, exist_ok=True)
+    faces = [ict_face(folder / "faces", {f"identity{k:03d}": float(rng.uniform(-2.5, 2.5)) for k in range(10)},
+                      smile=False, name=f"{i:03d}") for i in range(count)]
+    src = folder / "src.usda"
+    shutil.copy(ROOT / "samples" / "hero.usda", src)
+    return src, faces
+
+
+def transfer_part(folder: Path, count: int, workers: int, make=None) -> dict:
+    src, faces = (make or make_faces)(folder, count)
     listing = folder / "faces.txt"
     listing.write_text("\n".join(map(str, faces)))
     jobs = folder / "transfer.yaml"
-    jobs.write_text("tasks:\n  - transfer src.usda faces/face*.usda --smile knowing -o out/{stem}.usda\n")
+    jobs.write_text("tasks:\n  - transfer src.usda faces/*.usda --smile knowing -o out/{stem}.usda\n")
     times = {}
     for name in ("loop", "batch -j 1", f"batch -j {workers}"):
         cache = folder / f"cache-{name.replace(' ', '')}"
@@ -159,6 +176,7 @@ def main(argv=None) -> int:
     parser.add_argument("--assets", type=int, default=1000)
     parser.add_argument("--transfers", type=int, default=200)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--ict", type=int, default=6, help="transfers onto distinct ICT identities (0: skip)")
     parser.add_argument("--repeat", type=int, default=1, help="rounds; the best of each is kept")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="usdsmile-bench-batch-") as tmp:
@@ -182,6 +200,12 @@ def main(argv=None) -> int:
             for k, v in t.items():
                 print(f"  {k:<12} {v:8.1f} s  ({1e3 * v / args.transfers:6.1f} ms/transfer, "
                       f"batch/loop {v / t['loop']:.2f})")
+            print("  goal: batch / loop <= 1.5")
+        if args.ict:
+            t = transfer_part(folder / "ict", args.ict, args.workers, make_ict_faces)
+            print(f"{args.ict} transfers onto distinct ICT identities (26,719 points, 14 meshes, cold caches):")
+            for k, v in t.items():
+                print(f"  {k:<12} {v:8.1f} s  ({v / args.ict:6.2f} s/transfer, batch/loop {v / t['loop']:.2f})")
             print("  goal: batch / loop <= 1.5")
     return 0
 
