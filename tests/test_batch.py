@@ -212,3 +212,4 @@ def test_the_batch_knows_what_every_command_writes(tmp_path):
                    ["hero.knowing.arkit.json", "hero.knowing.arkit.usda", "hero.knowing.arkit.csv"],
                    ["out/hero.glb"], ["out/hero.html"], ["out/up.usda"]]
     assert str(tmp_path / "robot.yaml") in tasks[0].reads
+

@@ -268,3 +268,25 @@ def test_the_eyeballs_turn_with_the_gaze_as_bake_turns_them(tmp_path):
                 assert cos > 0.9999, (label, frame, cos)
             turned = max(turned, usd_angle)
     assert np.degrees(turned) > 0.5  # the eyes did turn
+
+
+def test_export_validate_runs_the_khronos_validator_and_reports_it(tmp_path, capsys):
+    _validator_or_skip()
+    out = tmp_path / "hero.glb"
+    assert main(["export", str(SAMPLES / "hero.usda"), "-o", str(out), "--validate", "--json"]) == 0
+    import json
+
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["validator"]["errors"] == 0 and doc["validator"]["warnings"] == 0, doc["validator"]
+    assert main(["export", str(SAMPLES / "hero.usda"), "-o", str(out), "--validate"]) == 0
+    text = capsys.readouterr().out
+    assert "gltf-validator " in text and ": 0 errors, 0 warnings" in text, text
+
+
+def test_inspect_html_refuses_the_picture_flags_it_would_ignore(tmp_path, capsys):
+    page = tmp_path / "hero.html"
+    for extra in (["-o", str(tmp_path / "x.png")], ["--turntable", "12"], ["--view", "side"], ["--no-labels"]):
+        assert main(["inspect", str(SAMPLES / "hero.usda"), "--html", str(page), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "--html writes a page and takes no picture flags: " + extra[0] in err[0], err
+    assert not page.exists() and not (tmp_path / "x.png").exists()

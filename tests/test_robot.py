@@ -305,3 +305,19 @@ def test_a_bad_calibration_is_one_line_naming_file_and_actuator(case, tmp_path, 
         assert f"{path}:actuators.{actuator}" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.yaml"]  # nothing written
 
+
+def test_default_outputs_of_a_file_inside_a_package_go_beside_the_package(tmp_path):
+    from usdsmile.bake import default_output
+    from usdsmile.bake_livelink import output as livelink_output
+    from usdsmile.bake_trajectory import outputs as trajectory_outputs
+    from usdsmile.solve import default_stem
+
+    inner = f"{tmp_path / 'pkg.usdz'}[face.usda]"
+    assert default_output(inner) == tmp_path / "pkg.bake.usda"
+    assert trajectory_outputs(None, inner, True) == {
+        "trajectory": tmp_path / "pkg.trajectory.json",
+        "joint_trajectory": tmp_path / "pkg.trajectory.joint_trajectory.json",
+        "rosbag2": tmp_path / "pkg.trajectory.rosbag2"}
+    assert livelink_output(None, inner) == tmp_path / "pkg.livelink.csv"
+    assert default_stem(inner, "knowing") == tmp_path / "pkg.knowing.arkit"
+    assert default_output(tmp_path / "face.usda", "keypoints") == tmp_path / "face.bake.json"

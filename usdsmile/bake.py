@@ -89,14 +89,19 @@ class BakeResult:
                 "prims": self.prims, **({self.mode: self.report} if self.report else {})}
 
 
-def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
-    """``<stem>.bake.usda`` beside the asset (``<stem>.bake.json`` for keypoints); for a file inside a
-    package (``pkg.usdz[face.usda]``), beside the package."""
+def beside(asset: str | os.PathLike, suffix: str) -> Path:
+    """``<stem><suffix>`` beside the asset; for a file inside a package (``pkg.usdz[face.usda]``),
+    beside the package (``pkg<suffix>``): where every command's default output goes."""
     from pxr import Ar
 
     text = os.fspath(asset)
-    asset = Path(Ar.SplitPackageRelativePathOuter(text)[0] if Ar.IsPackageRelativePath(text) else text)
-    return asset.with_name(f"{asset.stem}{BAKE_SUFFIX}{'.json' if mode == 'keypoints' else '.usda'}")
+    outer = Path(Ar.SplitPackageRelativePathOuter(text)[0] if Ar.IsPackageRelativePath(text) else text)
+    return outer.with_name(f"{outer.stem}{suffix}")
+
+
+def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
+    """``<stem>.bake.usda`` beside the asset (``<stem>.bake.json`` for keypoints); see :func:`beside`."""
+    return beside(asset, f"{BAKE_SUFFIX}{'.json' if mode == 'keypoints' else '.usda'}")
 
 
 # ---------------------------------------------------------------- pure motion

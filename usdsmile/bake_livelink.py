@@ -23,7 +23,9 @@ EYES = {"L": "LeftEye", "R": "RightEye"}
 
 
 def output(out, asset: Path) -> Path:
-    base = Path(out) if out is not None else asset.with_name(f"{asset.stem}.livelink")
+    from usdsmile.bake import beside
+
+    base = Path(out) if out is not None else beside(asset, ".livelink")
     return base if base.suffix.lower() == ".csv" else base.with_name(base.name + ".csv")
 
 

@@ -33,9 +33,9 @@ DEFAULT_RATE = 50.0
 
 
 def outputs(out, asset: Path, calibrated: bool) -> dict[str, Path]:
-    from usdsmile.bake import default_output
+    from usdsmile.bake import beside
 
-    base = Path(out) if out is not None else default_output(asset).with_name(f"{asset.stem}.trajectory")
+    base = Path(out) if out is not None else beside(asset, ".trajectory")
     if base.suffix.lower() == ".json":
         base = base.with_suffix("")
     files = {"trajectory": base.with_name(base.name + ".json")}

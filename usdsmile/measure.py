@@ -70,17 +70,22 @@ def pose_from_asset(path: str | Path, reference: FaceRig | None = None, *,
     check_bindings(rig, mesh)
     if reference is None:  # the neutral pose: its mesh is the rig's rest pose
         check_rest_pose(rig, mesh)
+    return Pose(rig.labels, keypoints_on(rig, mesh.points, reference), str(path)), rig
+
+
+def keypoints_on(rig: FaceRig, points: np.ndarray, reference: FaceRig | None = None) -> np.ndarray:
+    """(n, 3) key points (``rig.labels``) on mesh ``points`` through the rig's bindings, in
+    ``reference``'s face frame (default: the rig's); unbound ones (pupils on eye prims) at
+    their stored neutral position."""
     ref = reference or rig
-    labels = rig.labels
     local = []
-    for label in labels:
+    for label in rig.labels:
         kp = rig.keypoints[label]
         if kp.binding.on_mesh:
-            local.append(kp.binding.position(mesh.points))
-        else:  # unbound (pupils): its stored neutral position, in its own frame
+            local.append(kp.binding.position(points))
+        else:
             local.append(np.asarray(kp.neutral) @ rig.frame[:3, :3] + rig.frame[3, :3])
-    positions = to_face(np.array(local), ref.frame)
-    return Pose(labels, positions, str(path)), rig
+    return to_face(np.array(local), ref.frame)
 
 
 def load_poses(neutral: str | Path, smiling: str | Path | None, *,

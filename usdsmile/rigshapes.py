@@ -17,8 +17,8 @@ import numpy as np
 
 from usdsmile.core import arkit
 from usdsmile.core.errors import AssetError, InputError
-from usdsmile.core.frame import to_face
 from usdsmile.core.model import FaceRig
+from usdsmile.measure import keypoints_on  # noqa: F401  (rigshapes.keypoints_on: the measure path's)
 
 
 def parse_weights(spec: str | dict, *, what: str = "--from-blendshapes") -> dict[str, float]:
@@ -48,20 +48,6 @@ def parse_weights(spec: str | dict, *, what: str = "--from-blendshapes") -> dict
             raise InputError(f"{what}: {name} is given twice")
         out[name] = w
     return out
-
-
-def keypoints_on(rig: FaceRig, points: np.ndarray, reference: FaceRig | None = None) -> np.ndarray:
-    """(n, 3) face-frame key points (``rig.labels``) on mesh ``points`` through the rig's
-    bindings; unbound ones (pupils on eye prims) at their stored neutral."""
-    ref = reference or rig
-    local = []
-    for label in rig.labels:
-        kp = rig.keypoints[label]
-        if kp.binding.on_mesh:
-            local.append(kp.binding.position(points))
-        else:
-            local.append(np.asarray(kp.neutral) @ rig.frame[:3, :3] + rig.frame[3, :3])
-    return to_face(np.array(local), ref.frame)
 
 
 @dataclass

@@ -114,8 +114,10 @@ def solve_set(face, smile: SmileSet, *, symmetry: float = shapefit.SYMMETRY,
 
 
 def default_stem(face: str | os.PathLike, smile: str) -> Path:
-    face = Path(face)
-    return face.with_name(f"{face.stem}.{smile}.arkit")
+    """``<stem>.<smile>.arkit`` beside FACE (beside its package for a file inside one)."""
+    from usdsmile.bake import beside
+
+    return beside(face, f".{smile}.arkit")
 
 
 def outputs(out: str | os.PathLike | None, face, smile: str) -> tuple[Path, Path, Path]:
@@ -176,11 +178,7 @@ def solve(face: str | os.PathLike, smile: str | SmileSet, *, vocabulary: str = "
     if isinstance(smile, SmileSet):
         smile_set = smile
     else:
-        name = smile if smile in f.rig.smiles else catalogue.resolve(smile)
-        if name not in f.rig.smiles:
-            raise AssetError(f"the rig has no smile set {name}", file=str(face), prim=f.rig.path,
-                             hint=f"it has {', '.join(sorted(f.rig.smiles)) or 'none'}")
-        smile_set = f.rig.smiles[name]
+        smile_set = f.rig.smiles[catalogue.select(smile, f.rig.smiles, file=str(face), prim=f.rig.path)]
     sol = solve_set(f, smile_set, symmetry=symmetry, sparsity=sparsity)
     json_path, usd_path, csv_path = outputs(out, face, sol.smile)
     for p in (json_path, csv_path):

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from usdsmile.core.errors import UsageError
+
 VIEWS = ("front", "side", "three-quarter")  # = usdsmile.preview.scene.VIEWS (not imported: keep --help light)
 
 
@@ -63,6 +65,9 @@ def register(sub, help_text: str) -> None:
 def run(args) -> int:
     import contextlib
 
+    if args.html and _picture_flags(args):
+        raise UsageError(f"--html writes a page and takes no picture flags: {', '.join(_picture_flags(args))} "
+                         "(drop them, or draw a picture without --html)")
     if args.library:  # the library's sets on FACE, in a temporary layer over it
         from usdsmile.library.use import library_layer
 
@@ -89,6 +94,14 @@ def run(args) -> int:
     for path in result.written:
         print(path)
     return 0
+
+
+def _picture_flags(args) -> list[str]:
+    """The picture-only flags given with --html (the page has its own view, labels and poses)."""
+    given = {"-o": args.output, "--compare": args.compare, "--compare-rig": args.compare_rig,
+             "--turntable": args.turntable, "--view": args.view != "front", "--no-pose": not args.pose,
+             "--no-labels": not args.labels}
+    return [flag for flag, value in given.items() if value]
 
 
 def _html(args, face_path) -> int:

@@ -7,7 +7,7 @@
 * :func:`read_glb` / :func:`point_offsets` read such a file back (morph targets -> offsets,
   in glTF's space or the mesh's USD space).
 * :func:`write_html` writes the self-contained page (:mod:`usdsmile.export.page`).
-* :func:`usdsmile.export.validator.validate` runs the Khronos glTF validator (npm) on a file.
+* :func:`usdsmile.export.validator.check` runs the Khronos glTF validator (npm) on a file.
 """
 
 from __future__ import annotations

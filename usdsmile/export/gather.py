@@ -145,7 +145,7 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
         normals = space.vertex_normals(points, point_tris)
     if point_of_vertex is None:
         positions, vnormals = points, normals
-        uvs = None if uv is None else uv
+        uvs = uv
     else:
         positions, vnormals = points[point_of_vertex], normals[point_of_vertex]
         uvs = None
@@ -177,17 +177,17 @@ def smile_offsets(stage, rig, names, cache_dir=None) -> tuple[dict, dict]:
     from usdsmile.usd import basis, skel
     from usdsmile.usd.attachments import AttachedShapes, jaw_motion, read_attachments
 
-    skin_n = len(usdio.read_mesh(stage, rig.mesh, topology=False).points)
     attached = read_attachments(stage, rig)
+    sizes = {m: len(usdio.read_mesh(stage, m, topology=False).points)  # each mesh read once, not once a smile
+             for m in [rig.mesh] + [att.mesh for att in attached]}
     out, sources = {}, {}
     face_basis, computer = None, None
     for name in names:
-        skin = skel.read_blend_shape(stage, rig.mesh, name, skin_n)
+        skin = skel.read_blend_shape(stage, rig.mesh, name, sizes[rig.mesh])
         if skin is not None:
             got = {rig.mesh: skin}
             for att in attached:
-                n = len(usdio.read_mesh(stage, att.mesh, topology=False).points)
-                shape = skel.read_blend_shape(stage, att.mesh, name, n)
+                shape = skel.read_blend_shape(stage, att.mesh, name, sizes[att.mesh])
                 if shape is not None:
                     got[att.mesh] = shape
             out[name], sources[name] = got, "blendshape"
@@ -277,9 +277,10 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
     labels = list(rig.labels)
     neutral = _face_to_gltf(rig, rig.neutral(labels), skin_to_gltf)
     smiling, head = {}, {}
+    positions = {n: shapes.smiling_positions(rig, rig.smiles[n]) for n in names}
     for n in names:
         s = rig.smiles[n]
-        pos = shapes.smiling_positions(rig, s)
+        pos = positions[n]
         smiling[n] = _face_to_gltf(rig, np.array([pos.get(l, rig.keypoints[l].neutral) for l in labels]),
                                    skin_to_gltf)
         try:
@@ -309,5 +310,5 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
     from usdsmile.export import gaze
 
     scene.eyes = gaze.eyes(stage, rig, parts, names, w2g, lambda r: _head_quat(rig, r, skin_to_gltf), tl,
-                           {n: shapes.smiling_positions(rig, rig.smiles[n]) for n in names})
+                           positions)
     return scene

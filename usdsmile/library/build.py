@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from usdsmile.core import params, recipes
+from usdsmile.core import rotation as euler
 from usdsmile.core.errors import InputError
 from usdsmile.library import FORMAT, LABEL, RIG_PATH, VERSION
 
@@ -51,15 +52,6 @@ def _digest(*arrays) -> str:
     return h.hexdigest()[:16]
 
 
-def _rot(yaw: float, pitch: float) -> np.ndarray:
-    """Yaw about +Y (towards the subject's left), then pitch up (about -X), column vectors."""
-    cy, sy = np.cos(np.radians(yaw)), np.sin(np.radians(yaw))
-    cp, sp = np.cos(np.radians(-pitch)), np.sin(np.radians(-pitch))
-    ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    rx = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
-    return ry @ rx
-
-
 def pupil_offsets(data: dict, frame: np.ndarray, yaw: float, pitch: float,
                   points: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Face-frame displacement of each pupil when its eyeball turns by (yaw, pitch) about its centre
@@ -74,7 +66,8 @@ def pupil_offsets(data: dict, frame: np.ndarray, yaw: float, pitch: float,
     for label, (iris, sclera) in PUPILS.items():
         centre = to_face(sphere_centre(points[ranges[sclera].start:ranges[sclera].stop])[0][None], frame)[0]
         pupil = to_face(points[ranges[iris].start:ranges[iris].stop].mean(axis=0)[None], frame)[0]
-        out[label] = (_rot(yaw, pitch) - np.eye(3)) @ (pupil - centre)
+        turn = euler.matrix((-pitch, yaw, 0.0), "XYZ")  # yaw about +Y, then pitch up (about -X)
+        out[label] = (turn - np.eye(3)) @ (pupil - centre)
     return out
 
 

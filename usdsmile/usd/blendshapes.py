@@ -5,10 +5,9 @@
   ``skel:blendShapes`` / ``skel:blendShapeTargets`` on the mesh; :func:`bind_to_skeleton`
   binds the meshes rigidly to a one-joint Skeleton under the SkelRoot, so UsdSkel clients
   (usdview, Maya, Houdini, Blender) find the shapes and drive them from a SkelAnimation.
-* :func:`shape_names` lists a mesh's shapes; :func:`evaluate` poses it with weights through
-  UsdSkel's own ``BlendShapeQuery`` (its mapping of the shapes, their point indices and the
-  sub-shape weights UsdSkel computes, inbetweens included), summed in double precision;
-  :func:`shape_offsets` gives each shape's dense offsets at weight 1 (the solver's columns).
+* :class:`RigShapes` reads a mesh's shapes and poses it with weights through UsdSkel's own
+  ``BlendShapeQuery`` (its mapping of the shapes, their point indices and the sub-shape
+  weights UsdSkel computes, inbetweens included), summed in double precision.
 """
 
 from __future__ import annotations
@@ -96,18 +95,6 @@ def _query(stage, mesh_path: str):
     return query, names
 
 
-def shape_names(stage, mesh_path: str) -> list[str]:
-    """The mesh's blend-shape names (``skel:blendShapes``); an AssetError if it has none."""
-    return _query(stage, mesh_path)[1]
-
-
-def has_shapes(stage, mesh_path: str) -> bool:
-    try:
-        return bool(shape_names(stage, mesh_path))
-    except AssetError:
-        return False
-
-
 class RigShapes:
     """A mesh's blend shapes as UsdSkel's BlendShapeQuery reads them, packed once."""
 
@@ -148,12 +135,3 @@ class RigShapes:
                 raise AssetError(f"{len(off)} offsets for {len(out)} points", prim=self.mesh_path,
                                  attribute="skel:blendShapeTargets")
         return out
-
-    def dense(self, name: str) -> np.ndarray:
-        """(n, 3) offsets of shape ``name`` at weight 1."""
-        return self.pose(np.zeros((self.n_points, 3)), {name: 1.0})
-
-
-def evaluate(stage, mesh_path: str, points: np.ndarray, weights: dict[str, float]) -> np.ndarray:
-    """:meth:`RigShapes.pose` of the mesh's shapes."""
-    return RigShapes(stage, mesh_path, len(points)).pose(points, weights)
