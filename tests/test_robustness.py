@@ -271,3 +271,33 @@ def test_a_sigterm_just_after_the_rename_says_the_output_was_written_whole(tmp_p
     assert err == f"usdsmile transfer: terminated (SIGTERM); it had already written {out} (complete); " \
                   "nothing else was written"
     assert main(["validate", str(out)]) == 0
+
+
+def test_a_sigterm_another_thread_receives_during_the_rename_lands_after_the_bookkeeping():
+    """The kernel may hand a process's SIGTERM to any thread (USD's workers do not block it);
+    Python then runs the handler in the main thread at its next step. The hold must cover that."""
+    import threading
+
+    from usdsmile.core import atomic
+
+    steps: list[str] = []
+    seen: list[list[str]] = []
+    go = threading.Event()
+
+    def signal_this_thread():
+        go.wait()
+        signal.pthread_kill(threading.get_ident(), signal.SIGTERM)
+
+    worker = threading.Thread(target=signal_this_thread)
+    worker.start()  # started before the hold: its signal mask is the process's, SIGTERM open
+    old = signal.signal(signal.SIGTERM, lambda *_: seen.append(list(steps)))
+    try:
+        with atomic._signals_held():
+            go.set()
+            worker.join()
+            for i in range(10_000):  # many steps in which a merely masked main thread would run it
+                steps.append(str(i)) if i % 5000 == 0 else None
+            steps.append("bookkeeping done")
+        assert seen == [["0", "5000", "bookkeeping done"]]
+    finally:
+        signal.signal(signal.SIGTERM, old)

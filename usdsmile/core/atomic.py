@@ -201,19 +201,28 @@ def replacing(path: str | os.PathLike, *, record: bool = True) -> Iterator[Path]
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """Hold SIGINT and SIGTERM for a few instructions (main thread, POSIX); delivered after."""
+    """Defer SIGINT and SIGTERM for a few instructions (main thread); delivered after.
+
+    Python runs a signal's handler in the main thread whichever thread the kernel gave the
+    signal to (USD's worker threads do not block it), so the handlers are swapped for one
+    that only notes the signal, and the noted signals are raised again once the real handlers
+    are back: a signal during the section lands after its bookkeeping, never between."""
     import signal
     import threading
 
-    held = (signal.SIGINT, signal.SIGTERM)
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    noted: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    real = {signum: signal.signal(signum, lambda signum, _frame: noted.append(signum)) for signum in held}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for signum, handler in real.items():
+            signal.signal(signum, signal.SIG_DFL if handler is None else handler)  # None: set outside Python
+        for signum in dict.fromkeys(noted):
+            signal.raise_signal(signum)
 
 
 def remove_live_temporaries() -> None:
