@@ -69,6 +69,7 @@ def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray
     # bytes to hash) and triangles as int32: ~60 MB instead of ~130 MB at 1.75M vertices
     h = hashlib.blake2b(digest_size=20)
     h.update(f"{settings.METHOD_VERSION}|{method}|{reduced}|{settings.DIRECT_MAX_FREE}|{settings.REDUCED_TARGET}|{settings.PROXY_TARGET}|"
+             f"{settings.PREPASS_FROM}|{settings.PREPASS_TO}|"
              f"{settings.STATIC_BAND}|{settings.STATIC_FAR}|{pts.shape}|{tris.shape}|{coo[3]}".encode())
     p32 = np.ascontiguousarray(pts, dtype="<f4")
     t32 = np.ascontiguousarray(tris, dtype="<i4" if len(pts) < 2 ** 31 else "<i8")

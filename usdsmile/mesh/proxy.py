@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from usdsmile.core.lazy import LazyModule
+from usdsmile.mesh import collapse, settings
 
 sparse = LazyModule("scipy.sparse")
 
@@ -60,13 +61,24 @@ def build_proxy(points: np.ndarray, triangles: np.ndarray, target: int,
     digest = _digest(pts, tris, target, keep)
     if _LAST and _LAST[0] == digest:
         return _LAST[1]
-    # decimate a canonical copy (vertices in spatial order, triangles sorted): the proxy,
-    # hence the basis, is then the same for any numbering of the same mesh
+    # decimate a canonical copy (vertices in a hashed order of their positions, triangles
+    # sorted): the proxy, hence the basis, is then the same for any numbering of the mesh
     order = canonical_order(pts)
     inv = np.empty_like(order)
     inv[order] = np.arange(len(order))
-    proxy = _build(pts[order], _canonical_triangles(inv[tris]), target,
-                   None if keep is None else inv[np.asarray(keep, dtype=np.int64)])
+    keep_c = None if keep is None else inv[np.asarray(keep, dtype=np.int64)]
+    n_used = int(np.count_nonzero(np.bincount(tris.reshape(-1), minlength=len(pts))))
+    if n_used > settings.PREPASS_FROM * target:
+        # a large mesh: vectorised edge collapses first (collapse.py), on the mesh as it is
+        # numbered (ties broken by the canonical ranks), so the quadric decimation only sees
+        # a few times the target
+        locked = np.zeros(len(pts), dtype=bool)
+        if keep is not None:
+            locked[np.asarray(keep, dtype=np.int64)] = True
+        into, coarse = collapse.coarsen(pts, tris, locked, int(settings.PREPASS_TO * target), rank=inv)
+        proxy = _build(pts[order], inv[tris], target, keep_c, inv[into[order]], inv[coarse])
+    else:
+        proxy = _build(pts[order], _canonical_triangles(inv[tris]), target, keep_c)
     p_mat = proxy.prolongation[inv].tocsr()  # row i: the canonical copy's row inv[i]
     built = Proxy(proxy.points, proxy.triangles, p_mat, order[proxy.fine_index])
     _LAST[:] = [digest, built]
@@ -117,33 +129,50 @@ def _canonical_triangles(tris: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(tris[np.lexsort((tris[:, 2], tris[:, 1], tris[:, 0]))])
 
 
-def _build(pts: np.ndarray, tris: np.ndarray, target: int, keep: np.ndarray | None) -> Proxy:
+def _build(pts: np.ndarray, tris: np.ndarray, target: int, keep: np.ndarray | None,
+           into: np.ndarray | None = None, coarse: np.ndarray | None = None) -> Proxy:
+    """The proxy of (pts, tris) in canonical order (tris sorted unless ``coarse`` is given).
+    ``into`` (n,), ``coarse`` (t', 3): a first coarsening (every vertex -> its survivor, the
+    survivors' triangles); the quadric decimation then runs on that."""
     import fast_simplification
 
-    tris = np.ascontiguousarray(tris, dtype=np.int32)
     n = len(pts)
     used = np.zeros(n, dtype=bool)
     used[tris.reshape(-1)] = True
-    n_used = int(used.sum())
+    if coarse is None:  # the decimation sees the mesh itself
+        into = survivors = pos = np.arange(n, dtype=np.int64)
+        tris_s = tris
+    else:  # the survivors, in index order (canonical), their triangles sorted
+        on = np.zeros(n, dtype=bool)
+        on[coarse.reshape(-1)] = True
+        survivors = np.nonzero(on)[0]
+        pos = np.full(n, -1, dtype=np.int64)
+        pos[survivors] = np.arange(len(survivors))
+        tris_s = _canonical_triangles(pos[coarse])
+    tris_s = np.ascontiguousarray(tris_s, dtype=np.int32)
     # a closed manifold has t ~ 2 v; an open face a little less: aim the triangle count so
     # that the vertex count lands near the target
-    want = int(round(len(tris) * min(1.0, target / max(n_used, 1))))
+    want = int(round(len(tris_s) * min(1.0, target / max(int(used[survivors].sum()), 1))))
     pts_lib, _, collapses = fast_simplification.simplify(
-        pts, tris, target_count=max(want, 4), preserve_border=True, return_collapses=True)
-    # fine vertex -> the surviving vertex it was collapsed into (pointer jumping on the
+        np.ascontiguousarray(pts[survivors]), tris_s, target_count=max(want, 4),
+        preserve_border=True, return_collapses=True)
+    # survivor -> the decimation's survivor it was collapsed into (pointer jumping on the
     # collapse forest: each vertex dies at most once, into a vertex alive at that time)
-    parent = np.arange(n, dtype=np.int64)
+    parent_s = np.arange(len(survivors), dtype=np.int64)
     collapses = np.asarray(collapses, dtype=np.int64).reshape(-1, 2)
-    parent[collapses[:, 1]] = collapses[:, 0]
+    parent_s[collapses[:, 1]] = collapses[:, 0]
     while True:
-        nxt = parent[parent]
-        if np.array_equal(nxt, parent):
+        nxt = parent_s[parent_s]
+        if np.array_equal(nxt, parent_s):
             break
-        parent = nxt
-    # the proxy: the fine triangles whose three vertices collapsed into three different
+        parent_s = nxt
+    # every mesh vertex -> the vertex it ends in (one of the decimation's survivors)
+    first = pos[into]
+    parent = np.where(first >= 0, survivors[parent_s[np.maximum(first, 0)]], np.arange(n))
+    # the proxy: the triangles whose three vertices collapsed into three different
     # survivors (exactly the decimation's own triangles), on the survivors, placed where the
     # decimation put them (its flip checks hold for those positions)
-    t_root = parent[tris]
+    t_root = survivors[parent_s[tris_s]]
     distinct = ((t_root[:, 0] != t_root[:, 1]) & (t_root[:, 1] != t_root[:, 2])
                 & (t_root[:, 0] != t_root[:, 2]))
     t_root = t_root[distinct]
