@@ -13,9 +13,11 @@ input is first shrunk here, a few numpy passes a round:
   ones (the handles) never move or merge, and a collapse only joins the two ends of an edge:
   the openings stay open exactly as they were, no lip is welded to the other;
 * a collapse is undone when, with all the others, it would duplicate an oriented edge (two
-  triangles on one side of an edge: a pinch, a fold-over, a tunnel closing) or turn one of
-  the triangles around it by more than ``MAX_TURN`` (its normal against the triangle it came
-  from); the check repeats until no triangle is bad.
+  triangles on one side of an edge: a pinch, a fold-over, a tunnel closing), turn one of
+  the triangles around it by more than 60 degrees (``MAX_TURN_COS``: its normal against the
+  mesh triangle it came from) or make one face against the mesh's own normals at its
+  corners (a fold at a crease, such as a lip corner); the check repeats until no triangle
+  is bad.
 
 Rounds stop at ``stop`` free vertices, or when a round removes less than 5 %.  Pure numpy.
 """
@@ -72,6 +74,10 @@ def _coarsen(pts, tris, locked, stop, rank, rounds):
     fixed = locked | boundary_vertices(tris, n)
     into = np.arange(n, dtype=np.int64)
     normals = _normals(pts, tris)
+    around = np.zeros((n, 3))  # the mesh's own (area-weighted) normal at each vertex
+    for k in range(3):
+        for axis in range(3):
+            around[:, axis] += np.bincount(tris[:, k], weights=normals[:, axis], minlength=n)
     for _ in range(rounds):
         free = np.zeros(n, dtype=bool)
         free[tris.reshape(-1)] = True
@@ -82,7 +88,7 @@ def _coarsen(pts, tris, locked, stop, rank, rounds):
         pair = _matching(pts, tris, free, rank, by_rank)
         if len(pair) == 0:
             break
-        tris, normals, done = _collapse(pts, tris, normals, pair)
+        tris, normals, done = _collapse(pts, tris, normals, around, pair)
         if len(done) == 0:
             break
         into[done[:, 1]] = done[:, 0]
@@ -154,7 +160,7 @@ def _matching(pts, tris, free, rank, by_rank) -> np.ndarray:
     return np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
 
 
-def _collapse(pts, tris, normals, pair):
+def _collapse(pts, tris, normals, around, pair):
     """Apply the collapses ``pair`` that keep the mesh sound: (triangles, their normals of
     origin, the pairs applied)."""
     n = len(pts)
@@ -170,7 +176,7 @@ def _collapse(pts, tris, normals, pair):
         into = np.arange(n, dtype=np.int64)
         into[pair[use, 1]] = pair[use, 0]
         q = into[np.take(local, look, axis=0)]
-        bad = look[_bad(pts, q, np.take(origin, look, axis=0))]
+        bad = look[_bad(pts, q, np.take(origin, look, axis=0), around)]
         hit = slot[local[bad].reshape(-1)]
         hit = np.unique(hit[(hit >= 0)])
         hit = hit[use[hit]]
@@ -189,10 +195,11 @@ def _collapse(pts, tris, normals, pair):
     return q[live], normals[live], pair[use]
 
 
-def _bad(pts, q, origin) -> np.ndarray:
+def _bad(pts, q, origin, around) -> np.ndarray:
     """(len(q),) bool: the triangles q (collapsed, degenerate ones included) that turned too
-    far from the triangle they came from (normals ``origin``), or that share an oriented edge
-    with another one of q."""
+    far from the triangle they came from (normals ``origin``) or face against the mesh's
+    normals at their corners (``around``: a fold at a crease, such as a lip corner), or that
+    share an oriented edge with another one of q."""
     live = (q[:, 0] != q[:, 1]) & (q[:, 1] != q[:, 2]) & (q[:, 0] != q[:, 2])
     bad = np.zeros(len(q), dtype=bool)
     idx = np.nonzero(live)[0]
@@ -201,7 +208,8 @@ def _bad(pts, q, origin) -> np.ndarray:
     o = np.take(origin, idx, axis=0)
     dot = np.einsum("ij,ij->i", nrm, o)
     size = np.sqrt(np.einsum("ij,ij->i", nrm, nrm) * np.einsum("ij,ij->i", o, o))
-    bad[idx[dot <= MAX_TURN_COS * size]] = True
+    corners = np.take(around, t[:, 0], axis=0) + np.take(around, t[:, 1], axis=0) + np.take(around, t[:, 2], axis=0)
+    bad[idx[(dot <= MAX_TURN_COS * size) | (np.einsum("ij,ij->i", nrm, corners) <= 0)]] = True
     n = len(pts)
     key = (t * n + t[:, [1, 2, 0]]).reshape(-1)
     s = np.sort(key)
