@@ -46,7 +46,7 @@ def test_it_coarsens_several_times_and_every_vertex_goes_to_a_survivor_it_is_joi
     p, t, _, _ = fine
     into, tc, _ = coarse
     survivors = np.unique(tc)
-    assert len(survivors) < len(p) / 3  # 56k -> about the stop (12k free + the boundary)
+    assert 12_000 <= len(survivors) < len(p) / 3  # 56k -> a quarter, not below the stop
     assert np.array_equal(into[into], into)  # survivors map to themselves
     assert np.array_equal(np.unique(into), survivors)
     # merged only along edges: a vertex and its survivor lie in one connected piece
@@ -75,15 +75,15 @@ def test_the_boundary_stays_in_place_and_the_handles_survive(fine, coarse):
 
 
 def test_eyes_and_mouth_stay_open_and_no_lip_is_welded_to_the_other():
-    """MediaPipe's opened face (eyes and mouth are holes), renumbered, coarsened 5x."""
+    """MediaPipe's opened face (eyes and mouth are holes), renumbered, coarsened twice."""
     import samplefaces
 
     face = samplefaces.canonical_face(3)
     p, t, _, _ = permute(face.points, np.asarray(face.triangles, dtype=np.int64), (), seed=2)
     rank = np.empty(len(p), dtype=np.int64)
     rank[proxy.canonical_order(p)] = np.arange(len(p))
-    into, tc = collapse.coarsen(p, t, np.zeros(len(p), dtype=bool), stop=4_000, rank=rank)
-    assert len(np.unique(tc)) < len(p) / 4
+    into, tc = collapse.coarsen(p, t, np.zeros(len(p), dtype=bool), stop=1_500, rank=rank)
+    assert len(np.unique(tc)) < len(p) / 8
     loops = _loops(t)
     assert len(loops) == 4  # the outline, the mouth, two eyes
     assert _loops(tc) == loops  # each opening's rim kept vertex for vertex
@@ -134,11 +134,11 @@ def test_nothing_depends_on_the_numbering(fine, coarse):
 
 @pytest.fixture
 def through_collapses(monkeypatch):
-    """The proxy of the 56k mesh built through the coarsening: 20k vertices, from 1.5x that."""
-    monkeypatch.setattr(settings, "DIRECT_MAX_FREE", 20_000)
-    monkeypatch.setattr(settings, "PROXY_TARGET", 20_000)
-    monkeypatch.setattr(settings, "PREPASS_FROM", 1.5)
-    monkeypatch.setattr(settings, "PREPASS_TO", 1.5)
+    """The proxy of the 56k mesh built through the coarsening (one round, to ~15k): 12k."""
+    monkeypatch.setattr(settings, "DIRECT_MAX_FREE", 10_000)
+    monkeypatch.setattr(settings, "PROXY_TARGET", 12_000)
+    monkeypatch.setattr(settings, "PREPASS_FROM", 1.0)
+    monkeypatch.setattr(settings, "PREPASS_TO", 1.0)
     proxy._LAST.clear()
     yield
     proxy._LAST.clear()
@@ -147,15 +147,15 @@ def through_collapses(monkeypatch):
 def test_the_proxy_through_the_collapses_maps_back_convexly_and_keeps_its_loops(fine, through_collapses):
     p, t, h, _ = fine
     px = proxy.build_proxy(p, t, settings.PROXY_TARGET, keep=_keep(h))
-    assert 18_000 < len(px.points) < 23_000
+    assert 11_000 < len(px.points) < 13_500
     P = px.prolongation
     assert np.abs(np.asarray(P.sum(axis=1)).ravel() - 1.0).max() <= 1e-12
     assert P.min() >= 0.0
-    # linear functions come back up to the clip of the projection (measured: 1.1 % of the
-    # range at one point by the ear, 0.03 % without the collapses)
+    # linear functions come back up to the clip of the projection (measured: 1.7 % of the
+    # range at two points by the ear, 0.4 % without the collapses)
     f = p @ np.array([0.3, -0.2, 0.5])
     err = np.abs(P @ (px.points @ np.array([0.3, -0.2, 0.5])) - f)
-    assert err.max() <= 0.02 * np.ptp(f) and err.mean() <= 0.001 * np.ptp(f)
+    assert err.max() <= 0.025 * np.ptp(f) and err.mean() <= 0.001 * np.ptp(f)
     # the open boundary is whole on the proxy (the outline's static rule relies on it)
     fine_loops = {len(lp) for lp in topology.boundary_loops(t)}
     assert {len(lp) for lp in topology.boundary_loops(px.triangles)} == fine_loops
@@ -175,7 +175,7 @@ def test_the_proxy_solve_through_the_collapses_is_exact_at_the_handles_and_close
     diff = np.linalg.norm(moved - ref, axis=1)
     print(f"through collapses vs direct: max {diff.max() / peak:.2%}, "
           f"rms {np.sqrt((diff ** 2).mean()) / peak:.2%}")
-    # measured 4.2 % max, 0.30 % rms (at the lip corners); the same 20k proxy decimated from
-    # the mesh itself: 5.8 %, 1.1 %
-    assert diff.max() <= 0.05 * peak
-    assert np.sqrt((diff ** 2).mean()) <= 0.006 * peak
+    # measured 7.4 % max (at the lip corners), 0.34 % rms; a 12k proxy decimated from the
+    # mesh itself: 9.7 %, 1.4 % (10k: 11.6 % / 0.60 % and 18.6 % / 1.7 %)
+    assert diff.max() <= 0.085 * peak
+    assert np.sqrt((diff ** 2).mean()) <= 0.005 * peak

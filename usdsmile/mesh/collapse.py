@@ -1,25 +1,27 @@
-"""A cheap, vectorised first coarsening of a large triangle mesh: rounds of edge collapses.
+"""A cheap, vectorised first coarsening of a large triangle mesh: rounds of star collapses.
 
 The quadric decimation behind the proxy (:mod:`usdsmile.mesh.proxy`) is single-threaded and
-linear in the triangles (~7 s for the 2M triangles of a 1M-point face on the bench VM).  Its
+linear in the triangles (7-9 s for the 2M triangles of a 1M-point face on the bench VM).  Its
 input is first shrunk here, a few numpy passes a round:
 
-* every vertex picks its shortest edge to another free vertex (ties: the neighbour's index;
-  the vertices are in ``proxy.canonical_order``, so nothing depends on how the mesh was
-  numbered); an edge both of its ends picked collapses (a matching, three picking passes a
-  round), the lower index surviving at its own position: the coarse mesh's points are mesh
-  points;
-* vertices on the open boundary (the face outline, the eyes and the mouth) and the ``locked``
-  ones (the handles) never move or merge, and a collapse only joins the two ends of an edge:
-  the openings stay open exactly as they were, no lip is welded to the other;
-* a collapse is undone when, with all the others, it would duplicate an oriented edge (two
+* centres: an independent set of free vertices (each of lower rank than all its undecided
+  free neighbours, three picking passes); every other free vertex merges into its nearest
+  centre neighbour (ties: the lower rank), so a round leaves about a quarter of the free
+  vertices, each survivor at its own position (the coarse mesh's points are mesh points).
+  The ranks are ``proxy.canonical_order``'s, so nothing depends on how the mesh was numbered;
+* vertices on the open boundary (the face outline, the eyes and the mouth) and the
+  ``locked`` ones (the handles) never move or merge, and a vertex only merges along one of
+  its edges: the openings stay open exactly as they were, no lip is welded to the other;
+* a merge is undone when, with all the others, it would duplicate an oriented edge (two
   triangles on one side of an edge: a pinch, a fold-over, a tunnel closing), turn one of
   the triangles around it by more than 60 degrees (``MAX_TURN_COS``: its normal against the
   mesh triangle it came from) or make one face against the mesh's own normals at its
   corners (a fold at a crease, such as a lip corner); the check repeats until no triangle
   is bad.
 
-Rounds stop at ``stop`` free vertices, or when a round removes less than 5 %.  Pure numpy.
+A round runs only while it cannot leave fewer than ``stop`` free vertices (``ROUND_SHRINK``)
+and stops the rounds when it removes less than 5 %.  The work is done in Morton order
+(neighbours near in memory).  Pure numpy.
 """
 
 from __future__ import annotations
@@ -28,8 +30,10 @@ import numpy as np
 
 #: a collapse may turn no triangle around it by more than this (cosine of the normals)
 MAX_TURN_COS = 0.5
-#: picking passes per round (each matches some of the vertices the previous left free)
+#: picking passes per round (each adds centres among the vertices still undecided)
 PASSES = 3
+#: a round leaves about a quarter of the free vertices: one runs only on this many times ``stop``
+ROUND_SHRINK = 4.0
 #: check-and-undo passes per round at most (each undoes the collapses around bad triangles)
 CHECKS = 50
 
@@ -40,9 +44,9 @@ def coarsen(pts: np.ndarray, tris: np.ndarray, locked: np.ndarray, stop: int,
     the coarse triangles (t', 3) on the survivors, in the mesh's own indices).
 
     ``locked`` (n,) bool: vertices that must survive where they are (the boundary is added).
-    ``rank`` (n,): a permutation of 0..n-1 that breaks ties (default: the index); with
-    ``proxy.canonical_order``'s ranks nothing depends on the numbering of the mesh.  The work
-    is done in Morton order (neighbours near in memory), the results mapped back.
+    ``stop``: the fewest free vertices a round may leave.  ``rank`` (n,): a permutation of
+    0..n-1 that breaks ties (default: the index); with ``proxy.canonical_order``'s ranks
+    nothing depends on the numbering of the mesh.
     """
     n = len(pts)
     rank = np.arange(n, dtype=np.int64) if rank is None else np.asarray(rank, dtype=np.int64)
@@ -83,12 +87,12 @@ def _coarsen(pts, tris, locked, stop, rank, rounds):
         free[tris.reshape(-1)] = True
         free &= ~fixed
         n_free = int(free.sum())
-        if n_free <= stop:
+        if n_free < ROUND_SHRINK * stop:  # a round could leave fewer than ``stop``
             break
-        pair = _matching(pts, tris, free, rank, by_rank)
-        if len(pair) == 0:
+        rows = _stars(pts, tris, free, rank, by_rank)
+        if len(rows) == 0:
             break
-        tris, normals, done = _collapse(pts, tris, normals, around, pair)
+        tris, normals, done = _collapse(pts, tris, normals, around, rows)
         if len(done) == 0:
             break
         into[done[:, 1]] = done[:, 0]
@@ -125,56 +129,61 @@ def _normals(pts: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return np.cross(np.take(pts, tris[:, 1], axis=0) - a, np.take(pts, tris[:, 2], axis=0) - a)
 
 
-def _matching(pts, tris, free, rank, by_rank) -> np.ndarray:
-    """(k, 2) vertex pairs (survivor, other: the survivor of lower rank), each vertex in at
-    most one: locally shortest edges between free vertices (ties: the lower rank)."""
+def _stars(pts, tris, free, rank, by_rank) -> np.ndarray:
+    """Stars to collapse, (k, 2): centre, merged vertex (joined by an edge).  The centres are
+    an independent set of free vertices (each of lower rank than every free neighbour still
+    undecided, PASSES times); every other free vertex joins its nearest centre neighbour
+    (ties: the lower rank).  About a quarter of the free vertices are centres."""
     n = len(pts)
     a = tris.reshape(-1)
     b = tris[:, [1, 2, 0]].reshape(-1)
     ok = free[a] & free[b] & (a < b)  # each edge once (twice when both its sides are free)
     a, b = a[ok], b[ok]
+    a, b = np.concatenate([a, b]), np.concatenate([b, a])  # both ends see each other
+    none = np.iinfo(np.int64).max
+    centre = np.zeros(n, dtype=bool)
+    open_ = free.copy()  # neither a centre nor next to one
+    ea, eb = a, b
+    for _ in range(PASSES):
+        low = np.full(n, none, dtype=np.int64)
+        np.minimum.at(low, ea, rank[eb])
+        new = open_ & (rank < low)
+        if not new.any():
+            break
+        centre |= new
+        open_ &= ~new
+        near = np.zeros(n, dtype=bool)
+        near[eb[new[ea]]] = True  # the new centres' neighbours are decided
+        open_ &= ~near
+        keep = open_[ea] & open_[eb]
+        ea, eb = ea[keep], eb[keep]
+    to_centre = centre[b] & free[a] & ~centre[a]
+    a, b = a[to_centre], b[to_centre]
     d = np.take(pts, a, axis=0) - np.take(pts, b, axis=0)
     length = np.einsum("ij,ij->i", d, d).astype(np.float32)  # >= 0: its bits sort as it does
-    high = length.view(np.int32).astype(np.int64) << 32
-    a, b = np.concatenate([a, b]), np.concatenate([b, a])  # both ends pick
-    key = np.concatenate([high, high]) | rank[b]
-    pairs = []
-    avail = free.copy()
-    none = np.iinfo(np.int64).max
-    for _ in range(PASSES):
-        best = np.full(n, none, dtype=np.int64)
-        np.minimum.at(best, a, key)
-        v = np.nonzero(best != none)[0]
-        pick = np.full(n, -1, dtype=np.int64)
-        pick[v] = by_rank[best[v] & 0xFFFFFFFF]
-        mutual = v[(pick[pick[v]] == v) & (rank[v] < rank[pick[v]])]
-        if len(mutual) == 0:
-            break
-        pairs.append(np.column_stack([mutual, pick[mutual]]))
-        avail[mutual] = False
-        avail[pick[mutual]] = False
-        keep = avail[a] & avail[b]
-        a, b, key = a[keep], b[keep], key[keep]
-        if len(a) == 0:
-            break
-    return np.concatenate(pairs) if pairs else np.zeros((0, 2), dtype=np.int64)
+    key = (length.view(np.int32).astype(np.int64) << 32) | rank[b]
+    best = np.full(n, none, dtype=np.int64)
+    np.minimum.at(best, a, key)
+    v = np.nonzero(best != none)[0]
+    return np.column_stack([by_rank[best[v] & 0xFFFFFFFF], v])
 
 
-def _collapse(pts, tris, normals, around, pair):
-    """Apply the collapses ``pair`` that keep the mesh sound: (triangles, their normals of
-    origin, the pairs applied)."""
+def _collapse(pts, tris, normals, around, rows):
+    """Apply the merges ``rows`` (centre, merged) that keep the mesh sound: (triangles, their
+    normals of origin, the rows applied)."""
     n = len(pts)
-    use = np.ones(len(pair), dtype=bool)
-    slot = np.full(n, -1, dtype=np.int64)  # vertex -> its pair
-    slot[pair[:, 0]] = np.arange(len(pair))
-    slot[pair[:, 1]] = np.arange(len(pair))
-    touched = np.any(slot[tris] >= 0, axis=1)
+    use = np.ones(len(rows), dtype=bool)
+    slot = np.full(n, -1, dtype=np.int64)  # merged vertex -> its row
+    slot[rows[:, 1]] = np.arange(len(rows))
+    changed = slot.copy()
+    changed[rows[:, 0]] = len(rows)  # the centres' triangles change too
+    touched = np.any(changed[tris] >= 0, axis=1)
     local = tris[touched]  # only these triangles change
     origin = np.take(normals, np.nonzero(touched)[0], axis=0)
     look = np.arange(len(local))  # the triangles to check: all, then around what was undone
     for _ in range(CHECKS):
         into = np.arange(n, dtype=np.int64)
-        into[pair[use, 1]] = pair[use, 0]
+        into[rows[use, 1]] = rows[use, 0]
         q = into[np.take(local, look, axis=0)]
         bad = look[_bad(pts, q, np.take(origin, look, axis=0), around)]
         hit = slot[local[bad].reshape(-1)]
@@ -183,16 +192,16 @@ def _collapse(pts, tris, normals, around, pair):
         if len(hit) == 0:  # clean (or bad only where the mesh itself was)
             break
         use[hit] = False
-        # a new bad triangle has a vertex of an undone pair: only those triangles map
-        # differently now, and only they can share an oriented edge with an end of such a pair
+        # a new bad triangle has a vertex of an undone row: only those triangles map
+        # differently now, and only they can share an oriented edge with such a vertex
         mark = np.zeros(n, dtype=bool)
-        mark[pair[hit].reshape(-1)] = True
+        mark[rows[hit].reshape(-1)] = True
         look = np.nonzero(np.any(mark[local], axis=1))[0]
     into = np.arange(n, dtype=np.int64)
-    into[pair[use, 1]] = pair[use, 0]
+    into[rows[use, 1]] = rows[use, 0]
     q = into[tris]  # the triangles keep their order (along the curve)
     live = (q[:, 0] != q[:, 1]) & (q[:, 1] != q[:, 2]) & (q[:, 0] != q[:, 2])
-    return q[live], normals[live], pair[use]
+    return q[live], normals[live], rows[use]
 
 
 def _bad(pts, q, origin, around) -> np.ndarray:

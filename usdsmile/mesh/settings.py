@@ -25,7 +25,7 @@ PROXY_TARGET = 40_000
 #: vectorised edge-collapse coarsening (``collapse.py``) down to PREPASS_TO x PROXY_TARGET
 #: free vertices
 PREPASS_FROM = 4.0
-PREPASS_TO = 3.0
+PREPASS_TO = 1.5
 #: regulariser relative to the energy's scale (keeps the system definite)
 REGULARISER = 1e-10
 #: cotangents are clamped to this magnitude (degenerate triangles)
