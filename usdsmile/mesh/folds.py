@@ -55,6 +55,9 @@ def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     for bit in range(10):
         spread |= ((np.arange(1024) >> bit) & 1) << (3 * bit)
     code = spread[cells[:, 0]] | (spread[cells[:, 1]] << 1) | (spread[cells[:, 2]] << 2)
+    bits = max(int(len(tris) - 1).bit_length(), 1)
+    if bits <= 33:  # ties by index in one key (30 + 33 bits): the plain sort is ~2x faster
+        return np.argsort((code << bits) | np.arange(len(tris), dtype=np.int64))
     return np.argsort(code, kind="stable")
 
 
@@ -75,8 +78,8 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
     up, down = np.float32(np.inf), np.float32(0)
     for lo in range(0, len(tris), CHUNK):
         t = tris[lo:lo + CHUNK]
-        p0 = pts[t[:, 0]]
-        e1, e2 = pts[t[:, 1]] - p0, pts[t[:, 2]] - p0
+        p0 = np.take(pts, t[:, 0], axis=0)
+        e1, e2 = np.take(pts, t[:, 1], axis=0) - p0, np.take(pts, t[:, 2], axis=0) - p0
         l1, l2 = np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)
         area = np.linalg.norm(np.cross(e1, e2), axis=1)
         ok = (l1 > 0) & (l2 > 0)
@@ -87,8 +90,8 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
             w = np.asarray(jaw_weights, dtype=np.float64)
             c = np.asarray(pivot, dtype=np.float64)
             for i, li in ((1, safe1), (2, safe2)):
-                reach = np.linalg.norm(pts[t[:, i]] - c, axis=1) + glide_radius
-                jaw_rate = np.maximum(jaw_rate, np.abs(w[t[:, i]] - w[t[:, 0]]) * reach / li)
+                reach = np.linalg.norm(np.take(pts, t[:, i], axis=0) - c, axis=1) + glide_radius
+                jaw_rate = np.maximum(jaw_rate, np.abs(np.take(w, t[:, i]) - np.take(w, t[:, 0])) * reach / li)
         w0 = np.asarray(np.take(weights, t[:, 0], axis=0), dtype=np.float32)
         rate = None
         for i, li in ((1, safe1), (2, safe2)):

@@ -93,7 +93,7 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
     if residual.key:
         bkey = anatomy_cache.key(residual.key, eyeballs, pivot)
         if not (folder / f"anatomy-{bkey}.npz").is_file():
-            _store_anatomy(folder, bkey, face)
+            _store_anatomy(folder, bkey, face, same_as=folder / f"anatomy-{ikey}.npz")
     return anatomy.AnatomicalBasis(residual, face, pts, scale)
 
 
@@ -122,10 +122,22 @@ def warm_basis(rig: FaceRig, residual, points, eyeballs, cache_dir=None):
     return anatomy.AnatomicalBasis(residual, face, pts * scale, scale)
 
 
-def _store_anatomy(folder, key, face) -> None:
+def _store_anatomy(folder, key, face, same_as=None) -> None:
+    """Store the anatomy under ``key``; ``same_as``: a record of the same anatomy already
+    written (under the input key), hard-linked instead of written again (47 MB at 1M points)."""
+    import os
+
     from usdsmile.mesh import anatomy_cache
 
     try:
+        if same_as is not None and same_as.is_file():
+            try:
+                os.link(same_as, folder / f"anatomy-{key}.npz")
+                return
+            except FileExistsError:
+                return
+            except OSError:  # no hard links here: write it
+                pass
         anatomy_cache.store(folder, key, face)
     except OSError:
         pass  # a cache only saves time
