@@ -55,7 +55,7 @@ def coarsen(pts: np.ndarray, tris: np.ndarray, locked: np.ndarray, stop: int,
     where[order] = np.arange(n)
     p = np.ascontiguousarray(pts[order], dtype=np.float64)
     t = where[np.asarray(tris, dtype=np.int64)]
-    t = t[np.argsort(t.min(axis=1))]  # triangles along the curve too (gathers stay local)
+    t = np.take(t, np.argsort(t.min(axis=1)), axis=0)  # triangles along the curve too
     into, t = _coarsen(p, t, np.asarray(locked, dtype=bool)[order], stop, rank[order], rounds)
     return order[into[where]], order[t]
 
