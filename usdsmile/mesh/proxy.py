@@ -19,7 +19,12 @@ P holds each fine vertex's barycentric coordinates on a nearby proxy triangle:
 Nothing here depends on the vertex numbering but the decimation's own tie-breaking, and the
 cost is linear in the number of points (the decimation, single-threaded, most of it: ~1 s
 of CPU for the 220k triangles of a 110k-point face on the bench machine; P a few vectorised
-passes).  The last proxy built is kept in memory for the same inputs, so the default static
+passes).  Above ``settings.PREPASS_FROM`` x the target used points the decimation starts
+from a star-collapse coarsening (:mod:`usdsmile.mesh.collapse`: numpy rounds that keep the
+boundary, the handles and every survivor's position, ~4x a round, down to no fewer than
+``PREPASS_TO`` x the target free vertices): at 1M points 2 rounds (~2 s) and a decimation of
+~70k points (~0.5 s) instead of one of 1M (7-9 s); a fine vertex then follows its star's
+centre, then the decimation's collapses.  The last proxy built is kept in memory for the same inputs, so the default static
 mask, the anatomy's fields (:mod:`usdsmile.mesh.coarse`) and the basis decimate once.  Pure numpy/scipy plus ``fast_simplification``.
 """
 

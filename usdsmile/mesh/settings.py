@@ -21,9 +21,9 @@ REDUCED_TARGET = 30_000
 #: points, renumbered, with the hero's smile: 30k 1.2 %, 40k 0.63 %, 50k 0.62 % of the
 #: largest offset off the direct solve; bench/transfer.py)
 PROXY_TARGET = 40_000
-#: above this many times PROXY_TARGET used points the proxy's decimation starts from a
-#: vectorised edge-collapse coarsening (``collapse.py``) down to PREPASS_TO x PROXY_TARGET
-#: free vertices
+#: above this many times PROXY_TARGET used points the proxy's decimation starts from
+#: vectorised star-collapse rounds (``collapse.py``, ~4x a round) that leave no fewer than
+#: PREPASS_TO x PROXY_TARGET free vertices
 PREPASS_FROM = 4.0
 PREPASS_TO = 1.5
 #: regulariser relative to the energy's scale (keeps the system definite)
