@@ -103,6 +103,35 @@ def test_the_guard_removes_the_temporary_of_an_edit_in_progress(tmp_path):
     assert list(tmp_path.iterdir()) == []  # neither the target nor a temporary
 
 
+def test_one_watchdog_guards_block_after_block_and_a_forked_worker_too(tmp_path):
+    # blocks that finish in time leave the process alone; after many of them, and in a child
+    # forked once the watchdog runs (a batch worker), a block that runs over still ends it
+    script = (
+        "import os, sys, threading, time\n"
+        "from usdsmile.core import deadline\n"
+        "deadline.arm(0.3, 'usdsmile test')\n"
+        "for _ in range(200):\n"
+        "    with deadline.guarded('opening the stage', 'quick.usda'):\n"
+        "        pass\n"
+        "time.sleep(0.5)  # past every finished block's deadline: nothing fires\n"
+        "watchdogs = [t for t in threading.enumerate() if t.name == 'usdsmile-deadline']\n"
+        "print(len(watchdogs), flush=True)\n"
+        "pid = os.fork()\n"
+        "if pid == 0:\n"
+        "    with deadline.guarded('opening the stage', 'slow.usda'):\n"
+        "        time.sleep(30)\n"
+        "    os._exit(0)\n"
+        "_, status = os.waitpid(pid, 0)\n"
+        "print(os.waitstatus_to_exitcode(status))\n"
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["1", "124"]
+    assert "usdsmile test: error: slow.usda: opening the stage did not finish within 0.3 s" in proc.stderr
+    assert "quick.usda" not in proc.stderr
+
+
 def test_a_guard_of_zero_is_off_and_the_library_is_never_guarded(tmp_path, hero, villain):
     ok = run_cli("transfer", hero, villain, "--smile", "knowing", "--dry-run",
                  env={"USDSMILE_OPEN_TIMEOUT": "0"})

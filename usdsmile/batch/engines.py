@@ -59,11 +59,6 @@ class LocalEngine:
             self._pool = self._new()
             return self._pool.submit(worker.run_task, *args)
 
-    def wait_any(self, futures):
-        from concurrent.futures import FIRST_COMPLETED, wait
-
-        return wait(futures, return_when=FIRST_COMPLETED).done
-
     def close(self, interrupted: bool = False) -> None:
         """Shut the pool; ``interrupted`` (Ctrl-C, SIGTERM): stop the running tasks first,
         each of which then removes its temporary files as a stopped command does."""
@@ -100,11 +95,6 @@ class DaskEngine:
     def submit(self, *args):
         return self._client.submit(worker.run_task, *args, pure=False)
 
-    def wait_any(self, futures):
-        from distributed import wait
-
-        return wait(list(futures), return_when="FIRST_COMPLETED").done
-
     def close(self, interrupted: bool = False) -> None:
         self._client.close()  # releases this client's futures: the scheduler drops what still runs
         if self._cluster is not None:
@@ -118,13 +108,16 @@ def log_path(log_dir: Path, task) -> str:
 def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, retry: int = 0,
             done: set[int] = frozenset(), on_result: Callable[[dict], None] = lambda r: None) -> dict[int, dict]:
     """Run ``tasks`` (numbers in ``done`` are skipped as finished); each task's result record."""
+    import queue
+
     results: dict[int, dict] = {}
     by = {t.number: t for t in tasks}
     finished = set(done)
     failed: set[int] = set()
     attempts: dict[int, int] = {}
-    todo = {t.number for t in tasks} - finished
+    waiting = {t.number for t in tasks} - finished  # not submitted (again) yet
     running: dict = {}
+    arrived: queue.SimpleQueue = queue.SimpleQueue()  # futures as they finish (their done callbacks)
 
     def block(number: int) -> None:
         t = by[number]
@@ -134,25 +127,28 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                "message": f"not run: {by[culprit].label} failed"}
         results[number] = rec
         failed.add(number)
-        todo.discard(number)
+        waiting.discard(number)
         on_result(rec)
 
-    while todo or running:
-        progressed = True
-        while progressed:  # block what waits for a failure, submit what is ready
-            progressed = False
-            for n in sorted(todo - set(running.values())):
-                t = by[n]
-                if t.after & failed:
-                    block(n)
-                    progressed = True
-                elif t.after <= finished:
-                    fut = engine.submit(t.to_json(), str(base), log_path(log_dir, t))
-                    running[fut] = n
-                    attempts[n] = attempts.get(n, 0) + 1
-        if not running:
-            break
-        for fut in engine.wait_any(list(running)):
+    with journal.Writer(journal_path) as book:
+        while waiting or running:
+            progressed = True
+            while progressed:  # block what waits for a failure, submit what is ready
+                progressed = False
+                for n in sorted(waiting):
+                    t = by[n]
+                    if t.after & failed:
+                        block(n)
+                        progressed = True
+                    elif t.after <= finished:
+                        fut = engine.submit(t.to_json(), str(base), log_path(log_dir, t))
+                        running[fut] = n
+                        waiting.discard(n)
+                        attempts[n] = attempts.get(n, 0) + 1
+                        fut.add_done_callback(arrived.put)
+            if not running:
+                break
+            fut = arrived.get()
             n = running.pop(fut)
             t = by[n]
             try:
@@ -164,10 +160,10 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                        "files": journal.digests(t.reads + t.writes)}
             rec["attempts"] = attempts[n]
             if rec["status"] != "ok" and attempts[n] <= retry:
-                continue  # stays in todo: submitted again on the next pass
-            journal.append(journal_path, {k: v for k, v in rec.items() if k != "log"})
+                waiting.add(n)  # submitted again on the next pass
+                continue
+            book.append({k: v for k, v in rec.items() if k != "log"})
             results[n] = rec
-            todo.discard(n)
             (finished if rec["status"] == "ok" else failed).add(n)
             on_result(rec)
     return results

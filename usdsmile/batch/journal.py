@@ -4,9 +4,13 @@ A record holds the task's key (its command line and folder), its result, and the
 digest (SHA-256) of every file it read or wrote, taken after it ran. A rerun skips a task
 whose last record succeeded and whose files all still have those digests; anything else
 runs again (a failed task, a changed input, a deleted or edited output). Each record is
-appended under ``flock`` and fsynced before the next task is counted as done, so a batch
-killed at any moment (SIGKILL included) loses no finished task, and several processes
-(farm chunks on shared storage) can append to one journal.
+written (appended under ``flock``) before its task is counted as done, so a batch killed at
+any moment (SIGKILL included: the kernel holds what was written) loses no finished task,
+and several processes (farm chunks on shared storage) can append to one journal. A running
+batch (:class:`Writer`) fsyncs at most every :data:`SYNC_SECONDS` and when it ends, not
+after every record (an fsync cost ~2 ms a task, as much as validating a small asset): a
+machine that loses power mid-batch may lose the last fraction of a second of records,
+whose tasks then simply run again.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import contextlib
 import hashlib
 import json
 import os
+import time
 from pathlib import Path
 
 from usdsmile.core.atomic import TEMP_MARK
@@ -22,6 +27,9 @@ from usdsmile.core.errors import InputError, OutputError
 
 FORMAT = "usdsmile.batch-journal"
 VERSION = 1
+
+#: a running batch's journal is fsynced at most this often (and when the batch ends)
+SYNC_SECONDS = 0.25
 
 
 def default_path(jobs: str) -> Path:
@@ -78,19 +86,63 @@ def is_done(record: dict | None, task) -> bool:
     return all(files[p] is not None and digest(p) == files[p] for p in files)
 
 
-def append(path: Path, record: dict) -> None:
-    """Add one record durably (flock, write, fsync)."""
-    line = json.dumps({"format": FORMAT, "version": VERSION, **record}, sort_keys=True) + "\n"
+def _line(record: dict) -> bytes:
+    return (json.dumps({"format": FORMAT, "version": VERSION, **record}, sort_keys=True) + "\n").encode()
+
+
+def _open(path: Path) -> int:
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
     except OSError as exc:
         raise OutputError(f"cannot write the batch journal ({exc.strerror or exc})", file=str(path)) from None
-    try:
-        with contextlib.suppress(ImportError):
-            import fcntl
 
-            fcntl.flock(fd, fcntl.LOCK_EX)
-        os.write(fd, line.encode())
-        os.fsync(fd)
+
+def _write_locked(fd: int, data: bytes) -> None:
+    """One whole append under ``flock`` (other batches and farm chunks may share the file)."""
+    try:
+        import fcntl
+    except ImportError:
+        os.write(fd, data)
+        return
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        os.write(fd, data)
     finally:
-        os.close(fd)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+
+
+class Writer:
+    """The journal of a running batch: each record written as its task finishes, fsynced at
+    most every :data:`SYNC_SECONDS` and on close."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.fd = -1
+        self.synced = True
+        self.last_sync = 0.0
+
+    def __enter__(self) -> "Writer":
+        return self
+
+    def append(self, record: dict) -> None:
+        if self.fd < 0:
+            self.fd = _open(self.path)
+        _write_locked(self.fd, _line(record))
+        self.synced = False
+        now = time.monotonic()
+        if now - self.last_sync >= SYNC_SECONDS:
+            self.sync(now)
+
+    def sync(self, now: float | None = None) -> None:
+        if self.fd >= 0 and not self.synced:
+            os.fsync(self.fd)
+            self.synced = True
+            self.last_sync = time.monotonic() if now is None else now
+
+    def __exit__(self, *exc) -> None:
+        if self.fd >= 0:
+            try:
+                self.sync()
+            finally:
+                os.close(self.fd)
+                self.fd = -1

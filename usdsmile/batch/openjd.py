@@ -126,16 +126,17 @@ def run_chunk(plan_path, step: str, chunk: int) -> int:
     make_folders([tasks[n] for n in doc["steps"][step]["chunks"][chunk]])
     worker.warm()
     ok = True
-    for n in doc["steps"][step]["chunks"][chunk]:
-        t = tasks[n]
-        if journal.is_done(previous.get(t.key), t):
-            print(f"done before: {t.label}: {' '.join(t.argv)}")
-            continue
-        rec = worker.run_task(t.to_json(), doc["base"], log_path(logs, t))
-        rec["attempts"] = 1
-        journal.append(jpath, {k: v for k, v in rec.items() if k != "log"})
-        print(report.task_line(rec))
-        ok &= rec["status"] == "ok"
+    with journal.Writer(jpath) as book:
+        for n in doc["steps"][step]["chunks"][chunk]:
+            t = tasks[n]
+            if journal.is_done(previous.get(t.key), t):
+                print(f"done before: {t.label}: {' '.join(t.argv)}")
+                continue
+            rec = worker.run_task(t.to_json(), doc["base"], log_path(logs, t))
+            rec["attempts"] = 1
+            book.append({k: v for k, v in rec.items() if k != "log"})
+            print(report.task_line(rec))
+            ok &= rec["status"] == "ok"
     return 0 if ok else 1
 
 

@@ -9,7 +9,7 @@ network file system).
 
 The ``usdsmile`` command arms the guard (:func:`arm`, from ``USDSMILE_OPEN_TIMEOUT``,
 default :data:`DEFAULT_SECONDS`; ``0`` turns it off). When a guarded block runs over,
-a watchdog thread removes the temporary files this process has open (see
+a watchdog thread (one per process) removes the temporary files this process has open (see
 ``usdsmile.core.atomic``), prints one line naming the file to the stderr the command
 started with, and ends the process with exit code :data:`EXIT_TIMEOUT` (124, as
 coreutils' ``timeout``). Inputs are never written in place, so nothing is lost; an
@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import os
 import threading
+import time
 from collections.abc import Iterator
 
 from usdsmile.core import environment
@@ -64,6 +65,51 @@ def is_armed() -> bool:
     return bool(_armed)
 
 
+class _Watchdog:
+    """One daemon thread per process that ends it when a guarded block runs over.
+
+    A thread started for each guarded block (``threading.Timer``) cost ~0.7 ms a stage,
+    as much as opening a small asset; this one starts once and sleeps until the earliest
+    deadline of the blocks now running."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.running: dict[int, tuple] = {}  # token -> (deadline, what, file, seconds, prog, fd)
+        self.next_token = 0
+        self.pid = -1
+
+    def enter(self, entry: tuple) -> int:
+        with self.cond:
+            if self.pid != os.getpid():  # first use, or a forked child (threads do not survive fork)
+                self.pid = os.getpid()
+                threading.Thread(target=self._watch, name="usdsmile-deadline", daemon=True).start()
+            self.next_token += 1
+            self.running[self.next_token] = entry
+            self.cond.notify()
+            return self.next_token
+
+    def leave(self, token: int) -> None:
+        with self.cond:
+            self.running.pop(token, None)
+
+    def _watch(self) -> None:
+        with self.cond:
+            while True:
+                if not self.running:
+                    self.cond.wait()
+                    continue
+                first = min(self.running.values())
+                left = first[0] - time.monotonic()
+                if left <= 0:
+                    _expire(*first[1:])
+                self.cond.wait(left)
+
+
+_WATCHDOG = _Watchdog()
+if hasattr(os, "register_at_fork"):  # a child starts with the lock free and no blocks running
+    os.register_at_fork(after_in_child=lambda: _WATCHDOG.__init__())
+
+
 @contextlib.contextmanager
 def guarded(what: str, file: str) -> Iterator[None]:
     """Run the block under the armed deadline (a no-op when the guard is not armed)."""
@@ -71,13 +117,11 @@ def guarded(what: str, file: str) -> Iterator[None]:
         yield
         return
     seconds, prog, fd = _armed["seconds"], _armed["prog"], _armed["fd"]
-    timer = threading.Timer(seconds, _expire, args=(what, file, seconds, prog, fd))
-    timer.daemon = True
-    timer.start()
+    token = _WATCHDOG.enter((time.monotonic() + seconds, what, file, seconds, prog, fd))
     try:
         yield
     finally:
-        timer.cancel()
+        _WATCHDOG.leave(token)
 
 
 def _expire(what: str, file: str, seconds: float, prog: str, fd: int) -> None:
