@@ -277,3 +277,29 @@ def test_validate_checks_the_blend_shape_sublayer_with_its_asset_not_alone(faces
     assert any(p.endswith("ict_face.usda") for p in assets)
     alone = run_cli("validate", folder / "ict_face_arkit.usdc")  # named, it is checked: it is no asset
     assert alone.returncode == 1 and "rig-present" in alone.stdout
+
+
+def test_solve_dry_run_writes_nothing_and_the_terms_are_the_flags(faces, tmp_path):
+    face = faces["sample"]
+    before = sorted(p.name for p in face.parent.iterdir()), digest(face)
+    dry = run_cli("solve", face, "--smile", "duchenne", "-o", tmp_path / "d", "--dry-run", "--json")
+    assert dry.returncode == 0, dry.stderr
+    assert list(tmp_path.iterdir()) == [] and (sorted(p.name for p in face.parent.iterdir()), digest(face)) == before
+    doc = json.loads(dry.stdout)
+    assert doc["outputs"] == [str(tmp_path / f"d.{x}") for x in ("json", "usda", "csv")]
+    assert doc["weights"]["mouthSmileLeft"] > 0.9
+    # the terms each flag weighs: the JSON says what was used, and turning them off changes the fit
+    loose = run_cli("solve", face, "--smile", "duchenne", "-o", tmp_path / "d", "--dry-run", "--json",
+                    "--symmetry", "0", "--sparsity", "0")
+    assert loose.returncode == 0, loose.stderr
+    free = json.loads(loose.stdout)
+    assert (free["terms"]["symmetry"], free["terms"]["sparsity"]) == (0.0, 0.0)
+    assert doc["terms"]["symmetry"] > 0 and doc["terms"]["sparsity"] > 0
+    used = lambda d: sum(w > 0.005 for w in d["weights"].values())  # noqa: E731
+    assert used(free) >= used(doc)  # without the L1 term no fewer channels come on
+    assert free["fit"]["max"] <= doc["fit"]["max"] + 1e-9  # nor does the fit get worse without the penalties
+    assert free["weights"] != doc["weights"]
+    for flag in ("--symmetry", "--sparsity"):
+        bad = run_cli("solve", face, "--smile", "duchenne", "--dry-run", flag, "-1")
+        assert bad.returncode == 2 and "--symmetry and --sparsity must be finite and not negative" in bad.stderr
+    assert list(tmp_path.iterdir()) == []

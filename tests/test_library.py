@@ -269,3 +269,17 @@ def test_the_usd_layer_is_compared_by_its_sets_not_its_text(tmp_path):
     value = float(text[at:end])
     (tmp_path / "b.usda").write_text(text[:at] + repr(value * (1 + 1e-12)) + text[end:])
     assert usda_differs(tmp_path / "b.usda", doc) == ["bitter"]
+
+
+def test_top_keeps_the_nearest_n_of_the_full_ranking_in_order_and_refuses_zero():
+    hero = SAMPLES / "hero.usda"
+    full = usdsmile("catalogue", "--match", hero, "--smile", "knowing", "--json")
+    top = usdsmile("catalogue", "--match", hero, "--smile", "knowing", "--json", "--top", "3")
+    assert full.returncode == 0 and top.returncode == 0, full.stderr + top.stderr
+    ranking = json.loads(full.stdout)["ranking"]
+    assert len(ranking) == 32 and json.loads(top.stdout)["ranking"] == ranking[:3]
+    text = usdsmile("catalogue", "--match", hero, "--smile", "knowing", "--top", "2")
+    rows = [ln for ln in text.stdout.splitlines() if ln[:4].strip().rstrip(".").isdigit()]
+    assert [r.split()[1] for r in rows] == [m["type"] for m in ranking[:2]]
+    bad = usdsmile("catalogue", "--match", hero, "--smile", "knowing", "--top", "0")
+    assert bad.returncode == 2 and bad.stderr.strip().endswith("--top must be at least 1, got 0")

@@ -116,6 +116,8 @@ class Motion:
     labels: tuple[str, ...]
     keypoints: np.ndarray  # (f, k, 3) face-frame positions, head rotation removed
     smiling: dict  # smile -> label -> (3,)
+    deltas: np.ndarray  # (s, k, 3) each smile of the timeline's full move from neutral (0: not in the set)
+    head_vectors: dict  # smile -> (3,) its head rotation as a rotation vector (radians)
 
 
 def parse_pivot(text: str | None, rig: FaceRig) -> np.ndarray:
@@ -158,7 +160,7 @@ def motion(rig: FaceRig, tl: timing.Timeline) -> Motion:
     tracks = neutral[None] + np.einsum("fs,skc->fkc", tl.weights, deltas)
     if not np.all(np.isfinite(tracks)):
         raise AssetError("the smile sets give non-finite key points", file=rig.file, prim=rig.path)
-    return Motion(tl, per_segment_rotations(tl, head_vecs), labels, tracks, smiling)
+    return Motion(tl, per_segment_rotations(tl, head_vecs), labels, tracks, smiling, deltas, head_vecs)
 
 
 # ---------------------------------------------------------------- the command

@@ -104,7 +104,7 @@ def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=
     check_not_input(path, (stage,))
     atomic.check_writable(path)
     check_arkit_shapes(stage, usdio.read_rig(stage, rig_path), asset)
-    face = open_face(asset, rig_path)
+    face = open_face(asset, rig_path, stage=stage)
     rig = _with_library(face.rig.with_(file=str(asset)), spec, library)
     tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(face.stage, rig, tl)

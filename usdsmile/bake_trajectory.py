@@ -20,10 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from usdsmile.core import atomic
-from usdsmile.core import frame as face_frame
 from usdsmile.core.errors import UsageError
-from usdsmile.core.rotation import rotvec
-from usdsmile.core import rotation as euler
 from usdsmile.usd import usdio
 from usdsmile.usd.edit import check_not_input, same_file
 
@@ -59,18 +56,12 @@ def check_rate(rate) -> float:
 
 def eye_centres(stage, rig) -> dict[str, np.ndarray]:
     """"L"/"R" -> the eyeball centre (the eye prim's origin) in the face frame, for pupils bound ``eye``."""
-    from usdsmile.usd.animate import _l2w, _point_into, _xform_cache, eye_prims
+    from usdsmile.usd.animate import _l2w, _xform_cache, eye_centre_face, eye_prims
 
-    out = {}
     cache = _xform_cache()
     mesh_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
-    for label, prim in eye_prims(stage, rig):
-        if label not in ("LH", "RH"):
-            continue
-        to_mesh = _l2w(cache, prim) @ np.linalg.inv(mesh_l2w)  # eye-local -> mesh-local (row vectors)
-        centre_mesh = _point_into(to_mesh, np.zeros(3))[:3]
-        out[label[0]] = face_frame.to_face(centre_mesh[None], rig.frame)[0]
-    return out
+    return {label[0]: eye_centre_face(cache, rig, mesh_l2w, prim) for label, prim in eye_prims(stage, rig)
+            if label in ("LH", "RH")}
 
 
 def face_motion(stage, rig, tl):
@@ -81,15 +72,8 @@ def face_motion(stage, rig, tl):
     mo = motion(rig, tl)  # validates the sets (rotations, finite key points)
     labels = mo.labels
     neutral = rig.neutral(labels)
-    deltas = {}
-    for name in tl.smiles:
-        d = np.zeros((len(labels), 3))
-        for i, label in enumerate(labels):
-            if label in mo.smiling[name]:
-                d[i] = np.asarray(mo.smiling[name][label]) - neutral[i]
-        deltas[name] = d
-    head = {n: np.degrees(rotvec(euler.matrix(rig.smiles[n].rotation, rig.smiles[n].rotation_order)))
-            for n in tl.smiles}
+    deltas = dict(zip(tl.smiles, mo.deltas))
+    head = {n: np.degrees(v) for n, v in mo.head_vectors.items()}
     return FaceMotion(labels, neutral, unit_table(labels, neutral), deltas, head, eye_centres(stage, rig))
 
 

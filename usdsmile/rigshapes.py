@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -59,6 +59,7 @@ class ShapedFace:
     rig: FaceRig
     points: np.ndarray  # the mesh's rest points, mesh-local
     shapes: object  # usdsmile.usd.blendshapes.RigShapes
+    model: Model | None = field(default=None, repr=False)  # arkit_model's, built on first use
 
     def weights_for(self, requested: dict[str, float]) -> dict[str, float]:
         """Requested names (any spelling) -> the rig's shape names; one line naming the misses."""
@@ -80,13 +81,15 @@ class ShapedFace:
         return self.shapes.pose(self.points, weights)
 
 
-def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str = "--rig") -> ShapedFace:
-    """The face at ``path``, its rig (``rig_path`` in a stage with several) and its mesh's blend shapes."""
+def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str = "--rig",
+              stage=None) -> ShapedFace:
+    """The face at ``path`` (``stage``: already opened), its rig (``rig_path`` in a stage with
+    several) and its mesh's blend shapes."""
     from usdsmile.usd import blendshapes
     from usdsmile.usd.rigchecks import check_rest_pose
     from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
 
-    stage = open_stage(path)
+    stage = open_stage(path) if stage is None else stage
     rig = read_rig(stage, rig_path, flag=flag)
     mesh = read_mesh(stage, rig.mesh)
     check_bindings(rig, mesh)
@@ -126,8 +129,12 @@ class Model:
 
 
 def arkit_model(f: ShapedFace) -> Model:
-    """The rig's ARKit channels (arkit.channels_of the mesh's shapes) as key-point motion."""
+    """The rig's ARKit channels (arkit.channels_of the mesh's shapes) as key-point motion
+    (built once per face: a Live Link bake solves many weights of a smile on one face)."""
     from usdsmile.mesh.shapes import face_size
+
+    if f.model is not None:
+        return f.model
 
     by_channel = arkit.channels_of(f.shapes.names)
     if not by_channel:
@@ -141,4 +148,5 @@ def arkit_model(f: ShapedFace) -> Model:
     for channel, names in by_channel.items():
         posed = keypoints_on(f.rig, f.pose(dict.fromkeys(names, 1.0)))[at]
         cols.append(((posed - rest) / size).reshape(-1))
-    return Model(tuple(by_channel), by_channel, labels, np.stack(cols, axis=1), size)
+    f.model = Model(tuple(by_channel), by_channel, labels, np.stack(cols, axis=1), size)
+    return f.model

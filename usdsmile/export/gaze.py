@@ -15,7 +15,6 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from usdsmile.core import frame as face_frame
 from usdsmile.core.rotation import gaze_rotations
 
 
@@ -39,23 +38,19 @@ def eyes(stage, rig, parts, names, world_to_gltf, quat, timeline=None, smiling=N
     """The :class:`Eye` of every pupil bound to an eye prim that some exported mesh lies at or
     under. ``quat``: face-frame column rotations (f, 3, 3) -> glTF quaternions (f, 4);
     ``smiling``: smile -> label -> smiling position (face frame)."""
-    from pxr import Usd, UsdGeom
-
     from usdsmile.export import space
-    from usdsmile.usd.animate import eye_prims
+    from usdsmile.usd.animate import _l2w, _xform_cache, eye_centre_face, eye_prims
 
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
-    skin_l2w = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(rig.mesh)), dtype=np.float64)
+    cache = _xform_cache()
+    skin_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
     out = []
     for label, prim in eye_prims(stage, rig):
         path = str(prim.GetPath())
         meshes = [p.prim for p in parts if p.follows_head and (p.prim == path or p.prim.startswith(path + "/"))]
         if not meshes:
             continue
-        eye_l2w = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
-        centre_world = eye_l2w[3, :3]
-        centre_skin = space.transform_points(centre_world[None], np.linalg.inv(skin_l2w))
-        centre_face = face_frame.to_face(centre_skin, rig.frame)[0]
+        centre_world = _l2w(cache, prim)[3, :3]
+        centre_face = eye_centre_face(cache, rig, skin_l2w, prim)
         neutral = rig.keypoints[label].neutral
         eye = Eye(label, path, space.transform_points(centre_world[None], world_to_gltf)[0], meshes)
         for name in names:

@@ -68,6 +68,7 @@ class Face:
     eyeballs: tuple = ()  # usdsmile.mesh.eyeball.Eyeball (face frame) the lids slide over
     _basis: object = None
     meters_per_unit: float = 0.0  # the stage's metersPerUnit (0: unknown)
+    _offsets: dict = field(default_factory=dict)  # smile -> mesh offsets (n, 3), solved once
 
     @property
     def name(self) -> str:
@@ -90,6 +91,12 @@ class Face:
             usdio.check_bindings(self.rig, self.mesh)
             self._basis = shapes.basis(self.rig, self.mesh.points, self.mesh.triangles, eyeballs=self.eyeballs)
         return self._basis
+
+    def offsets(self, smile: str) -> np.ndarray:
+        """The mesh-local offsets (n, 3) of ``smile``, solved once for all the panels showing it."""
+        if smile not in self._offsets:
+            self._offsets[smile] = shapes.mesh_offsets(self.rig, self.rig.smiles[smile], self.basis())
+        return self._offsets[smile]
 
     def to_drawing(self, mesh_points) -> np.ndarray:
         """Mesh-local points (n, 3) -> drawing space: face frame / ES."""
@@ -218,7 +225,7 @@ def smiling_panel(face: Face, smile: str, *, pose: bool = True, normalise: bool 
     shows it in :func:`motion_panel`."""
     rig = face.rig
     s = rig.smiles[smile]
-    offsets = shapes.mesh_offsets(rig, s, face.basis())  # mesh-local
+    offsets = face.offsets(smile)  # mesh-local
     magnitude = np.linalg.norm(offsets, axis=1)
     points = face.to_drawing(face.mesh.points + offsets)
     target = shapes.smiling_positions(rig, s)
@@ -283,7 +290,7 @@ def motion_panel(face: Face, smile: str, *, normalise: bool = False, caption: st
     rig = face.rig
     s = rig.smiles[smile]
     factor, unit = display_units(face, normalise)
-    magnitude = np.linalg.norm(shapes.mesh_offsets(rig, s, face.basis()), axis=1) * factor
+    magnitude = np.linalg.norm(face.offsets(smile), axis=1) * factor
     target = shapes.smiling_positions(rig, s)
     labels = [l for l in rig.labels if l in target]
     start = np.array([rig.keypoints[l].neutral for l in labels]).reshape(-1, 3) / face.size

@@ -70,6 +70,13 @@ def _l2w(cache, prim) -> np.ndarray:
     return np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
 
 
+def eye_centre_face(cache, rig: FaceRig, mesh_l2w: np.ndarray, eye) -> np.ndarray:
+    """The eyeball's centre (the ``eye`` prim's origin) in the face frame of ``rig``, whose
+    mesh's local-to-world matrix is ``mesh_l2w`` (the centre the gaze turns about)."""
+    centre_mesh = _point_into(_l2w(cache, eye) @ np.linalg.inv(mesh_l2w), np.zeros(3))[:3]
+    return face_frame.to_face(centre_mesh[None], rig.frame)[0]
+
+
 def write_skel(stage, rig, mesh, tl, offsets, size, head_mesh, pivot_mesh, result, jaws=None) -> None:
     mesh_prim = stage.GetPrimAtPath(mesh.path)
     root = skelio.skel_root_of(stage, mesh.path)
@@ -201,10 +208,8 @@ def write_eyes(stage, rig, mo, tl, head_mesh, pivot_mesh, result) -> None:
     cache = _xform_cache()
     mesh_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
     for label, prim in eyes:
-        eye_l2w = _l2w(cache, prim)
-        to_eye = mesh_l2w @ np.linalg.inv(eye_l2w)  # mesh-local -> eye-local
-        centre_mesh = _point_into(np.linalg.inv(to_eye), np.zeros(3))[:3]
-        centre_face = face_frame.to_face(centre_mesh[None], rig.frame)[0]
+        to_eye = mesh_l2w @ np.linalg.inv(_l2w(cache, prim))  # mesh-local -> eye-local
+        centre_face = eye_centre_face(cache, rig, mesh_l2w, prim)
         smiling = {n: mo.smiling[n][label] for n in tl.smiles if label in mo.smiling[n]}
         gaze_face = gaze_rotations(tl, centre_face, rig.keypoints[label].neutral, smiling)
         gaze_eye = _rotation_into(to_eye, mesh_rotations(rig, gaze_face), what="eye", prim=str(prim.GetPath()))

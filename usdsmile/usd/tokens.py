@@ -34,9 +34,11 @@ def identifier(family: str, version: int | None = None) -> str:
 _VERSIONED = re.compile(r"^(?P<family>.+)_(?P<version>[1-9][0-9]*)$")
 
 
+@lru_cache(maxsize=1024)
 def family_version(name: str) -> tuple[str, int]:
     """``(family, version)`` of a schema identifier (``"SmileRig_1"`` -> ``("SmileRig", 1)``),
-    parsed as ``UsdSchemaRegistry.ParseSchemaFamilyAndVersionFromIdentifier`` does, without pxr."""
+    parsed as ``UsdSchemaRegistry.ParseSchemaFamilyAndVersionFromIdentifier`` does, without pxr
+    (cached: validation asks it of every prim's type, and there are few type names)."""
     m = _VERSIONED.match(name)
     return (m["family"], int(m["version"])) if m else (name, 0)
 
