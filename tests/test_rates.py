@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from usdsmile.core import rates, timing
+from usdsmile.robot import retime
 from usdsmile.robot.channels import gaze_angles, head_quaternions
 
 
@@ -37,7 +38,7 @@ def test_velocity_steps_name_the_curves_that_jump():
 def test_envelope_is_the_bakes_weights_at_frames_and_its_rates_are_its_derivatives(curve):
     fps = 24.0
     tl = timing.build("knowing:3-40", frames=(1, 48), fps=fps, curve=curve)
-    placed = rates.Placed.from_segment(tl.segments[0], fps, tl.start)
+    placed = retime.spans(tl)[0].placed(fps)  # the segment as the trajectory and Live Link bakes place it
     w, dw, ddw = rates.envelope_at(placed, tl.times)
     np.testing.assert_allclose(w, tl.weights[:, 0], atol=1e-12)
     t = np.linspace(0.01, placed.t_end + 0.2, 400)

@@ -321,3 +321,30 @@ def test_default_outputs_of_a_file_inside_a_package_go_beside_the_package(tmp_pa
     assert livelink_output(None, inner) == tmp_path / "pkg.livelink.csv"
     assert default_stem(inner, "knowing") == tmp_path / "pkg.knowing.arkit"
     assert default_output(tmp_path / "face.usda", "keypoints") == tmp_path / "face.bake.json"
+
+
+def test_clamping_and_velocity_steps_are_said_on_stderr_and_a_dry_run_writes_nothing(tmp_path, capsys):
+    import yaml
+
+    cal = yaml.safe_load(ROBOT12.read_text())
+    cal["actuators"]["lip_corner_left"].update(min=-1.0, max=1.0)  # the smile pulls it far past 1 deg
+    path = tmp_path / "tight_lips.yaml"
+    path.write_text(yaml.safe_dump(cal, sort_keys=False))
+    args = ["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+            "--calibration", str(path), "--curve", "linear", "-o", str(tmp_path / "lips")]
+    assert main([*args, "--dry-run"]) == 0
+    dry = capsys.readouterr()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tight_lips.yaml"]  # nothing written
+    assert dry.out.startswith("would write ")
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    doc, msg, t, q, v, a = load(tmp_path / "lips")
+    j = JOINTS.index("lip_corner_left")
+    assert np.abs(q[:, j]).max() == 1.0
+    (c,) = [c for c in doc["calibration"]["clamped"] if c["actuator"] == "lip_corner_left"]
+    assert (f"usdsmile bake: clamped lip_corner_left to its {c['limit']} on {c['samples']} samples" in err
+            and c["samples"] > 0)
+    steps = [ln for ln in err.splitlines() if "starts or stops with a velocity step" in ln]
+    assert len(steps) == 2 and all(ln.startswith("usdsmile bake: warning: knowing (segment 1) ") for ln in steps)
+    assert {"onset", "offset"} == {ln.split()[6] for ln in steps} and all("curve linear" in ln for ln in steps)
+    assert dry.err == err  # the dry run says the same

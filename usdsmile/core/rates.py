@@ -71,13 +71,6 @@ class Placed:
     def t_end(self) -> float:
         return self.t0 + self.onset + self.hold + self.offset
 
-    @classmethod
-    def from_segment(cls, seg: "timing.Segment", fps: float, first_frame: int) -> "Placed":
-        ph = seg.phases(fps)
-        env = seg.envelope
-        return cls(seg.smile, (seg.start - first_frame) / fps, ph.onset / fps, ph.hold / fps,
-                   ph.offset / fps, env.curve, env.offset_curve or env.curve)
-
 
 def _snap(u: np.ndarray) -> np.ndarray:
     """u within 1e-12 of 0 or 1 is 0 or 1: a sample time computed as k / rate that lands on a
