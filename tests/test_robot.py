@@ -348,3 +348,28 @@ def test_clamping_and_velocity_steps_are_said_on_stderr_and_a_dry_run_writes_not
     assert len(steps) == 2 and all(ln.startswith("usdsmile bake: warning: knowing (segment 1) ") for ln in steps)
     assert {"onset", "offset"} == {ln.split()[6] for ln in steps} and all("curve linear" in ln for ln in steps)
     assert dry.err == err  # the dry run says the same
+
+
+def test_a_killed_writers_bag_folder_is_swept_and_the_bag_counts_as_published(tmp_path, monkeypatch, capsys):
+    import subprocess
+    import sys
+
+    from usdsmile.core import atomic
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()  # a pid that has ended
+    stale = tmp_path / f".r.rosbag2{atomic.TEMP_MARK}{dead}-0badf00d"
+    (stale / "r.rosbag2").mkdir(parents=True)
+    (stale / "r.rosbag2" / "r.rosbag2.db3").write_bytes(b"half a bag")
+    assert atomic.is_temporary(stale)
+    atomic.PUBLISHED.clear()
+    bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=tmp_path / "r")
+    assert not stale.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert tmp_path / "r.rosbag2" in atomic.PUBLISHED
+    # without the rosbags package a dry run refuses as the real run would, instead of promising the bag
+    monkeypatch.setitem(sys.modules, "rosbags", None)
+    monkeypatch.setitem(sys.modules, "rosbags.rosbag2", None)
+    code = main(["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+                 "--calibration", str(ROBOT12), "-o", str(tmp_path / "q"), "--dry-run"])
+    err = capsys.readouterr().err
+    assert code != 0 and "writing a rosbag2 file needs the rosbags package" in err and len(err.strip().splitlines()) == 1

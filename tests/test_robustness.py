@@ -292,7 +292,7 @@ def test_a_sigterm_another_thread_receives_during_the_rename_lands_after_the_boo
     worker.start()  # started before the hold: its signal mask is the process's, SIGTERM open
     old = signal.signal(signal.SIGTERM, lambda *_: seen.append(list(steps)))
     try:
-        with atomic._signals_held():
+        with atomic.signals_held():
             go.set()
             worker.join()
             for i in range(10_000):  # many steps in which a merely masked main thread would run it

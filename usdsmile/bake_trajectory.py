@@ -130,6 +130,7 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
             raise UsageError("output is the calibration file", file=str(p))
         check_not_input(p, (stage,))
         if key == "rosbag2":
+            rosbag.check_available()
             rosbag.check_target(p)
         else:
             atomic.check_writable(p)

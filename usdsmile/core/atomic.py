@@ -77,7 +77,8 @@ def _pid_alive(pid: int) -> bool:
 
 
 def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
-    """Remove the temporary files a killed writer left beside ``path``; return them."""
+    """Remove the temporary files (and folders: a rosbag2 being written) a killed writer left
+    beside ``path``; return them."""
     path = Path(path)
     removed = []
     pattern = os.path.join(glob.escape(os.fspath(path.parent)), f".{glob.escape(path.name)}{TEMP_MARK}*")
@@ -86,7 +87,12 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
         pid = rest.split("-", 1)[0]
         if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
             with contextlib.suppress(OSError):
-                os.unlink(tmp)
+                if os.path.isdir(tmp) and not os.path.islink(tmp):
+                    import shutil
+
+                    shutil.rmtree(tmp)
+                else:
+                    os.unlink(tmp)
                 removed.append(Path(tmp))
     return removed
 
@@ -182,7 +188,7 @@ def replacing(path: str | os.PathLike, *, record: bool = True) -> Iterator[Path]
             os.chmod(tmp_path, path.stat().st_mode & 0o7777)
         else:
             os.chmod(tmp_path, 0o666 & ~_umask())
-        with _signals_held():  # a Ctrl-C or SIGTERM lands after the bookkeeping, never between
+        with signals_held():  # a Ctrl-C or SIGTERM lands after the bookkeeping, never between
             os.replace(tmp_path, path)
             if record:
                 PUBLISHED.append(path)
@@ -200,8 +206,9 @@ def replacing(path: str | os.PathLike, *, record: bool = True) -> Iterator[Path]
 
 
 @contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Defer SIGINT and SIGTERM for a few instructions (main thread); delivered after.
+def signals_held() -> Iterator[None]:
+    """Defer SIGINT and SIGTERM for a few instructions (main thread); delivered after. Hold
+    them around a rename that publishes an output and its note in :data:`PUBLISHED`.
 
     Python runs a signal's handler in the main thread whichever thread the kernel gave the
     signal to (USD's worker threads do not block it), so the handlers are swapped for one

@@ -2,8 +2,10 @@
 :data:`TOPIC`, written and read with the ``rosbags`` package (no ROS install; the ``robot`` extra).
 
 A rosbag2 "file" is a folder (``metadata.yaml`` + an sqlite3 ``.db3``). It is written inside a
-temporary folder beside the target and renamed over it at the end; an existing target is
-replaced only when it is itself a rosbag2 folder (it has a ``metadata.yaml``).
+temporary folder beside the target (named as :mod:`usdsmile.core.atomic` names temporaries, so
+a killed writer's leftover is recognised and swept by the next write) and renamed over it at
+the end; an existing target is replaced only when it is itself a rosbag2 folder (it has a
+``metadata.yaml``).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import secrets
 import shutil
 from pathlib import Path
 
+from usdsmile.core import atomic
 from usdsmile.core.errors import MissingDependencyError, OutputError
 
 TOPIC = "/usdsmile/joint_trajectory"
@@ -47,6 +50,12 @@ def message(store, doc: dict):
     return t[MSGTYPE](header=header, joint_names=list(doc["joint_names"]), points=points)
 
 
+def check_available() -> None:
+    """:class:`MissingDependencyError` now, before anything is done, if ``rosbags`` is missing
+    (a dry run must not promise a bag the real run cannot write)."""
+    _rosbags()
+
+
 def check_target(path: Path) -> None:
     if path.exists() and not (path.is_dir() and (path / "metadata.yaml").is_file()):
         raise OutputError("exists and is not a rosbag2 folder: not replacing it", file=str(path))
@@ -60,17 +69,20 @@ def write(path, doc: dict) -> Path:
     _, writer_cls, store = _rosbags()
     path = Path(path)
     check_target(path)
-    tmp = path.parent / f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
+    atomic.remove_stale_temporaries(path)
+    tmp = path.parent / f".{path.name}{atomic.TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}"
     try:
         tmp.mkdir()
         with writer_cls(tmp / path.name, version=BAG_VERSION) as writer:  # the .db3 is named after it
             conn = writer.add_connection(TOPIC, MSGTYPE, typestore=store)
             writer.write(conn, 0, store.serialize_cdr(message(store, doc), MSGTYPE))
         old = None
-        if path.exists():
-            old = path.parent / f".{path.name}.old-{os.getpid()}-{secrets.token_hex(4)}"
-            os.replace(path, old)
-        os.replace(tmp / path.name, path)
+        with atomic.signals_held():  # a SIGTERM lands after the bag is in place and noted
+            if path.exists():
+                old = tmp.with_name(tmp.name + "-old")
+                os.replace(path, old)
+            os.replace(tmp / path.name, path)
+            atomic.PUBLISHED.append(path)
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
     except OSError as exc:
