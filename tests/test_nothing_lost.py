@@ -264,6 +264,38 @@ over "Villain" (
     _refused_within_a_minute(shot)
 
 
+def test_a_huge_clip_template_inside_a_variant_is_refused_too(tmp_path, villain):
+    # the bound check walks variants' prims as well: a clip set may hide in any variant
+    shot = tmp_path / "clips_in_variant.usda"
+    shot.write_text('''#usda 1.0
+(
+    subLayers = [@./villain.usda@]
+)
+over "Villain" (
+    variants = {{
+        string look = "plain"
+    }}
+    prepend variantSets = "look"
+)
+{{
+    variantSet "look" = {{
+        "plain" {{
+        }}
+        "animated" {{
+            over "Clipped" (
+                clips = {{
+{HUGE_CLIPS}
+                }}
+            )
+            {{
+            }}
+        }}
+    }}
+}}
+'''.format(HUGE_CLIPS=_huge_clip_set('@./villain.usda@', '"/Villain"', 20)))
+    _refused_within_a_minute(shot)
+
+
 @pytest.mark.parametrize("args, what", [
     (("bake", "{face}", "--smile", "knowing:1-1000000000"), "frames"),
     (("inspect", "{face}", "--turntable", "100000", "-o", "{out}/t.png"), "--turntable"),

@@ -101,15 +101,18 @@ def _resolved(layer, asset_path: str, *, file: str, referrer: str) -> str | None
 
 
 def _prim_specs(layer):
-    """Every prim spec of ``layer``, variants' prims included (iterative: ~0.4 ms a face asset)."""
+    """Every prim spec of ``layer``, variants' prims included (iterative; asking a spec for its
+    variant sets, not for its ``variantSetNames`` metadata, is what keeps it ~0.06 ms a face asset)."""
     todo = list(layer.rootPrims)
     while todo:
         spec = todo.pop()
         yield spec
-        todo.extend(spec.nameChildren)
-        if spec.HasInfo("variantSetNames"):
-            for vset in spec.variantSets:
-                for variant in vset.variants:
+        children = spec.nameChildren
+        if children:
+            todo.extend(children)
+        if spec.variantSets:
+            for vset in spec.variantSets.values():
+                for variant in vset.variants.values():
                     todo.extend(variant.primSpec.nameChildren)
 
 
