@@ -1,4 +1,4 @@
-"""Anatomy figures for docs/transfer.md: jaw line and chin, lids, folded triangles, key points.
+"""Anatomy figures for docs/transfer.md: jaw line and chin, nose, lids, folded triangles, key points.
 
     python bench/anatomy.py
 
@@ -33,14 +33,17 @@ from usdsmile.usd.anatomy import eyeballs  # noqa: E402
 from usdsmile.usd.basis import asset_basis  # noqa: E402
 
 
-def _row(label, neutral, offsets, tris, corners, jaw_pts, chin, lid_depth, kp_err):
+def _row(label, neutral, offsets, tris, corners, jaw_pts, chin, lid_depth, kp_err, tip, alae=None):
     c = np.linalg.norm(offsets[corners], axis=1).mean()
     jaw = np.linalg.norm(offsets[jaw_pts], axis=1).max() / c
     ch = np.linalg.norm(offsets[chin]) / c
+    nose = np.linalg.norm(offsets[tip]) / c
+    wings = "—" if alae is None else f"{100 * np.linalg.norm(offsets[alae], axis=1).mean() / c:.0f} %"
     flips = len(flipped_triangles(neutral, neutral + offsets, tris))
     lid = "—" if lid_depth is None else f"{10 * lid_depth:.2f}"
     err = "—" if kp_err is None else f"{kp_err:.0e}"
-    return f"| {label} | {c:.2f} | {100 * jaw:.0f} % | {100 * ch:.0f} % | {lid} | {flips} | {err} |"
+    return (f"| {label} | {c:.2f} | {100 * jaw:.0f} % | {100 * ch:.0f} % | {100 * nose:.0f} % | {wings} | {lid} | "
+            f"{flips} | {err} |")
 
 
 def _kp_error(rig, smile, offsets, mesh_points) -> float:
@@ -65,7 +68,8 @@ def ict_rows(tmp: Path) -> list[str]:
         rigwrite.write_smile_set(edit.stage.GetPrimAtPath(usdio.read_rig(edit.stage).path),
                               ictfaces.measured_duchenne(faces["generic"].path))
     tris = ictfaces.skin_triangles()
-    chin = int(ictfaces.kit()["landmarks68"][8])
+    lm = ictfaces.kit()["landmarks68"]
+    chin, tip, alae = int(lm[8]), int(lm[30]), [int(lm[i]) for i in range(31, 36)]  # Multi-PIE 8, 30, 31-35
     for name, face in faces.items():
         out = tmp / f"{name}_out.usda"
         transfer(source, face.path, "duchenne", out=out)
@@ -88,7 +92,7 @@ def ict_rows(tmp: Path) -> list[str]:
         for label, o in (("before", before), ("now", now), ("ICT's own", own)):
             err = None if label == "ICT's own" else _kp_error(rig, smile, o, mesh.points)
             rows.append(_row(f"ICT {name}, Duchenne: {label}", mesh.points, o, tris, ictfaces.lip_corners(),
-                             ictfaces.jaw_points(), chin, depth(o), err))
+                             ictfaces.jaw_points(), chin, depth(o), err, tip, alae))
         del balls
     return rows
 
@@ -111,14 +115,14 @@ def hero_rows() -> list[str]:
             outside = [ball.depth(pts) <= 0 for ball in balls]
             lid = max(float(ball.depth(face_o[m]).max()) for ball, m in zip(balls, outside))
             rows.append(_row(f"hero, {name}: {label}", mesh.points, o, mesh.triangles, HERO_CORNERS,
-                             HERO_JAW, 152, lid, _kp_error(rig, smile, o, mesh.points)))
+                             HERO_JAW, 152, lid, _kp_error(rig, smile, o, mesh.points), 1))  # 1: the nose tip
     return rows
 
 
 def main() -> None:
-    print("| face, smile: deformation | lip corners (cm) | jaw line / corners | chin / corners | "
-          "lids into the eyeball (mm) | flipped triangles | key-point error (x ES) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| face, smile: deformation | lip corners (cm) | jaw line / corners | chin / corners | nose tip / corners "
+          "| nostrils / corners | lids into the eyeball (mm) | flipped triangles | key-point error (x ES) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for row in ict_rows(Path(tmp)) + hero_rows():
             print(row)

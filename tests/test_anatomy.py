@@ -121,6 +121,23 @@ def test_closed_mouth_duchenne_leaves_jaw_line_and_chin(ict, name):
 
 
 @pytest.mark.parametrize("name", list(IDENTITIES))
+def test_the_nose_stays_on_the_skull_as_icts_own_smile_keeps_it(ict, name):
+    # Multi-PIE 30 is the nose tip, 31-35 the nostrils (the alae), 27 the bridge (ICT README)
+    face, target = ict[name]
+    lm = ictfaces.kit()["landmarks68"]
+    at = lambda idx: [int(lm[i]) for i in idx]  # noqa: E731
+    offsets = _blend_shape(target, face.skin, "duchenne")
+    own = ictfaces.expression()[:ictfaces.SKIN_POINTS]
+    for o, tip_max, alae_max in ((own, 0.10, 0.30), (offsets, 0.10, 0.45)):  # ICT's own: 5 %, 20 %
+        corners = np.linalg.norm(o[ictfaces.lip_corners()], axis=1).mean()
+        assert np.linalg.norm(o[at([30, 27])], axis=1).max() <= tip_max * corners
+        assert np.linalg.norm(o[at(range(31, 36))], axis=1).mean() <= alae_max * corners
+    # the alae are not pinned: they still move with the lip, as ICT's own do (20 %)
+    corners = np.linalg.norm(offsets[ictfaces.lip_corners()], axis=1).mean()
+    assert np.linalg.norm(offsets[at(range(31, 36))], axis=1).mean() >= 0.1 * corners
+
+
+@pytest.mark.parametrize("name", list(IDENTITIES))
 def test_lids_stay_outside_the_eyeballs(ict, name):
     face, target = ict[name]
     neutral = face.points[:ictfaces.SKIN_POINTS]

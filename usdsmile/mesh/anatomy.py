@@ -1,5 +1,5 @@
-"""Anatomy on top of the biharmonic deformation: a jaw, lids that slide over the eyeballs,
-and no more folded triangles than the smile needs.
+"""Anatomy on top of the biharmonic deformation: a jaw, a nose that stays on the skull, lids
+that slide over the eyeballs, and no more folded triangles than the smile needs.
 
 The deformation of :mod:`usdsmile.mesh.deform` is one linear map from key-point (handle)
 displacements to vertex displacements.  A face is not that simple:
@@ -7,8 +7,8 @@ displacements to vertex displacements.  A face is not that simple:
 1. **Jaw** (:mod:`usdsmile.mesh.jaw`).  The lower face turns about a hinge by the angle the
    J-K opening asks for; that turn moves every point by its jaw weight.  The handles' targets
    less what the jaw already gives them is the *residual*, carried by the biharmonic basis
-   built with the jaw line and the chin static (:func:`static_mask`): they move with the jaw
-   and nothing else.  A closed-mouth smile turns no jaw, so the chin and the jaw line stay
+   built with the jaw line, the chin and the nose's ridge (:mod:`usdsmile.mesh.nose`) static
+   (:func:`static_mask`): the first two move with the jaw and nothing else, the ridge not at all.  A closed-mouth smile turns no jaw, so the chin and the jaw line stay
    where they were; an open-mouth smile drops them together.
 2. **Lids** (:mod:`usdsmile.mesh.eyeball`).  Skin points resting on an eyeball on the neutral
    face are pushed back out along the eyeball's radius to their neutral thickness.
@@ -43,8 +43,9 @@ LID_BAND = 0.2
 #: weight of the handles in the patch's affine fit (relative to all shell points together)
 UNFOLD_MARGIN = 0.05
 UNFOLD_HANDLE_WEIGHT = 100.0
-#: rounds of (lids, folds, handles exact)
-ROUNDS = 3
+#: rounds of (lids, folds, handles exact); a round that changes nothing ends them (an ICT
+#: identity at +3 SD kept 2 folded triangles after 3 rounds once the nose was held still)
+ROUNDS = 5
 
 
 @dataclass(frozen=True)
@@ -116,16 +117,18 @@ def handle_matrix(handles: Sequence, n: int) -> HandleMatrix:
 
 
 def static_mask(points, triangles, handles, labels, keypoints, coarse=None) -> np.ndarray:
-    """The residual basis's static mask: ``deform.default_static_mask`` and the jaw line and
-    chin (``jaw.jaw_static``, on ``coarse`` when given) when the face has lips."""
+    """The residual basis's static mask: ``deform.default_static_mask``, the jaw line and chin
+    (``jaw.jaw_static``, on ``coarse`` when given) when the face has lips, and the nose's
+    ridge (:func:`usdsmile.mesh.nose.nose_static`) when it shows one."""
+    from usdsmile.mesh.nose import nose_static
     from usdsmile.mesh.static import default_static_mask
 
-    static = default_static_mask(points, triangles, handles)
+    static = default_static_mask(points, triangles, handles) | nose_static(points, keypoints)
     if jaw.has_jaw(keypoints):
         hv = {l: np.asarray(h[0]) for l, h in zip(labels, handles)}
         static = static | jaw.jaw_static(points, triangles, keypoints, hv, coarse)
-        for idx, _ in handles:
-            static[np.asarray(idx, dtype=np.int64)] = False
+    for idx, _ in handles:
+        static[np.asarray(idx, dtype=np.int64)] = False
     return static
 
 

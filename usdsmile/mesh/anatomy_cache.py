@@ -18,7 +18,7 @@ from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.cache import save_npz
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/8"
+VERSION = "usdsmile.anatomy/9"
 
 
 def input_key(points, triangles, handles, eyeballs, pivot) -> str:
