@@ -137,6 +137,16 @@ def test_the_nose_stays_on_the_skull_as_icts_own_smile_keeps_it(ict, name):
     assert np.linalg.norm(offsets[at(range(31, 36))], axis=1).mean() >= 0.1 * corners
 
 
+def test_the_transferred_duchenne_lies_near_icts_own_shape_over_the_face(ict):
+    # the same key-point moves as ICT's scanned Duchenne; over the kit's Face part (9,409 points)
+    # the deformation was 0.28 cm off on average without the nose held, 0.17 cm with it
+    face, target = ict["generic"]
+    offsets = _blend_shape(target, face.skin, "duchenne")[:9409]
+    own = ictfaces.expression()[:9409]
+    err = np.linalg.norm(offsets - own, axis=1)
+    assert err.mean() <= 0.2 and err.mean() <= 0.6 * np.linalg.norm(own, axis=1).mean()
+
+
 @pytest.mark.parametrize("name", list(IDENTITIES))
 def test_lids_stay_outside_the_eyeballs(ict, name):
     face, target = ict[name]
