@@ -199,7 +199,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     from usdsmile.core.keypoints_io import KeyPointTable
     from usdsmile.core.model import Binding, KeyPoint
     from usdsmile.mesh import attach, shapes
-    from usdsmile.usd import attachments, rigwrite, usdio
+    from usdsmile.usd import attachments, rigwrite, spaces, usdio
 
     path = Path(path)
     stage = Usd.Stage.CreateInMemory()
@@ -261,7 +261,7 @@ def write_asset(path, data: dict, points: np.ndarray, *, smile_points: np.ndarra
     # attachments, as author proposes them
     size = shapes.face_size(rig)
     lip_y = float(np.mean([rig.keypoints[l].neutral[1] for l in ("J", "K")]))
-    cache = attachments._xform_cache()
+    cache = spaces.xform_cache()
     by_name = {part["name"]: part for part in parts(data)}
     for part in parts(data)[1:]:
         mesh_path = f"/{ROOT}/{part['name']}"

@@ -16,7 +16,7 @@ from ictfaces import build_ict, ict_data, ict_face, ict_points, part_range, skin
 
 from usdsmile.core.frame import to_face
 from usdsmile.mesh import attach, shapes
-from usdsmile.usd import attachments, usdio
+from usdsmile.usd import attachments, spaces, usdio
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "ict_face.usda"
@@ -88,7 +88,7 @@ def test_the_sample_key_points_are_the_landmarks_with_the_subjects_left_at_plus_
     for l, r in (("LA", "RA"), ("LD", "RD"), ("LF", "RF"), ("LI", "RI"), ("LH", "RH")):
         assert rig.keypoints[l].neutral[0] > 0 > rig.keypoints[r].neutral[0]
     # pupils: bound to the eyeball prims, at the iris centres, in front of the eyeball's centre
-    cache = attachments._xform_cache()
+    cache = spaces.xform_cache()
     for label, prim in (("LH", "/ICTFace/EyeballLeft"), ("RH", "/ICTFace/EyeballRight")):
         assert rig.keypoints[label].binding.kind == "eye" and rig.keypoints[label].binding.eye == prim
         centre = to_face(attachments.to_skin(stage, rig.mesh, prim, cache)[3:, :3], rig.frame)[0]

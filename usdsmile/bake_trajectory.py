@@ -56,10 +56,11 @@ def check_rate(rate) -> float:
 
 def eye_centres(stage, rig) -> dict[str, np.ndarray]:
     """"L"/"R" -> the eyeball centre (the eye prim's origin) in the face frame, for pupils bound ``eye``."""
-    from usdsmile.usd.animate import _l2w, _xform_cache, eye_centre_face, eye_prims
+    from usdsmile.usd.animate import eye_centre_face, eye_prims
+    from usdsmile.usd.spaces import local_to_world, xform_cache
 
-    cache = _xform_cache()
-    mesh_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
+    cache = xform_cache()
+    mesh_l2w = local_to_world(cache, stage.GetPrimAtPath(rig.mesh))
     return {label[0]: eye_centre_face(cache, rig, mesh_l2w, prim) for label, prim in eye_prims(stage, rig)
             if label in ("LH", "RH")}
 

@@ -73,10 +73,6 @@ class Scene:
     up: tuple = (0.0, 1.0, 0.0)  # glTF direction of the face frame's +Y
 
 
-def _l2w(cache, prim) -> np.ndarray:
-    return np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64)
-
-
 def _uvs(prim, counts_total: int, n_points: int):
     """(values (m or n, 2), per_corner) of primvars:st, or (None, False) if absent or unusable."""
     from pxr import UsdGeom
@@ -206,9 +202,10 @@ def smile_offsets(stage, rig, names, cache_dir=None) -> tuple[dict, dict]:
 
 def _head_quat(rig, rotations_face, skin_to_gltf) -> np.ndarray:
     """(f, 4) glTF quaternions (x, y, z, w) of face-frame column rotations (f, 3, 3)."""
-    from usdsmile.usd.animate import _rotation_into, mesh_rotations
+    from usdsmile.usd.animate import mesh_rotations
+    from usdsmile.usd.spaces import rotation_into
 
-    row = _rotation_into(skin_to_gltf, mesh_rotations(rig, rotations_face), what="glTF space", prim=rig.mesh)
+    row = rotation_into(skin_to_gltf, mesh_rotations(rig, rotations_face), what="glTF space", prim=rig.mesh)
     wxyz = quat_from_matrix(np.swapaxes(row, 1, 2))
     return np.concatenate([wxyz[:, 1:], wxyz[:, :1]], axis=1)
 
@@ -254,18 +251,19 @@ def bake_spec(spec: str | None, names: list[str], frames) -> str:
 def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0, cache_dir=None) -> Scene:
     """The :class:`Scene` of ``rig`` on ``stage``: see the module doc. ``bake``: (first, last)
     frame of the clip, or None."""
-    from pxr import Usd, UsdGeom
+    from pxr import UsdGeom
 
     from usdsmile.bake import _timeline, motion
     from usdsmile.mesh import shapes
     from usdsmile.usd.attachments import read_attachments
+    from usdsmile.usd.spaces import local_to_world, xform_cache
 
     names = select_smiles(rig, spec)
     mpu, up = float(UsdGeom.GetStageMetersPerUnit(stage)), str(UsdGeom.GetStageUpAxis(stage))
     w2g = space.world_to_gltf(mpu, up)
-    cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+    cache = xform_cache()
     meshes = [(rig.mesh, "skin")] + [(a.mesh, a.mode) for a in read_attachments(stage, rig)]
-    parts = [read_part(stage, p, mode, _l2w(cache, stage.GetPrimAtPath(p)), w2g) for p, mode in meshes]
+    parts = [read_part(stage, p, mode, local_to_world(cache, stage.GetPrimAtPath(p)), w2g) for p, mode in meshes]
     skin_to_gltf = parts[0].to_gltf
     offsets, sources = smile_offsets(stage, rig, names, cache_dir)
     for part in parts:

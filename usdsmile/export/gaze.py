@@ -39,17 +39,18 @@ def eyes(stage, rig, parts, names, world_to_gltf, quat, timeline=None, smiling=N
     under. ``quat``: face-frame column rotations (f, 3, 3) -> glTF quaternions (f, 4);
     ``smiling``: smile -> label -> smiling position (face frame)."""
     from usdsmile.export import space
-    from usdsmile.usd.animate import _l2w, _xform_cache, eye_centre_face, eye_prims
+    from usdsmile.usd.animate import eye_centre_face, eye_prims
+    from usdsmile.usd.spaces import local_to_world, xform_cache
 
-    cache = _xform_cache()
-    skin_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
+    cache = xform_cache()
+    skin_l2w = local_to_world(cache, stage.GetPrimAtPath(rig.mesh))
     out = []
     for label, prim in eye_prims(stage, rig):
         path = str(prim.GetPath())
         meshes = [p.prim for p in parts if p.follows_head and (p.prim == path or p.prim.startswith(path + "/"))]
         if not meshes:
             continue
-        centre_world = _l2w(cache, prim)[3, :3]
+        centre_world = local_to_world(cache, prim)[3, :3]
         centre_face = eye_centre_face(cache, rig, skin_l2w, prim)
         neutral = rig.keypoints[label].neutral
         eye = Eye(label, path, space.transform_points(centre_world[None], world_to_gltf)[0], meshes)

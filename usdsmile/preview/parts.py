@@ -44,9 +44,9 @@ class Part:
 
 def load_parts(stage, rig) -> list[Part]:
     """Every attached mesh of ``rig`` (none for a rig without attachments)."""
-    from usdsmile.usd import attachments
+    from usdsmile.usd import attachments, spaces
 
-    cache = attachments._xform_cache()
+    cache = spaces.xform_cache()
     out = []
     for att in attachments.read_attachments(stage, rig):
         mesh, pts = attachments.skin_space_points(stage, rig, att.mesh, cache=cache)

@@ -19,6 +19,7 @@ from usdsmile.core.errors import AssetError
 from usdsmile.core.frame import to_face
 from usdsmile.mesh.eyeball import Eyeball
 from usdsmile.core.model import FaceRig
+from usdsmile.usd.spaces import local_to_world
 
 
 def _to_mesh(stage, rig: FaceRig):
@@ -47,7 +48,7 @@ def eyeballs(stage, rig: FaceRig) -> list[Eyeball]:
         prim = stage.GetPrimAtPath(b.eye)
         if not prim or not prim.IsA(UsdGeom.Xformable):
             raise AssetError(f"{label}'s eye is not a transformable prim", file=rig.file, prim=b.eye)
-        eye_to_mesh = np.array(cache.GetLocalToWorldTransform(prim), dtype=np.float64) @ world_to_mesh
+        eye_to_mesh = local_to_world(cache, prim) @ world_to_mesh
         centre = to_face(eye_to_mesh[3, :3][None], rig.frame)[0]
         points, tris, radius = [], [], 0.0
         for child in Usd.PrimRange(prim, Usd.TraverseInstanceProxies()):
@@ -58,13 +59,13 @@ def eyeballs(stage, rig: FaceRig) -> list[Eyeball]:
                 idx = np.asarray(geom.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
                 if len(p) == 0 or len(counts) == 0 or counts.sum() != len(idx) or counts.min() < 3:
                     continue
-                m = np.array(cache.GetLocalToWorldTransform(child), dtype=np.float64) @ world_to_mesh
+                m = local_to_world(cache, child) @ world_to_mesh
                 local = np.c_[p, np.ones(len(p))] @ m
                 offset = sum(len(q) for q in points)
                 points.append(to_face(local[:, :3], rig.frame))
                 tris.append(triangulate(counts, idx)[0] + offset)
             elif child.IsA(UsdGeom.Sphere):
-                m = np.array(cache.GetLocalToWorldTransform(child), dtype=np.float64) @ world_to_mesh
+                m = local_to_world(cache, child) @ world_to_mesh
                 r = float(UsdGeom.Sphere(child).GetRadiusAttr().Get() or 1.0)
                 radius = max(radius, r * float(np.linalg.norm(m[0, :3])))
                 centre = to_face(m[3, :3][None], rig.frame)[0]

@@ -13,21 +13,25 @@ from usdsmile.core.errors import AssetError
 from usdsmile.mesh import attach
 from usdsmile.mesh.attach import MODES, Attachment, SurfaceBinding
 from usdsmile.usd import usdio
+from usdsmile.usd.spaces import (
+    head_ops,
+    local_to_world,
+    point_into,
+    quats_wxyz,
+    rotation_into,
+    sample_points,
+    set_order,
+    xform_cache,
+)
 
 ATTACHMENT_TYPE = "SmileAttachment"
 
 
-def _xform_cache():
-    from pxr import Usd, UsdGeom
-
-    return UsdGeom.XformCache(Usd.TimeCode.Default())
-
-
 def to_skin(stage, skin_path: str, mesh_path: str, cache=None) -> np.ndarray:
     """(4, 4) row-vector transform from ``mesh_path``'s local space to the skin mesh's (rest)."""
-    cache = cache or _xform_cache()
-    a = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(mesh_path)), dtype=np.float64)
-    b = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(skin_path)), dtype=np.float64)
+    cache = cache or xform_cache()
+    a = local_to_world(cache, stage.GetPrimAtPath(mesh_path))
+    b = local_to_world(cache, stage.GetPrimAtPath(skin_path))
     return a @ np.linalg.inv(b)
 
 
@@ -203,7 +207,7 @@ class AttachedShapes:
             from usdsmile.usd import anatomy
 
             self.eyeballs = anatomy.eyeballs(stage, rig)
-        self._cache = _xform_cache()
+        self._cache = xform_cache()
         file = rig.file or usdio.stage_file(stage)
         for att in self.surface + self.jaw:
             n = len(usdio.read_mesh(stage, att.mesh, topology=False).points)
@@ -285,15 +289,15 @@ def bake_skel(stage, rig, smiles, skin_offsets: dict, face_size: float, skel_pat
     shapes = AttachedShapes(stage, rig)
     jaws = jaws or {}
     offsets = {name: shapes.offsets(skin_offsets[name], jaws.get(name)) for name in smiles} if shapes.moving else {}
-    cache = _xform_cache()
-    root_l2w = np.array(cache.GetLocalToWorldTransform(root_prim), dtype=np.float64)
+    cache = xform_cache()
+    root_l2w = local_to_world(cache, root_prim)
     for att in shapes.attachments:
         if att.mode in ("eye", "static"):
             continue
         for name in smiles:
             if att.mesh in offsets.get(name, {}):
                 skelio.write_blend_shape(stage, att.mesh, name, offsets[name][att.mesh], face_size)
-        l2w = np.array(cache.GetLocalToWorldTransform(stage.GetPrimAtPath(att.mesh)), dtype=np.float64)
+        l2w = local_to_world(cache, stage.GetPrimAtPath(att.mesh))
         skelio.bind_rigidly(stage, att.mesh, skel_path, l2w @ np.linalg.inv(root_l2w))
         result.prims[f"attached:{att.mesh}"] = att.mode
 
@@ -305,12 +309,10 @@ def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, resul
     on every one that moves with the head."""
     from pxr import UsdGeom
 
-    from usdsmile.usd import animate as bake
-
     shapes = AttachedShapes(stage, rig)
     jaws = jaws or {}
     offsets = {name: shapes.offsets(skin_offsets[name], jaws.get(name)) for name in tl.smiles} if shapes.moving else {}
-    cache = _xform_cache()
+    cache = xform_cache()
     for att in shapes.attachments:
         if att.mode in ("eye", "static"):
             continue
@@ -318,10 +320,9 @@ def bake_points(stage, rig, tl, skin_offsets: dict, head_mesh, pivot_mesh, resul
         if any(att.mesh in offsets.get(n, {}) for n in tl.smiles):
             base = usdio.read_mesh(stage, att.mesh, topology=False).points.astype(np.float32)
             dense = np.stack([offsets[n].get(att.mesh, np.zeros_like(base)) for n in tl.smiles]).astype(np.float32)
-            bake.sample_points(geom, base, dense, tl)
+            sample_points(geom, base, dense, tl)
         into = np.linalg.inv(to_skin(stage, rig.mesh, att.mesh, cache))  # skin-local -> this mesh's
-        head = bake._rotation_into(into, head_mesh, what="attached mesh", prim=att.mesh)
+        head = rotation_into(into, head_mesh, what="attached mesh", prim=att.mesh)
         prim = geom.GetPrim()
-        bake._set_order(prim, [], bake._head_ops(prim, bake._point_into(into, pivot_mesh)[:3],
-                                                 bake._quats_wxyz(head), tl.frames))
+        set_order(prim, [], head_ops(prim, point_into(into, pivot_mesh)[:3], quats_wxyz(head), tl.frames))
         result.prims[f"attached:{att.mesh}"] = att.mode

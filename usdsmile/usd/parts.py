@@ -9,7 +9,7 @@ import numpy as np
 from usdsmile.core.errors import AssetError, UsageError
 from usdsmile.core.frame import to_face
 from usdsmile.mesh import attach
-from usdsmile.usd import attachments, usdio
+from usdsmile.usd import attachments, spaces, usdio
 
 
 def parse_attach(specs) -> dict[str, str]:
@@ -73,7 +73,7 @@ def eye_pupils(stage, skin_path: str, eyes: tuple[str, str], frame, table, *, fi
     """
     from pxr import UsdGeom
 
-    cache = attachments._xform_cache()
+    cache = spaces.xform_cache()
     out = {}
     for label, path in zip(("LH", "RH"), eyes):
         prim = stage.GetPrimAtPath(path)
@@ -120,7 +120,7 @@ def candidate_meshes(stage, rig) -> list[str]:
 def propose(stage, rig, overrides: dict[str, str], *, face_size: float) -> list[tuple[attach.Attachment, str]]:
     """``(attachment, why)`` for every candidate mesh and every ``--attach`` path, bound."""
     file = rig.file or usdio.stage_file(stage)
-    cache = attachments._xform_cache()
+    cache = spaces.xform_cache()
     paths = candidate_meshes(stage, rig)
     for path in overrides:
         if path not in paths:
