@@ -94,11 +94,10 @@ def transfer(src_path: str | os.PathLike, dst_path: str | os.PathLike, smile: st
     dst_path = Path(dst_path)
     if library or src_path is None:
         from usdsmile import library as smile_library
-        from usdsmile.library.use import source_label
 
         if src_rig:
             raise UsageError("--src-rig names SRC's rig: the smile library has one")
-        src, src_stage, src_label, one_stage = smile_library.rig(), None, source_label(), False
+        src, src_stage, src_label, one_stage = smile_library.rig(), None, smile_library.source_label(), False
     else:
         src_path = Path(src_path)
         one_stage = same_file(src_path, dst_path)

@@ -60,6 +60,11 @@ def smile_set(entry: dict, doc: dict) -> SmileSet:
         provenance=Provenance("measured", entry["source"], doc["created"], doc["tool"], entry["notes"]))
 
 
+def source_label() -> str:
+    """How the library names itself as a smile's source: ``usdsmile smile library vN``."""
+    return f"{LABEL} v{document()['version']}"
+
+
 @lru_cache(maxsize=1)
 def rig() -> FaceRig:
     """The library as a rig: the ICT neutral key points (unbound) and the 32 sets."""
@@ -67,7 +72,7 @@ def rig() -> FaceRig:
     kps = {l: KeyPoint(l, np.array(p, dtype=np.float64), Binding()) for l, p in zip(doc["labels"], doc["neutral"])}
     smiles = {e["type"]: smile_set(e, doc) for e in doc["sets"]}
     return FaceRig(keypoints=kps, frame=np.eye(4), path=RIG_PATH, smiles=smiles,
-                   file=f"{LABEL} v{doc['version']}")
+                   file=source_label())
 
 
 def types() -> tuple[str, ...]:

@@ -17,12 +17,6 @@ from pathlib import Path
 from usdsmile.core.model import FaceRig, SmileSet
 
 
-def source_label() -> str:
-    from usdsmile import library
-
-    return f"{library.LABEL} v{library.document()['version']}"
-
-
 def names_for(smile: str) -> list[str]:
     """The library types ``smile`` names: ``all``, one name, or bake's ``TYPE:A-B,...`` sequence."""
     from usdsmile import library
@@ -51,7 +45,7 @@ def library_sets(dst: FaceRig, names) -> dict[str, SmileSet]:
     from usdsmile.transfer import transfer_set
 
     src = library.rig()
-    return {n: transfer_set(src, dst, n, source_label=source_label()) for n in names}
+    return {n: transfer_set(src, dst, n, source_label=library.source_label()) for n in names}
 
 
 def with_library(rig: FaceRig, smile: str) -> FaceRig:

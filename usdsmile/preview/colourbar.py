@@ -28,14 +28,14 @@ def label(value: float) -> str:
     return f"{value:.2g}"
 
 
-def add_colour_bar(renderer, lut, lo: float, hi: float, title: str, font: int, window_size) -> tuple:
-    """Draw the bar at the bottom of ``renderer``'s viewport; its (x0, y0, x1, y1) image box."""
+def add_colour_bar(renderer, lut, lo: float, hi: float, title: str, font: int, window_size, colour) -> tuple:
+    """Draw the bar at the bottom of ``renderer``'s viewport, its labels in ``colour``;
+    its (x0, y0, x1, y1) image box."""
     from vtkmodules.vtkCommonCore import vtkPoints, vtkUnsignedCharArray
     from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
     from vtkmodules.vtkRenderingCore import vtkActor2D, vtkCoordinate, vtkPolyDataMapper2D
 
     from usdsmile.preview.annotate import add_text, text_size, viewport_pixels
-    from usdsmile.preview.drawing import TEXT
 
     x0, y0, x1, y1 = viewport_pixels(renderer, window_size)
     height = window_size[1]
@@ -70,7 +70,7 @@ def add_colour_bar(renderer, lut, lo: float, hi: float, title: str, font: int, w
     renderer.AddViewProp(bar)
 
     def text(s, x, y_top):
-        add_text(renderer, s, font, TEXT, (x, height - 1 - y_top), justify="centred")
+        add_text(renderer, s, font, colour, (x, height - 1 - y_top), justify="centred")
 
     for value, at in ticks(lo, hi):
         s = label(value)

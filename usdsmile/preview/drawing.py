@@ -133,7 +133,7 @@ def _heat_mesh(plotter, surf, panel: Panel, font: int) -> None:
     actor = plotter.add_mesh(surf, scalars="displacement", smooth_shading=True, show_scalar_bar=False)
     actor.mapper.lookup_table = lut
     actor.mapper.SetScalarRange(lo, hi)
-    add_colour_bar(plotter.renderer, lut, lo, hi, panel.scalar_title, font, plotter.window_size)
+    add_colour_bar(plotter.renderer, lut, lo, hi, panel.scalar_title, font, plotter.window_size, TEXT)
 
 
 def _draw_panel(plotter, panel: Panel, font: int, title: str = "") -> None:
