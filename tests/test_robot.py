@@ -136,14 +136,14 @@ def test_the_velocities_integrate_exactly_to_the_positions_with_clamping_on_the_
     from scipy.integrate import quad_vec
 
     from usdsmile import bake_trajectory as bt
-    from usdsmile.bake import _timeline
+    from usdsmile.motion import timeline
     from usdsmile.robot import calibration, retime
     from usdsmile.robot import trajectory as tr
     from usdsmile.usd import usdio
 
     stage = usdio.open_stage(ROOT / "samples" / "ict_face.usda")
     rig = usdio.read_rig(stage)
-    tl = _timeline(rig, "duchenne", None, 24.0, None, None, None)
+    tl = timeline(rig, "duchenne", None, 24.0, None, None, None)
     model = bt.face_motion(stage, rig, tl)
     data = yaml.safe_load(ROBOT12.read_text())
     data["actuators"]["lip_corner_left"]["gain"] = 150  # drives it past its max

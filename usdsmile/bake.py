@@ -32,17 +32,15 @@ import csv
 import io
 import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from usdsmile.core import atomic, catalogue, timing
+from usdsmile.core import atomic, timing
 from usdsmile.core import frame as face_frame
-from usdsmile.core import rotation as euler
 from usdsmile.core.errors import AssetError, UsageError
 from usdsmile.core.model import ORIGIN, FaceRig
-from usdsmile.core.rotation import euler_angles, per_segment_rotations, rotvec
+from usdsmile.core.rotation import euler_angles
 from usdsmile.mesh import shapes
 from usdsmile.usd import rigchecks, usdio
 from usdsmile.usd.animate import (
@@ -52,8 +50,8 @@ from usdsmile.usd.animate import (
     write_skel,
     write_time_metadata,
 )
-from usdsmile.usd.edit import check_not_input, editing, same_file
-from usdsmile.usd.tokens import Set, set_attr
+from usdsmile.motion import BakeResult, Motion, motion, timeline, with_library
+from usdsmile.usd.edit import beside, check_not_input, editing, same_file
 
 MODES = ("skel", "points", "keypoints", "trajectory", "livelink")
 DEFAULT_FPS = 24.0
@@ -63,61 +61,12 @@ KEYPOINTS_VERSION = 1
 #: a transform between spaces must be a rotation times a uniform scale to this precision.
 
 
-@dataclass
-class BakeResult:
-    asset: str
-    mode: str
-    fps: float
-    frames: tuple[int, int]
-    written: list[str] = field(default_factory=list)
-    segments: list[dict] = field(default_factory=list)
-    moving_points: dict[str, int] = field(default_factory=dict)
-    pivot: list[float] = field(default_factory=list)  # face frame
-    eyes: list[str] = field(default_factory=list)
-    prims: dict[str, str] = field(default_factory=dict)  # role -> prim path
-    rig: str = ""
-    dry_run: bool = False
-    outputs: list[str] = field(default_factory=list)  # the files written, or that a dry run would write
-    diff: list[str] = field(default_factory=list)  # dry run of a USD mode: the new layer
-    report: dict = field(default_factory=dict)  # trajectory: samples, re-timing, clamping
-
-    def to_json(self) -> dict:
-        return {"asset": self.asset, "rig": self.rig, "mode": self.mode, "fps": self.fps,
-                "frames": list(self.frames), "written": self.written, "dry_run": self.dry_run,
-                "outputs": self.outputs, "segments": self.segments,
-                "moving_points": self.moving_points, "pivot": self.pivot, "eyes": self.eyes,
-                "prims": self.prims, **({self.mode: self.report} if self.report else {})}
-
-
-def beside(asset: str | os.PathLike, suffix: str) -> Path:
-    """``<stem><suffix>`` beside the asset; for a file inside a package (``pkg.usdz[face.usda]``),
-    beside the package (``pkg<suffix>``): where every command's default output goes."""
-    from pxr import Ar
-
-    text = os.fspath(asset)
-    outer = Path(Ar.SplitPackageRelativePathOuter(text)[0] if Ar.IsPackageRelativePath(text) else text)
-    return outer.with_name(f"{outer.stem}{suffix}")
-
-
 def default_output(asset: str | os.PathLike, mode: str = "skel") -> Path:
     """``<stem>.bake.usda`` beside the asset (``<stem>.bake.json`` for keypoints); see :func:`beside`."""
     return beside(asset, f"{BAKE_SUFFIX}{'.json' if mode == 'keypoints' else '.usda'}")
 
 
 # ---------------------------------------------------------------- pure motion
-
-
-@dataclass(frozen=True)
-class Motion:
-    """Everything that moves, per frame of ``timeline`` (face frame, no USD)."""
-
-    timeline: timing.Timeline
-    head: np.ndarray  # (f, 3, 3) column-vector rotations about the pivot
-    labels: tuple[str, ...]
-    keypoints: np.ndarray  # (f, k, 3) face-frame positions, head rotation removed
-    smiling: dict  # smile -> label -> (3,)
-    deltas: np.ndarray  # (s, k, 3) each smile of the timeline's full move from neutral (0: not in the set)
-    head_vectors: dict  # smile -> (3,) its head rotation as a rotation vector (radians)
 
 
 def parse_pivot(text: str | None, rig: FaceRig) -> np.ndarray:
@@ -139,40 +88,7 @@ def parse_pivot(text: str | None, rig: FaceRig) -> np.ndarray:
                      f"or X,Y,Z in the face frame, got {text!r}")
 
 
-def motion(rig: FaceRig, tl: timing.Timeline) -> Motion:
-    """Head rotation and key-point tracks of the smiles of ``tl`` on ``rig``."""
-    head_vecs = {}
-    for name in tl.smiles:
-        s = rig.smiles[name]
-        try:
-            head_vecs[name] = rotvec(euler.matrix(s.rotation, s.rotation_order))
-        except ValueError as exc:
-            raise AssetError(f"smile set {name}: {exc}", file=rig.file, prim=rig.path,
-                             attribute=set_attr(Set.ROTATION, name)) from exc
-    labels = rig.labels
-    neutral = rig.neutral(labels)
-    smiling = {name: shapes.smiling_positions(rig, rig.smiles[name]) for name in tl.smiles}
-    deltas = np.zeros((len(tl.smiles), len(labels), 3))
-    for j, name in enumerate(tl.smiles):
-        for i, label in enumerate(labels):
-            if label in smiling[name]:
-                deltas[j, i] = np.asarray(smiling[name][label]) - neutral[i]
-    tracks = neutral[None] + np.einsum("fs,skc->fkc", tl.weights, deltas)
-    if not np.all(np.isfinite(tracks)):
-        raise AssetError("the smile sets give non-finite key points", file=rig.file, prim=rig.path)
-    return Motion(tl, per_segment_rotations(tl, head_vecs), labels, tracks, smiling, deltas, head_vecs)
-
-
 # ---------------------------------------------------------------- the command
-
-
-def _timeline(rig: FaceRig, spec: str, frames, fps, curve, onset, offset) -> timing.Timeline:
-    if not rig.smiles:
-        raise AssetError("has no smile sets to bake", file=rig.file, prim=rig.path,
-                         hint="usdsmile transfer gives it one; --library takes one from the smile library")
-    resolve = lambda name: catalogue.select(name, rig.smiles, file=rig.file, prim=rig.path)  # noqa: E731
-    return timing.build(spec, frames=frames, fps=fps, curve=curve, onset=onset, offset=offset,
-                        resolve=resolve)
 
 
 def _check_flags(spec, frames, fps, as_, curve, onset, offset):
@@ -225,9 +141,9 @@ def bake(face_path: str | os.PathLike, smiles_spec: str, *, frames=None, fps: fl
     rig_path = rig
     with editing(asset, target, dry_run=dry_run) as edit:
         stage = edit.stage
-        rig = _with_library(usdio.read_rig(stage, rig_path, editable=True).with_(file=str(asset)), smiles_spec,
+        rig = with_library(usdio.read_rig(stage, rig_path, editable=True).with_(file=str(asset)), smiles_spec,
                             library)
-        tl = _timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
+        tl = timeline(rig, smiles_spec, frames, fps, curve, onset, offset)
         pivot_face = parse_pivot(pivot, rig)
         mo = motion(rig, tl)
         mesh = usdio.read_mesh(stage, rig.mesh)
@@ -302,14 +218,6 @@ def keypoints_csv(doc: dict) -> str:
     return buf.getvalue()
 
 
-def _with_library(rig: FaceRig, spec: str, library: bool) -> FaceRig:
-    if not library:
-        return rig
-    from usdsmile.library.use import with_library
-
-    return with_library(rig, spec)
-
-
 def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot, out, rig_path,
                     dry_run, library=False) -> BakeResult:
     from pxr import UsdGeom
@@ -321,8 +229,8 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
             raise UsageError("output is the asset itself", file=str(p))
         check_not_input(p, (stage,))
         atomic.check_writable(p)
-    rig = _with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
-    tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
+    rig = with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
+    tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)
     mo = motion(rig, tl)
     doc = keypoints_document(rig, mo, pivot_face, asset=str(asset),

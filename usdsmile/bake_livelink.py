@@ -23,7 +23,7 @@ EYES = {"L": "LeftEye", "R": "RightEye"}
 
 
 def output(out, asset: Path) -> Path:
-    from usdsmile.bake import beside
+    from usdsmile.usd.edit import beside
 
     base = Path(out) if out is not None else beside(asset, ".livelink")
     return base if base.suffix.lower() == ".csv" else base.with_name(base.name + ".csv")
@@ -87,7 +87,7 @@ def rows(face, smiles, model, tl, times, solve_set) -> tuple[list[dict], int]:
 
 def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=None, out=None,
                   rig_path=None, dry_run=False, library=False):
-    from usdsmile.bake import BakeResult, _timeline, _with_library
+    from usdsmile.motion import BakeResult, timeline, with_library
     from usdsmile.bake_trajectory import check_rate, face_motion
     from usdsmile.core import atomic, livelink
     from usdsmile.rigshapes import open_face
@@ -105,8 +105,8 @@ def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=
     atomic.check_writable(path)
     check_arkit_shapes(stage, usdio.read_rig(stage, rig_path), asset)
     face = open_face(asset, rig_path, stage=stage)
-    rig = _with_library(face.rig.with_(file=str(asset)), spec, library)
-    tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
+    rig = with_library(face.rig.with_(file=str(asset)), spec, library)
+    tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(face.stage, rig, tl)
     times = sample_times(tl.end - tl.start, tl.fps, rate)
     table, solves = rows(face, rig.smiles, model, tl, times, solve_set)

@@ -30,7 +30,7 @@ DEFAULT_RATE = 50.0
 
 
 def outputs(out, asset: Path, calibrated: bool) -> dict[str, Path]:
-    from usdsmile.bake import beside
+    from usdsmile.usd.edit import beside
 
     base = Path(out) if out is not None else beside(asset, ".trajectory")
     if base.suffix.lower() == ".json":
@@ -66,7 +66,7 @@ def eye_centres(stage, rig) -> dict[str, np.ndarray]:
 
 
 def face_motion(stage, rig, tl):
-    from usdsmile.bake import motion
+    from usdsmile.motion import motion
     from usdsmile.core.params import unit_table
     from usdsmile.robot.channels import FaceMotion
 
@@ -115,7 +115,7 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
                     calibration=None, out=None, rig_path=None, dry_run=False, library=False):
     from pxr import UsdGeom
 
-    from usdsmile.bake import BakeResult, _timeline, _with_library
+    from usdsmile.motion import BakeResult, timeline, with_library
     from usdsmile.robot import calibration as calib
     from usdsmile.robot import retime, rosbag
     from usdsmile.robot import trajectory as tr
@@ -135,8 +135,8 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
             rosbag.check_target(p)
         else:
             atomic.check_writable(p)
-    rig = _with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
-    tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
+    rig = with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
+    tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(stage, rig, tl)
     lim = limits(cal, model) if cal is not None else None
     solved = tr.solve(model, retime.spans(tl), tl.end - tl.start, tl.fps, rate, lim)

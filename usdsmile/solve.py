@@ -115,7 +115,7 @@ def solve_set(face, smile: SmileSet, *, symmetry: float = shapefit.SYMMETRY,
 
 def default_stem(face: str | os.PathLike, smile: str) -> Path:
     """``<stem>.<smile>.arkit`` beside FACE (beside its package for a file inside one)."""
-    from usdsmile.bake import beside
+    from usdsmile.usd.edit import beside
 
     return beside(face, f".{smile}.arkit")
 

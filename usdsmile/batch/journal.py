@@ -15,7 +15,6 @@ whose tasks then simply run again.
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import os

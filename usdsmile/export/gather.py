@@ -6,7 +6,7 @@ BlendShape offsets (``Smile_<type>`` under each mesh, as transfer and bake write
 when the skin has one, else the offsets the bake would write (:func:`usdsmile.mesh.shapes.
 mesh_offsets` on the asset's basis, :class:`usdsmile.usd.attachments.AttachedShapes` for
 the attached meshes); the key points, the head rotation of each set about O, and, for
-``--bake``, the clip of :func:`usdsmile.bake.motion` on the same timeline as the bake.
+``--bake``, the clip of :func:`usdsmile.motion.motion` on the same timeline as the bake.
 """
 
 from __future__ import annotations
@@ -253,7 +253,7 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
     frame of the clip, or None."""
     from pxr import UsdGeom
 
-    from usdsmile.bake import _timeline, motion
+    from usdsmile.motion import motion, timeline
     from usdsmile.mesh import shapes
     from usdsmile.usd.attachments import read_attachments
     from usdsmile.usd.spaces import local_to_world, xform_cache
@@ -297,7 +297,7 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
         if not names:
             raise AssetError("has no smile sets to bake", file=rig.file, prim=rig.path,
                              hint="usdsmile transfer gives it one")
-        tl = _timeline(rig, bake_spec(spec, names, bake), bake, fps, None, None, None)
+        tl = timeline(rig, bake_spec(spec, names, bake), bake, fps, None, None, None)
         mo = motion(rig, tl)
         weights = np.zeros((len(tl.frames), len(names)))
         for j, n in enumerate(tl.smiles):

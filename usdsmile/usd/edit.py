@@ -258,3 +258,13 @@ def _over_layer(stage, asset: Path, target: Path, tmp: Path | None, *, dry_run: 
             layer.pseudoRoot.SetInfo(key, root.pseudoRoot.GetInfo(key))
     layer.subLayerPaths.append(sub)
     return Edit(Usd.Stage.Open(layer), asset, target, False, dry_run)
+
+
+def beside(asset: str | os.PathLike, suffix: str) -> Path:
+    """``<stem><suffix>`` beside the asset; for a file inside a package (``pkg.usdz[face.usda]``),
+    beside the package (``pkg<suffix>``): where every command's default output goes."""
+    from pxr import Ar
+
+    text = os.fspath(asset)
+    outer = Path(Ar.SplitPackageRelativePathOuter(text)[0] if Ar.IsPackageRelativePath(text) else text)
+    return outer.with_name(f"{outer.stem}{suffix}")
