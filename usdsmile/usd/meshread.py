@@ -58,7 +58,7 @@ def read_mesh(stage, mesh_path: str | None, *, time=None, topology: bool = True,
     """
     from pxr import Usd, UsdGeom
 
-    from usdsmile.usd.usdio import stage_file
+    from usdsmile.usd.filenames import stage_file
 
     file = stage_file(stage)
     if not mesh_path:

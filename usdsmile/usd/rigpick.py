@@ -93,7 +93,7 @@ def instance_problem(prim, file: str, what: str = RIG_FAMILY) -> AssetError | No
 def rig_prim(stage, rig_path: str | None = None, *, editable: bool = False, flag: str = "--rig"):
     """The SmileRig prim ``rig_path`` names (see module doc), or the stage's only one;
     ``editable``: one a command can edit (refuse a rig inside an instance)."""
-    from usdsmile.usd.usdio import stage_file
+    from usdsmile.usd.filenames import stage_file
 
     file = stage_file(stage)
     if rig_path:

@@ -11,7 +11,6 @@ measured with unit definitions ``params.UNITS_VERSION_V0``); a newer version is 
 
 from __future__ import annotations
 
-import contextlib
 import os
 
 import numpy as np
@@ -44,6 +43,8 @@ from usdsmile.usd.versions import (  # noqa: F401 (in_family, is_rig, smile_set_
     smile_set_schemas,
     version_problem,
 )
+from usdsmile.usd import filenames
+from usdsmile.usd.filenames import file_alias, original_file, stage_file  # noqa: F401 (usdio's API)
 from usdsmile.usd.tokens import KeyPoint as K
 from usdsmile.usd.tokens import Rig as R
 from usdsmile.usd.tokens import Set as S
@@ -139,8 +140,7 @@ def _open(path: str, file: str, load_all: bool):
         raise InputError(f"cannot open as USD: {type(exc).__name__}: {exc}", file=file) from None
     if stage is None:
         raise InputError("cannot open as USD", file=file)
-    if len(_GIVEN) < 4096:
-        _GIVEN.setdefault(os.path.realpath(path), file)
+    filenames.remember(path, file)
     return stage
 
 
@@ -158,41 +158,6 @@ def _first_error(exc: Exception) -> str:
         if end > start:
             text = text[start + 4:end]
     return re.sub(r"pxrInternal_v[0-9_]+__pxrReserved__::", "", text)[:300]
-
-
-_ALIASES: dict[str, str] = {}
-
-
-@contextlib.contextmanager
-def file_alias(working_copy: str | os.PathLike, shown_as: str | os.PathLike):
-    """Name ``shown_as`` in messages about a stage opened from ``working_copy``."""
-    key = os.path.realpath(working_copy)
-    _ALIASES[key] = str(shown_as)
-    try:
-        yield
-    finally:
-        _ALIASES.pop(key, None)
-
-
-def original_file(path: str) -> str:
-    """The asset a working copy stands for (see :func:`file_alias`), else ``path`` itself."""
-    return _ALIASES.get(os.path.realpath(path), path)
-
-
-_GIVEN: dict[str, str] = {}  # real path -> the path as a caller gave it to open_stage (for messages)
-
-
-def _shown(path: str) -> str:
-    real = os.path.realpath(path)
-    return _ALIASES.get(real) or _GIVEN.get(real, path)
-
-
-def stage_file(stage) -> str:
-    """The file a stage's messages should name (the asset as given, not a working copy or edit layer)."""
-    root = stage.GetRootLayer()
-    if root.anonymous and root.subLayerPaths:
-        return _shown(str(root.subLayerPaths[0]))
-    return _shown(root.realPath) if root.realPath else root.identifier
 
 
 def _fail(problems: list | None, error: Exception) -> None:
