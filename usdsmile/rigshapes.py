@@ -3,7 +3,7 @@ and the linear key-point model ``usdsmile solve`` fits (docs/arkit.md).
 
 The rig's mesh is posed with the weights through UsdSkel's BlendShapeQuery
 (:class:`usdsmile.usd.blendshapes.RigShapes`), and the key points are read off the posed
-mesh through the rig's own bindings, exactly as :func:`usdsmile.measure.pose_from_asset`
+mesh through the rig's own bindings, exactly as :func:`usdsmile.poses.pose_from_asset`
 reads them off a posed asset; the measure path is then the usual one.
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 from usdsmile.core import arkit
 from usdsmile.core.errors import AssetError, InputError
 from usdsmile.core.model import FaceRig
-from usdsmile.measure import keypoints_on  # noqa: F401  (rigshapes.keypoints_on: the measure path's)
+from usdsmile.poses import keypoints_on  # noqa: F401  (rigshapes.keypoints_on: the measure path's)
 
 
 def parse_weights(spec: str | dict, *, what: str = "--from-blendshapes") -> dict[str, float]:
@@ -103,7 +103,7 @@ def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str
 
 def poses(face: str | os.PathLike, spec: str | dict, *, rig_path: str | None = None):
     """(neutral Pose, smiling Pose) of ``face`` at rest and posed with the weights ``spec``."""
-    from usdsmile.measure import Pose
+    from usdsmile.poses import Pose
 
     requested = parse_weights(spec)
     f = open_face(face, rig_path, flag="--pose-rig")

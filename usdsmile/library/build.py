@@ -3,7 +3,7 @@ with usdsmile's own measure path (needs pxr and a source checkout's samples/).
 
 For each type, the recipe's ICT/ARKit shape weights (:func:`usdsmile.core.recipes.shape_weights`)
 pose the skin of the rigged ICT sample (``samples/ict_face.usda``: ICT's linear model,
-``neutral + sum w * expression delta``) in a layer over it; :func:`usdsmile.measure.pose_from_asset`
+``neutral + sum w * expression delta``) in a layer over it; :func:`usdsmile.poses.pose_from_asset`
 evaluates the key points through their bindings on both meshes, in the neutral rig's face frame,
 and :func:`usdsmile.measure.measure_set` measures the ``fapu`` set with the recipe's head
 rotation. ICT's eyeLook shapes move only the lids, so the pupils (bound to the eyeballs, held at
