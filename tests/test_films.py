@@ -68,6 +68,7 @@ def test_films_on_the_eyeball_go_no_deeper_into_it_than_on_the_neutral(tmp_path,
         assert (~near).any(), name
         assert np.abs(moved[~near] - carried_by_lid[~near]).max() < 1e-5 * size, name
     # without the push the lids would carry the films into the eyeball: the test can fail
+    print("CARRIED", identity, smile, carried)
     assert carried > 3 * DEEPER, f"{identity} {smile}: the lids alone carry the films only {10 * carried:.2f} mm in"
     if identity == "sample":  # validate's attachment-follows applies the same push (the same function)
         from conftest import run_cli
