@@ -136,14 +136,14 @@ def test_the_velocities_integrate_exactly_to_the_positions_with_clamping_on_the_
     from scipy.integrate import quad_vec
 
     from usdsmile import bake_trajectory as bt
-    from usdsmile.bake import _timeline
+    from usdsmile.motion import timeline
     from usdsmile.robot import calibration, retime
     from usdsmile.robot import trajectory as tr
     from usdsmile.usd import usdio
 
     stage = usdio.open_stage(ROOT / "samples" / "ict_face.usda")
     rig = usdio.read_rig(stage)
-    tl = _timeline(rig, "duchenne", None, 24.0, None, None, None)
+    tl = timeline(rig, "duchenne", None, 24.0, None, None, None)
     model = bt.face_motion(stage, rig, tl)
     data = yaml.safe_load(ROBOT12.read_text())
     data["actuators"]["lip_corner_left"]["gain"] = 150  # drives it past its max
@@ -321,3 +321,55 @@ def test_default_outputs_of_a_file_inside_a_package_go_beside_the_package(tmp_pa
     assert livelink_output(None, inner) == tmp_path / "pkg.livelink.csv"
     assert default_stem(inner, "knowing") == tmp_path / "pkg.knowing.arkit"
     assert default_output(tmp_path / "face.usda", "keypoints") == tmp_path / "face.bake.json"
+
+
+def test_clamping_and_velocity_steps_are_said_on_stderr_and_a_dry_run_writes_nothing(tmp_path, capsys):
+    import yaml
+
+    cal = yaml.safe_load(ROBOT12.read_text())
+    cal["actuators"]["lip_corner_left"].update(min=-1.0, max=1.0)  # the smile pulls it far past 1 deg
+    path = tmp_path / "tight_lips.yaml"
+    path.write_text(yaml.safe_dump(cal, sort_keys=False))
+    args = ["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+            "--calibration", str(path), "--curve", "linear", "-o", str(tmp_path / "lips")]
+    assert main([*args, "--dry-run"]) == 0
+    dry = capsys.readouterr()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tight_lips.yaml"]  # nothing written
+    assert dry.out.startswith("would write ")
+    assert main(args) == 0
+    err = capsys.readouterr().err
+    doc, msg, t, q, v, a = load(tmp_path / "lips")
+    j = JOINTS.index("lip_corner_left")
+    assert np.abs(q[:, j]).max() == 1.0
+    (c,) = [c for c in doc["calibration"]["clamped"] if c["actuator"] == "lip_corner_left"]
+    assert (f"usdsmile bake: clamped lip_corner_left to its {c['limit']} on {c['samples']} samples" in err
+            and c["samples"] > 0)
+    steps = [ln for ln in err.splitlines() if "starts or stops with a velocity step" in ln]
+    assert len(steps) == 2 and all(ln.startswith("usdsmile bake: warning: knowing (segment 1) ") for ln in steps)
+    assert {"onset", "offset"} == {ln.split()[6] for ln in steps} and all("curve linear" in ln for ln in steps)
+    assert dry.err == err  # the dry run says the same
+
+
+def test_a_killed_writers_bag_folder_is_swept_and_the_bag_counts_as_published(tmp_path, monkeypatch, capsys):
+    import subprocess
+    import sys
+
+    from usdsmile.core import atomic
+
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                          text=True).stdout.strip()  # a pid that has ended
+    stale = tmp_path / f".r.rosbag2{atomic.TEMP_MARK}{dead}-0badf00d"
+    (stale / "r.rosbag2").mkdir(parents=True)
+    (stale / "r.rosbag2" / "r.rosbag2.db3").write_bytes(b"half a bag")
+    assert atomic.is_temporary(stale)
+    atomic.PUBLISHED.clear()
+    bake(ROOT / "samples" / "hero.usda", "knowing", as_="trajectory", calibration=ROBOT12, out=tmp_path / "r")
+    assert not stale.exists() and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+    assert tmp_path / "r.rosbag2" in atomic.PUBLISHED
+    # without the rosbags package a dry run refuses as the real run would, instead of promising the bag
+    monkeypatch.setitem(sys.modules, "rosbags", None)
+    monkeypatch.setitem(sys.modules, "rosbags.rosbag2", None)
+    code = main(["bake", str(ROOT / "samples" / "hero.usda"), "--smile", "knowing", "--as", "trajectory",
+                 "--calibration", str(ROBOT12), "-o", str(tmp_path / "q"), "--dry-run"])
+    err = capsys.readouterr().err
+    assert code != 0 and "writing a rosbag2 file needs the rosbags package" in err and len(err.strip().splitlines()) == 1

@@ -20,10 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from usdsmile.core import atomic
-from usdsmile.core import frame as face_frame
 from usdsmile.core.errors import UsageError
-from usdsmile.core.rotation import rotvec
-from usdsmile.core import rotation as euler
 from usdsmile.usd import usdio
 from usdsmile.usd.edit import check_not_input, same_file
 
@@ -33,7 +30,7 @@ DEFAULT_RATE = 50.0
 
 
 def outputs(out, asset: Path, calibrated: bool) -> dict[str, Path]:
-    from usdsmile.bake import beside
+    from usdsmile.usd.edit import beside
 
     base = Path(out) if out is not None else beside(asset, ".trajectory")
     if base.suffix.lower() == ".json":
@@ -59,37 +56,25 @@ def check_rate(rate) -> float:
 
 def eye_centres(stage, rig) -> dict[str, np.ndarray]:
     """"L"/"R" -> the eyeball centre (the eye prim's origin) in the face frame, for pupils bound ``eye``."""
-    from usdsmile.usd.animate import _l2w, _point_into, _xform_cache, eye_prims
+    from usdsmile.usd.animate import eye_centre_face, eye_prims
+    from usdsmile.usd.spaces import local_to_world, xform_cache
 
-    out = {}
-    cache = _xform_cache()
-    mesh_l2w = _l2w(cache, stage.GetPrimAtPath(rig.mesh))
-    for label, prim in eye_prims(stage, rig):
-        if label not in ("LH", "RH"):
-            continue
-        to_mesh = _l2w(cache, prim) @ np.linalg.inv(mesh_l2w)  # eye-local -> mesh-local (row vectors)
-        centre_mesh = _point_into(to_mesh, np.zeros(3))[:3]
-        out[label[0]] = face_frame.to_face(centre_mesh[None], rig.frame)[0]
-    return out
+    cache = xform_cache()
+    mesh_l2w = local_to_world(cache, stage.GetPrimAtPath(rig.mesh))
+    return {label[0]: eye_centre_face(cache, rig, mesh_l2w, prim) for label, prim in eye_prims(stage, rig)
+            if label in ("LH", "RH")}
 
 
 def face_motion(stage, rig, tl):
-    from usdsmile.bake import motion
+    from usdsmile.motion import motion
     from usdsmile.core.params import unit_table
     from usdsmile.robot.channels import FaceMotion
 
     mo = motion(rig, tl)  # validates the sets (rotations, finite key points)
     labels = mo.labels
     neutral = rig.neutral(labels)
-    deltas = {}
-    for name in tl.smiles:
-        d = np.zeros((len(labels), 3))
-        for i, label in enumerate(labels):
-            if label in mo.smiling[name]:
-                d[i] = np.asarray(mo.smiling[name][label]) - neutral[i]
-        deltas[name] = d
-    head = {n: np.degrees(rotvec(euler.matrix(rig.smiles[n].rotation, rig.smiles[n].rotation_order)))
-            for n in tl.smiles}
+    deltas = dict(zip(tl.smiles, mo.deltas))
+    head = {n: np.degrees(v) for n, v in mo.head_vectors.items()}
     return FaceMotion(labels, neutral, unit_table(labels, neutral), deltas, head, eye_centres(stage, rig))
 
 
@@ -130,7 +115,7 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
                     calibration=None, out=None, rig_path=None, dry_run=False, library=False):
     from pxr import UsdGeom
 
-    from usdsmile.bake import BakeResult, _timeline, _with_library
+    from usdsmile.motion import BakeResult, timeline, with_library
     from usdsmile.robot import calibration as calib
     from usdsmile.robot import retime, rosbag
     from usdsmile.robot import trajectory as tr
@@ -146,11 +131,12 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
             raise UsageError("output is the calibration file", file=str(p))
         check_not_input(p, (stage,))
         if key == "rosbag2":
+            rosbag.check_available()
             rosbag.check_target(p)
         else:
             atomic.check_writable(p)
-    rig = _with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
-    tl = _timeline(rig, spec, frames, fps, curve, onset, offset)
+    rig = with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
+    tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(stage, rig, tl)
     lim = limits(cal, model) if cal is not None else None
     solved = tr.solve(model, retime.spans(tl), tl.end - tl.start, tl.fps, rate, lim)

@@ -3,7 +3,7 @@ and the linear key-point model ``usdsmile solve`` fits (docs/arkit.md).
 
 The rig's mesh is posed with the weights through UsdSkel's BlendShapeQuery
 (:class:`usdsmile.usd.blendshapes.RigShapes`), and the key points are read off the posed
-mesh through the rig's own bindings, exactly as :func:`usdsmile.measure.pose_from_asset`
+mesh through the rig's own bindings, exactly as :func:`usdsmile.poses.pose_from_asset`
 reads them off a posed asset; the measure path is then the usual one.
 """
 
@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from usdsmile.core import arkit
 from usdsmile.core.errors import AssetError, InputError
 from usdsmile.core.model import FaceRig
-from usdsmile.measure import keypoints_on  # noqa: F401  (rigshapes.keypoints_on: the measure path's)
+from usdsmile.poses import keypoints_on  # noqa: F401  (rigshapes.keypoints_on: the measure path's)
 
 
 def parse_weights(spec: str | dict, *, what: str = "--from-blendshapes") -> dict[str, float]:
@@ -59,6 +59,7 @@ class ShapedFace:
     rig: FaceRig
     points: np.ndarray  # the mesh's rest points, mesh-local
     shapes: object  # usdsmile.usd.blendshapes.RigShapes
+    model: Model | None = field(default=None, repr=False)  # arkit_model's, built on first use
 
     def weights_for(self, requested: dict[str, float]) -> dict[str, float]:
         """Requested names (any spelling) -> the rig's shape names; one line naming the misses."""
@@ -80,13 +81,15 @@ class ShapedFace:
         return self.shapes.pose(self.points, weights)
 
 
-def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str = "--rig") -> ShapedFace:
-    """The face at ``path``, its rig (``rig_path`` in a stage with several) and its mesh's blend shapes."""
+def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str = "--rig",
+              stage=None) -> ShapedFace:
+    """The face at ``path`` (``stage``: already opened), its rig (``rig_path`` in a stage with
+    several) and its mesh's blend shapes."""
     from usdsmile.usd import blendshapes
     from usdsmile.usd.rigchecks import check_rest_pose
     from usdsmile.usd.usdio import check_bindings, open_stage, read_mesh, read_rig
 
-    stage = open_stage(path)
+    stage = open_stage(path) if stage is None else stage
     rig = read_rig(stage, rig_path, flag=flag)
     mesh = read_mesh(stage, rig.mesh)
     check_bindings(rig, mesh)
@@ -100,7 +103,7 @@ def open_face(path: str | os.PathLike, rig_path: str | None = None, *, flag: str
 
 def poses(face: str | os.PathLike, spec: str | dict, *, rig_path: str | None = None):
     """(neutral Pose, smiling Pose) of ``face`` at rest and posed with the weights ``spec``."""
-    from usdsmile.measure import Pose
+    from usdsmile.poses import Pose
 
     requested = parse_weights(spec)
     f = open_face(face, rig_path, flag="--pose-rig")
@@ -126,8 +129,12 @@ class Model:
 
 
 def arkit_model(f: ShapedFace) -> Model:
-    """The rig's ARKit channels (arkit.channels_of the mesh's shapes) as key-point motion."""
+    """The rig's ARKit channels (arkit.channels_of the mesh's shapes) as key-point motion
+    (built once per face: a Live Link bake solves many weights of a smile on one face)."""
     from usdsmile.mesh.shapes import face_size
+
+    if f.model is not None:
+        return f.model
 
     by_channel = arkit.channels_of(f.shapes.names)
     if not by_channel:
@@ -141,4 +148,5 @@ def arkit_model(f: ShapedFace) -> Model:
     for channel, names in by_channel.items():
         posed = keypoints_on(f.rig, f.pose(dict.fromkeys(names, 1.0)))[at]
         cols.append(((posed - rest) / size).reshape(-1))
-    return Model(tuple(by_channel), by_channel, labels, np.stack(cols, axis=1), size)
+    f.model = Model(tuple(by_channel), by_channel, labels, np.stack(cols, axis=1), size)
+    return f.model
