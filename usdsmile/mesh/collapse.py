@@ -34,8 +34,6 @@ MAX_TURN_COS = 0.5
 PASSES = 3
 #: a round leaves about a quarter of the free vertices: one runs only on this many times ``stop``
 ROUND_SHRINK = 4.0
-#: check-and-undo passes per round at most (each undoes the collapses around bad triangles)
-CHECKS = 50
 
 
 def coarsen(pts: np.ndarray, tris: np.ndarray, locked: np.ndarray, stop: int,
@@ -181,7 +179,7 @@ def _collapse(pts, tris, normals, around, rows):
     local = tris[touched]  # only these triangles change
     origin = np.take(normals, np.nonzero(touched)[0], axis=0)
     look = np.arange(len(local))  # the triangles to check: all, then around what was undone
-    for _ in range(CHECKS):
+    while True:  # ends: each pass undoes at least one row, or stops
         into = np.arange(n, dtype=np.int64)
         into[rows[use, 1]] = rows[use, 0]
         q = into[np.take(local, look, axis=0)]
