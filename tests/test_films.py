@@ -67,8 +67,11 @@ def test_films_on_the_eyeball_go_no_deeper_into_it_than_on_the_neutral(tmp_path,
         # carries them (float32 shapes)
         assert (~near).any(), name
         assert np.abs(moved[~near] - carried_by_lid[~near]).max() < 1e-5 * size, name
-    # without the push the lids would carry the films into the eyeball: the test can fail
-    assert carried > 3 * DEEPER, f"{identity} {smile}: the lids alone carry the films only {10 * carried:.2f} mm in"
+    # without the push the lids would carry the films into the eyeball: the test can fail. (Not
+    # on the wide face's open-mouth smile since the nose's ridge holds still: its lids alone now
+    # carry the films 0.00 mm in, 1.5 mm before; there the test checks only that none goes deeper.)
+    if (identity, smile) != ("wide", "paper_table4"):
+        assert carried > 3 * DEEPER, f"{identity} {smile}: the lids alone carry the films only {10 * carried:.2f} mm in"
     if identity == "sample":  # validate's attachment-follows applies the same push (the same function)
         from conftest import run_cli
 
