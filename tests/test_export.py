@@ -290,3 +290,78 @@ def test_inspect_html_refuses_the_picture_flags_it_would_ignore(tmp_path, capsys
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and "--html writes a page and takes no picture flags: " + extra[0] in err[0], err
     assert not page.exists() and not (tmp_path / "x.png").exists()
+
+
+def _outward_fraction(glb) -> float:
+    """Of the face mesh's glTF triangles (counter-clockwise = front), the share whose front
+    faces away from the mesh's centre."""
+    import pygltflib
+
+    from usdsmile.export.gltfio import _accessor_array
+
+    gltf = pygltflib.GLTF2.load_binary(str(glb))
+    blob = gltf.binary_blob()
+    node = next(n for n in gltf.nodes if (n.extras or {}).get("usdsmile", {}).get("prim", "").endswith("/Face"))
+    prim = gltf.meshes[node.mesh].primitives[0]
+    pts = _accessor_array(gltf, blob, prim.attributes.POSITION).astype(np.float64)
+    tris = _accessor_array(gltf, blob, prim.indices).astype(np.int64).reshape(-1, 3)
+    a, b, c = (pts[tris[:, k]] for k in range(3))
+    normal = np.cross(b - a, c - a)
+    return float(np.mean(np.einsum("ij,ij->i", normal, (a + b + c) / 3 - pts.mean(axis=0)) > 0))
+
+
+@pytest.mark.parametrize("mirror, left", [(False, False), (True, False), (False, True), (True, True)],
+                         ids=["as is", "mirrored", "leftHanded", "mirrored leftHanded"])
+def test_a_mirrored_or_left_handed_face_keeps_usds_front_faces_in_gltf(villain_knowing, tmp_path, mirror, left):
+    """glTF's counter-clockwise front must be the side USD shows as the front: a mirroring
+    transform reverses the winding of the baked positions but not which side is the front (the
+    villain's face still faces out), ``orientation = "leftHanded"`` declares the other side."""
+    shot = tmp_path / "shot.usda"
+    scale = "(-1, 1, 1)" if mirror else "(1, 1, 1)"
+    orient = '\n            uniform token orientation = "leftHanded"' if left else ""
+    shot.write_text(f'''#usda 1.0
+(
+    defaultPrim = "Shot"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+def Xform "Shot"
+{{
+    double3 xformOp:scale = {scale}
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+    def "Villain" (prepend references = @{villain_knowing}@</Villain>)
+    {{
+        over "Face"
+        {{{orient}
+        }}
+    }}
+}}
+''')
+    out = tmp_path / "shot.glb"
+    assert main(["export", str(shot), "-o", str(out), "--smile", "knowing"]) == 0
+    outward = _outward_fraction(out)
+    assert outward > 0.8 if not left else outward < 0.2, outward  # the villain's own front faces out
+
+
+def test_a_face_under_a_shear_is_refused_in_one_line(villain_knowing, tmp_path, capsys):
+    shot = tmp_path / "sheared.usda"
+    shot.write_text(f'''#usda 1.0
+(
+    defaultPrim = "Shot"
+    metersPerUnit = 1
+    upAxis = "Z"
+)
+def Xform "Shot"
+{{
+    double3 xformOp:scale = (1, 2, 1)
+    uniform token[] xformOpOrder = ["xformOp:scale"]
+    def "Villain" (prepend references = @{villain_knowing}@</Villain>)
+    {{
+    }}
+}}
+''')
+    out = tmp_path / "sheared.glb"
+    assert main(["export", str(shot), "-o", str(out), "--smile", "knowing"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "shears or scales unevenly" in err[0] and "/Shot/Villain/Face" in err[0]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["sheared.usda"]
