@@ -44,6 +44,10 @@ PY
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 # constraints.txt: usd-core at the minimum pyproject.toml declares (the version CI tests)
 "$VENV/bin/python" -m pip install --quiet -e '.[inspect,export,test]' -c constraints.txt
+# byte-compile the package as a wheel install would: an editable install leaves that to the first
+# import, and where PYTHONDONTWRITEBYTECODE is set every usdsmile process compiled ~80 modules again
+# (~0.09 s a command; Python still checks each cached file against its source)
+"$VENV/bin/python" -m compileall -q usdsmile > /dev/null
 
 # three.js (inlined into inspect --html pages) and gltf-validator, pinned by web/package-lock.json;
 # skipped when web/node_modules already holds exactly the locked packages (npm's own record of
