@@ -247,53 +247,25 @@ def _refused_within_a_minute(asset: Path) -> None:
     assert proc.returncode == 1 and "clip files" in proc.stdout, proc.stdout + proc.stderr
 
 
+def _over_villain(path: Path, metadata: str, body: str = "") -> Path:
+    """A shot layer sublayering villain.usda with one ``over "Villain"`` of these opinions."""
+    path.write_text(f'#usda 1.0\n(\n    subLayers = [@./villain.usda@]\n)\nover "Villain" (\n{metadata}\n)\n{{\n{body}}}\n')
+    return path
+
+
 def test_a_value_clip_template_with_a_huge_end_time_is_refused(tmp_path, villain):
-    shot = tmp_path / "clips.usda"
-    shot.write_text('''#usda 1.0
-(
-    subLayers = [@./villain.usda@]
-)
-over "Villain" (
-    clips = {{
-{HUGE_CLIPS}
-    }}
-)
-{{
-}}
-'''.format(HUGE_CLIPS=_huge_clip_set('@./villain.usda@', '"/Villain"', 8)))
-    _refused_within_a_minute(shot)
+    clips = "    clips = {\n" + _huge_clip_set('@./villain.usda@', '"/Villain"', 8) + "\n    }"
+    _refused_within_a_minute(_over_villain(tmp_path / "clips.usda", clips))
 
 
 def test_a_huge_clip_template_inside_a_variant_is_refused_too(tmp_path, villain):
     # the bound check walks variants' prims as well: a clip set may hide in any variant
-    shot = tmp_path / "clips_in_variant.usda"
-    shot.write_text('''#usda 1.0
-(
-    subLayers = [@./villain.usda@]
-)
-over "Villain" (
-    variants = {{
-        string look = "plain"
-    }}
-    prepend variantSets = "look"
-)
-{{
-    variantSet "look" = {{
-        "plain" {{
-        }}
-        "animated" {{
-            over "Clipped" (
-                clips = {{
-{HUGE_CLIPS}
-                }}
-            )
-            {{
-            }}
-        }}
-    }}
-}}
-'''.format(HUGE_CLIPS=_huge_clip_set('@./villain.usda@', '"/Villain"', 20)))
-    _refused_within_a_minute(shot)
+    variants = '    variants = {\n        string look = "plain"\n    }\n    prepend variantSets = "look"'
+    body = ('    variantSet "look" = {\n        "plain" {\n        }\n        "animated" {\n'
+            '            over "Clipped" (\n                clips = {\n'
+            + _huge_clip_set('@./villain.usda@', '"/Villain"', 20)
+            + '\n                }\n            )\n            {\n            }\n        }\n    }\n')
+    _refused_within_a_minute(_over_villain(tmp_path / "clips_in_variant.usda", variants, body))
 
 
 @pytest.mark.parametrize("args, what", [
