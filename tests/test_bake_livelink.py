@@ -104,3 +104,31 @@ def test_library_sets_solve_too(tmp_path):
     rows = livelink.read(out)
     assert result.report["solves"] > 5
     assert max(r["MouthSmileLeft"] for r in rows) > 0.2 and rows[0]["MouthSmileLeft"] == rows[-1]["MouthSmileLeft"] == 0
+
+
+def test_solves_take_and_the_bakes_apex_agree_on_the_head_whatever_the_rotation_order(turned_ict, tmp_path):
+    """Both write a head turn as its rotation vector's components, in radians; the set's Euler
+    angles differ from those for every turn about more than one axis (here by ~0.2 deg)."""
+    import json
+
+    from usdsmile.core import livelink
+    from usdsmile.core.rotation import matrix, rotvec
+    from usdsmile.rigshapes import open_face
+    from usdsmile.solve import solve_set
+
+    face = open_face(turned_ict)
+    warm = face.rig.smiles["warm"]
+    code = main(["bake", str(turned_ict), "--smile", "warm", "--as", "livelink", "-o", str(tmp_path / "w.csv")])
+    assert code == 0
+    rows = livelink.read(tmp_path / "w.csv")
+    apex = max(rows, key=lambda r: r["MouthSmileLeft"])
+    head = solve_set(face, warm).head()
+    for column in ("HeadPitch", "HeadYaw", "HeadRoll"):
+        assert head[column] == pytest.approx(apex[column], abs=1e-6)
+    assert abs(head["HeadYaw"] - np.radians(warm.rotation[1])) > 1e-3  # not the Euler angle
+    for order in ("XYZ", "ZYX", "YXZ"):
+        v = rotvec(matrix(warm.rotation, order))
+        got = livelink.head_columns(warm.rotation, order)
+        assert (got["HeadPitch"], got["HeadYaw"], got["HeadRoll"]) == pytest.approx(tuple(v), abs=1e-12)
+    doc = json.loads(json.dumps(solve_set(face, warm.with_(rotation_order="ZYX")).to_json()))
+    assert doc["head"]["HeadYaw"] == pytest.approx(rotvec(matrix(warm.rotation, "ZYX"))[1], abs=1e-9)

@@ -45,9 +45,9 @@ class Solution:
     labels: tuple[str, ...]
     target: np.ndarray  # (m, 3) smiling key points the set asks for, face frame
     posed: np.ndarray  # (m, 3) what the weights give
-    size: float  # ES
     eye_separation: float  # |LF - RF|
     rotation: np.ndarray  # degrees, the set's
+    rotation_order: str
     terms: dict
     outputs: list[str] = field(default_factory=list)
     diff: list[str] = field(default_factory=list)
@@ -57,9 +57,8 @@ class Solution:
         return np.linalg.norm(self.posed - self.target, axis=1)
 
     def head(self) -> dict[str, float]:
-        """Live Link Face's head columns (radians): pitch = Rx, yaw = Ry, roll = Rz of the set."""
-        rx, ry, rz = (math.radians(float(a)) for a in self.rotation)
-        return {"HeadYaw": ry, "HeadPitch": rx, "HeadRoll": rz}
+        """Live Link Face's head columns (radians) of the set's rotation (:func:`livelink.head_columns`)."""
+        return livelink.head_columns(self.rotation, self.rotation_order)
 
     def to_json(self) -> dict:
         err = self.errors
@@ -67,7 +66,8 @@ class Solution:
                 "weights": {c: round(float(w), 9) for c, w in self.channels.items()},
                 "rig_shapes": {n: round(float(w), 9) for n, w in self.shapes.items()},
                 "channels_not_on_rig": list(self.missing),
-                "head": {k: round(v, 9) for k, v in self.head().items()}, "rotation_order": "XYZ",
+                "head": {k: round(v, 9) for k, v in self.head().items()},
+                "head_units": "radians, the rotation vector's components about the face frame's X, Y, Z",
                 "terms": self.terms,
                 "fit": {"keypoints": list(self.labels), "units": "fraction of the eye separation |LF-RF|",
                         "max": round(float(err.max() / self.eye_separation), 9) if len(err) else 0.0,
@@ -107,8 +107,9 @@ def solve_set(face, smile: SmileSet, *, symmetry: float = shapefit.SYMMETRY,
     posed = posed_all[[face.rig.labels.index(l) for l in labels]]
     lf, rf = (face.rig.keypoints[l].neutral for l in ("LF", "RF"))
     return Solution(face.path, face.rig.path, smile.name, channels, shapes,
-                    [c for c in arkit.CHANNELS if c not in index], labels, target, posed, model.size,
+                    [c for c in arkit.CHANNELS if c not in index], labels, target, posed,
                     float(np.linalg.norm(np.asarray(lf) - np.asarray(rf))), np.asarray(smile.rotation, dtype=float),
+                    smile.rotation_order,
                     {"symmetry": symmetry, "sparsity": sparsity, "ridge": shapefit.RIDGE, "bounds": [0.0, 1.0],
                      "pairs": len(pairs), "cost": fit.cost})
 

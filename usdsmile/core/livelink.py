@@ -11,7 +11,9 @@ One header row, then one row per frame::
 thousandths); ``BlendShapeCount`` is 61, the number of value columns that follow (the 52
 ARKit channels in Apple's order, then head and eye rotations). The channels are weights in
 [0, 1]; the rotations are in radians (as ARKit reports the anchor's transform), yaw about the
-head's up axis, pitch about its left-right axis, roll about its forward axis.
+head's up axis, pitch about its left-right axis, roll about its forward axis. usdsmile writes
+a head turn as its rotation vector's components (:func:`head_columns`), the same numbers in
+``usdsmile solve``'s take and ``bake --as livelink``'s.
 
 ``write(path, frames, fps)`` writes any number of frames: each a mapping with ARKit channel
 names (any spelling :func:`usdsmile.core.arkit.parse` reads; halves such as ``browInnerUp_L``
@@ -32,6 +34,17 @@ ROTATIONS: tuple[str, ...] = ("HeadYaw", "HeadPitch", "HeadRoll", "LeftEyeYaw", 
 VALUES: tuple[str, ...] = tuple(arkit.pascal(c) for c in arkit.CHANNELS) + ROTATIONS
 HEADER: tuple[str, ...] = ("Timecode", "BlendShapeCount") + VALUES
 BLEND_SHAPE_COUNT = len(VALUES)  # 61, as the app writes
+
+
+def head_columns(rotation_deg, order: str = "XYZ", weight: float = 1.0) -> dict[str, float]:
+    """``HeadPitch``, ``HeadYaw``, ``HeadRoll`` (radians) of a smile set's head rotation (Euler
+    degrees in ``order``) at ``weight``: the rotation vector's components about the face frame's
+    X, Y and Z, as ``bake --as livelink`` turns the head (not the Euler angles themselves, which
+    differ from them for every turn about more than one axis)."""
+    from usdsmile.core.rotation import matrix, rotvec
+
+    v = rotvec(matrix(rotation_deg, order)) * float(weight)
+    return {"HeadPitch": float(v[0]), "HeadYaw": float(v[1]), "HeadRoll": float(v[2])}
 
 
 def timecode(frame: int, fps: float, start_seconds: float = 0.0) -> str:
