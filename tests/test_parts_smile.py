@@ -17,6 +17,7 @@ from ictfaces import ict_face
 from usdsmile import bake as bk
 from usdsmile.core import frame as face_frame
 from usdsmile.core import rotation
+from usdsmile.core.rotation import rotation_angle
 from usdsmile.mesh import attach, shapes
 from usdsmile.transfer import transfer
 from usdsmile.usd import attachments, usdio
@@ -131,10 +132,10 @@ def test_an_open_mouth_turns_the_lower_teeth_rigidly_with_the_jaw(smiled, face):
     a, b = face_frame.to_face(rest, rig.frame), face_frame.to_face(rest + off, rig.frame)
     r, t = attach.rigid_fit(a, b)
     residual = np.linalg.norm(a @ r.T + t - b, axis=1).max() / size
-    angle = attach.rotation_angle(r)
+    angle = rotation_angle(r)
     axis = np.array([r[2, 1] - r[1, 2], r[0, 2] - r[2, 0], r[1, 0] - r[0, 1]])
     print(face, f"lower teeth: rigid residual {residual:.1e} ES, turned {np.degrees(angle):.2f} deg "
-                f"(the jaw's {np.degrees(attach.rotation_angle(r_jaw)):.2f}), moved "
+                f"(the jaw's {np.degrees(rotation_angle(r_jaw)):.2f}), moved "
                 f"{np.linalg.norm(b - a, axis=1).max() / size:.3f} ES")
     assert residual <= 1e-6 and np.linalg.norm(b - a, axis=1).max() > 0.2 * size
     assert np.abs(r - r_jaw).max() <= 1e-6
@@ -270,10 +271,10 @@ def test_usdskel_turns_the_lower_teeth_with_the_jaw_and_leaves_the_upper_teeth(b
     r, t = attach.rigid_fit(head_only, low)
     low_res = np.linalg.norm(head_only @ r.T + t - low, axis=1).max()
     print(f"bake: upper teeth rigid to {up / size:.1e} ES, lower teeth to {low_res / size:.1e} ES, turned "
-          f"{np.degrees(attach.rotation_angle(r)):.2f} deg against the upper (the jaw: "
-          f"{np.degrees(attach.rotation_angle(motion[0])):.2f})")
+          f"{np.degrees(rotation_angle(r)):.2f} deg against the upper (the jaw: "
+          f"{np.degrees(rotation_angle(motion[0])):.2f})")
     assert up <= 1e-5 * size and low_res <= 1e-5 * size
-    assert abs(attach.rotation_angle(r) - attach.rotation_angle(motion[0])) <= 1e-4
+    assert abs(rotation_angle(r) - rotation_angle(motion[0])) <= 1e-4
     assert np.linalg.norm(low - head_only, axis=1).max() > 0.2 * size
 
 

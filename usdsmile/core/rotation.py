@@ -156,3 +156,8 @@ def euler_angles(rotations: np.ndarray, order: str = "XYZ") -> np.ndarray:
     for i, axis in enumerate(order):
         out[:, "XYZ".index(axis)] = angles[:, i]
     return out
+
+
+def rotation_angle(r) -> float:
+    """The angle (radians) of the rotation ``r`` (3, 3)."""
+    return float(np.arccos(np.clip((np.trace(np.asarray(r)) - 1.0) / 2.0, -1.0, 1.0)))

@@ -56,8 +56,8 @@ def fapu(rig: FaceRig, smile: SmileSet) -> SmileSet:
 
 
 def _angle(a: SmileSet, b: SmileSet) -> float:
-    r = euler.matrix(a.rotation, a.rotation_order) @ euler.matrix(b.rotation, b.rotation_order).T
-    return float(np.arccos(np.clip((np.trace(r) - 1.0) / 2.0, -1.0, 1.0)))
+    """The angle (radians) between two sets' head rotations."""
+    return euler.rotation_angle(euler.matrix(a.rotation, a.rotation_order) @ euler.matrix(b.rotation, b.rotation_order).T)
 
 
 EPS = 1e-4

@@ -316,9 +316,6 @@ def jaw_offsets(points, motion, weights=None) -> np.ndarray:
     return off
 
 
-def rotation_angle(r) -> float:
-    """The angle (radians) of the rotation ``r`` (3, 3)."""
-    return float(np.arccos(np.clip((np.trace(np.asarray(r)) - 1.0) / 2.0, -1.0, 1.0)))
 
 
 # ---------------------------------------------------------------- attachments and proposals

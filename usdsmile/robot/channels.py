@@ -120,9 +120,8 @@ def gaze_angles(d, dd) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def head_quaternions(rotvec_deg) -> np.ndarray:
-    """(n, 4) unit quaternions (w, x, y, z) of rotation vectors (n, 3) in degrees."""
-    v = np.radians(np.atleast_2d(np.asarray(rotvec_deg, dtype=np.float64)))
-    theta = np.linalg.norm(v, axis=1)
-    half = theta / 2.0
-    scale = np.where(theta > 1e-12, np.sin(half) / np.where(theta > 1e-12, theta, 1.0), 0.5)
-    return np.column_stack([np.cos(half), v * scale[:, None]])
+    """(n, 4) unit quaternions (w, x, y, z) of rotation vectors (n, 3) in degrees (w >= 0, as
+    the USD bake's ``quat_from_matrix`` gives them)."""
+    from usdsmile.core.rotation import from_rotvec, quat_from_matrix
+
+    return quat_from_matrix(from_rotvec(np.radians(np.atleast_2d(np.asarray(rotvec_deg, dtype=np.float64)))))

@@ -60,8 +60,7 @@ def check_target(path: Path) -> None:
     if path.exists() and not (path.is_dir() and (path / "metadata.yaml").is_file()):
         raise OutputError("exists and is not a rosbag2 folder: not replacing it", file=str(path))
     if not path.parent.is_dir():
-        what = "output"
-        raise OutputError(f"folder of the {what} does not exist", file=str(path))
+        raise OutputError("folder of the output does not exist", file=str(path))
 
 
 def write(path, doc: dict) -> Path:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from usdsmile.core.errors import AssetError
-from usdsmile.usd.spaces import local_to_world
+from usdsmile.usd.spaces import local_to_world, xform_cache
 
 #: a point is in a shape's sparse pointIndices when it moves more than this (stage units)
 MOVE_TOL = 1e-4
@@ -64,18 +64,12 @@ def bind_to_skeleton(stage, root_path: str, meshes: list[str]) -> str:
 
     path = f"{root_path}/{SKELETON}"
     skelio.write_skeleton(stage, path, [JOINT], [np.eye(4)], [np.eye(4)])
-    cache = _cache()
+    cache = xform_cache()
     root = local_to_world(cache, stage.GetPrimAtPath(root_path))
     for mesh in meshes:
         l2w = local_to_world(cache, stage.GetPrimAtPath(mesh))
         skelio.bind_rigidly(stage, mesh, path, l2w @ np.linalg.inv(root))
     return path
-
-
-def _cache():
-    from pxr import Usd, UsdGeom
-
-    return UsdGeom.XformCache(Usd.TimeCode.Default())
 
 
 def _query(stage, mesh_path: str):
