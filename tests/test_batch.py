@@ -78,7 +78,28 @@ def test_a_batch_runs_its_tasks_in_the_order_their_files_need_and_a_rerun_skips_
     villain.write_text(villain.read_text() + "\n# edited by hand\n")
     third = _body(_batch(jobs, "-j", "2", "--json"))
     ran = sorted(" ".join(t["argv"][:2]) for t in third["tasks"] if t["status"] == "ok")
-    assert ran[0] == "transfer hero.usda" and "validate hero.usda" not in ran
+    # the transfer reads it; the bake and the validates read layers that sublayer it
+    assert "transfer hero.usda" in ran and "validate hero.usda" not in ran
+    assert ran == ["bake out/villain_knowing.usda", "transfer hero.usda", "validate out/villain_bake.usda",
+                   "validate out/villain_knowing.usda"]
+
+
+def test_a_layer_a_task_pulls_in_counts_as_its_input(tmp_path):
+    """``validate out/v.usda`` reads the villain.usda that out/v.usda sublayers: editing the
+    villain reruns it even when no task that writes out/v.usda is in the batch."""
+    _folder(tmp_path)
+    (tmp_path / "out").mkdir()
+    assert run_cli("transfer", tmp_path / "hero.usda", tmp_path / "villain.usda", "--smile", "knowing",
+                   "--no-mesh", "-o", tmp_path / "out" / "v.usda").returncode == 0
+    jobs = tmp_path / "check.yaml"
+    jobs.write_text("tasks:\n  - validate out/v.usda\n")
+    assert _body(_batch(jobs, "--json"))["counts"]["ok"] == 1
+    record = json.loads((tmp_path / "check.yaml.journal").read_text().splitlines()[-1])
+    assert str(tmp_path / "villain.usda") in record["files"]  # the sublayer's digest is kept
+    assert _body(_batch(jobs, "--json"))["counts"]["done"] == 1
+    villain = tmp_path / "villain.usda"
+    villain.write_text(villain.read_text() + "\n# edited by hand\n")
+    assert _body(_batch(jobs, "--json"))["counts"] == {"ok": 1, "done": 0, "failed": 0, "blocked": 0}
 
 
 @pytest.mark.parametrize("text,why", [

@@ -157,7 +157,7 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                 rec = {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
                        "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
                        "message": f"the worker running it failed: {type(exc).__name__}: {exc}"[:500],
-                       "files": journal.digests(t.reads + t.writes)}
+                       "files": journal.record_files(t.reads, t.writes)}
             rec["attempts"] = attempts[n]
             if rec["status"] != "ok" and attempts[n] <= retry:
                 waiting.add(n)  # submitted again on the next pass

@@ -1,7 +1,8 @@
 """The batch journal: one JSON line per finished task, so a rerun skips what is done.
 
 A record holds the task's key (its command line and folder), its result, and the content
-digest (SHA-256) of every file it read or wrote, taken after it ran. A rerun skips a task
+digest (SHA-256) of every file it read or wrote and of every local layer those pull in
+(sublayers, references, clips), taken after it ran. A rerun skips a task
 whose last record succeeded and whose files all still have those digests; anything else
 runs again (a failed task, a changed input, a deleted or edited output). Each record is
 written (appended under ``flock``) before its task is counted as done, so a batch killed at
@@ -56,6 +57,39 @@ def digests(paths) -> dict[str, str | None]:
     return {p: digest(p) for p in sorted(set(paths))}
 
 
+def layer_dependencies(paths) -> list[str]:
+    """The local files the USD files among ``paths`` pull in (sublayers, references, payloads,
+    value clips, transitively; :func:`usdsmile.usd.inputs.check_layer_tree`), not ``paths``
+    themselves: a task's verdict also depends on them (``validate out/v.usda`` reads the
+    ``villain.usda`` it sublayers)."""
+    from usdsmile.usd.usdio import USD_SUFFIXES
+
+    named = set(paths)
+    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and os.path.isfile(p)]
+    if not usd:
+        return []
+    from usdsmile.core.errors import UsdSmileError
+    from usdsmile.usd.inputs import check_layer_tree
+
+    found: set[str] = set()
+    for path in usd:
+        try:
+            layers = check_layer_tree(path, file=path)
+        except UsdSmileError:  # the task has said what is wrong with it
+            continue
+        for layer in layers:
+            real = layer.realPath
+            if real and os.path.isfile(real) and real not in named and os.path.realpath(real) != os.path.realpath(path):
+                found.add(real)
+    return sorted(found)
+
+
+def record_files(reads, writes) -> dict[str, str | None]:
+    """The digests a task's record keeps: what it names and the layers those pull in."""
+    named = list(reads) + list(writes)
+    return digests(named + layer_dependencies(named))
+
+
 def load(path: Path) -> dict[str, dict]:
     """The last record of each task key (a torn last line from a crash is ignored)."""
     records: dict[str, dict] = {}
@@ -80,7 +114,7 @@ def is_done(record: dict | None, task) -> bool:
     if not record or record.get("status") != "ok":
         return False
     files = record.get("files", {})
-    if set(files) != set(task.reads) | set(task.writes):
+    if not set(task.reads) | set(task.writes) <= set(files):  # the rest: layers they pulled in
         return False
     return all(files[p] is not None and digest(p) == files[p] for p in files)
 
