@@ -234,3 +234,20 @@ def test_the_batch_knows_what_every_command_writes(tmp_path):
                    ["out/hero.glb"], ["out/hero.html"], ["out/up.usda"]]
     assert str(tmp_path / "robot.yaml") in tasks[0].reads
 
+
+
+def test_a_task_whose_open_times_out_is_reported_as_such_and_costs_its_neighbours_nothing(tmp_path):
+    """The open-timeout guard ends the worker process (exit 124): the task says so in its own
+    words, and the tasks the dead worker took down with it (running beside it, or waiting in the
+    pool) run again instead of failing as 'the worker running it failed'."""
+    jobs = _folder(tmp_path, "tasks:\n  - validate hero.usda\n  - validate villain.usda\n  - validate hero.usda --strict\n")
+    proc = _batch(jobs, "-j", "2", "--json", env={"USDSMILE_OPEN_TIMEOUT": "0.000001"})
+    assert proc.returncode == 1
+    doc = _body(proc)
+    assert doc["counts"] == {"ok": 0, "done": 0, "failed": 3, "blocked": 0}
+    for task in doc["tasks"]:
+        assert task["exit"] == 124, task
+        assert "opening the stage did not finish within 1e-06 s" in task["message"], task
+        assert task["attempts"] == 1
+    again = _body(_batch(jobs, "-j", "2", "--json"))  # without the limit: nothing was lost
+    assert again["counts"] == {"ok": 3, "done": 0, "failed": 0, "blocked": 0}

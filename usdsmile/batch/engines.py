@@ -101,6 +101,28 @@ class DaskEngine:
             self._cluster.close()
 
 
+#: a task lost with a worker another task ended (the open-timeout guard ends its process) runs
+#: again, at most this many times
+REQUEUES = 3
+
+
+def _lost(task, log: str, since: float) -> dict | None:
+    """The record of a task whose worker died under it: a timed-out open (its own log, written
+    since ``since``, ends with the guard's line: exit 124) or None (a neighbour's doing, or unknown)."""
+    import time
+
+    try:
+        fresh = os.path.getmtime(log) >= since - 1.0
+    except OSError:
+        fresh = False
+    line = worker._last_line(log) if fresh else ""
+    if "did not finish within" not in line:
+        return None
+    return {"key": task.key, "number": task.number, "line": task.line, "command": task.command,
+            "argv": task.argv, "status": "failed", "exit": 124, "seconds": round(time.time() - since, 3),
+            "log": log, "message": line, "files": journal.record_files(task.reads, task.writes)}
+
+
 def log_path(log_dir: Path, task) -> str:
     return str(log_dir / f"{task.number:04d}-{task.command}.log")
 
@@ -109,6 +131,7 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
             done: set[int] = frozenset(), on_result: Callable[[dict], None] = lambda r: None) -> dict[int, dict]:
     """Run ``tasks`` (numbers in ``done`` are skipped as finished); each task's result record."""
     import queue
+    import time
 
     results: dict[int, dict] = {}
     by = {t.number: t for t in tasks}
@@ -118,6 +141,8 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
     waiting = {t.number for t in tasks} - finished  # not submitted (again) yet
     running: dict = {}
     arrived: queue.SimpleQueue = queue.SimpleQueue()  # futures as they finish (their done callbacks)
+    submitted: dict[int, float] = {}
+    requeued: dict[int, int] = {}
 
     def block(number: int) -> None:
         t = by[number]
@@ -145,6 +170,7 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                         running[fut] = n
                         waiting.discard(n)
                         attempts[n] = attempts.get(n, 0) + 1
+                        submitted[n] = time.time()
                         fut.add_done_callback(arrived.put)
             if not running:
                 break
@@ -153,11 +179,17 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
             t = by[n]
             try:
                 rec = fut.result()
-            except Exception as exc:  # the worker itself failed (killed, out of memory)
-                rec = {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
-                       "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
-                       "message": f"the worker running it failed: {type(exc).__name__}: {exc}"[:500],
-                       "files": journal.record_files(t.reads, t.writes)}
+            except Exception as exc:  # the worker died: this task's open timed out, or a neighbour's did
+                rec = _lost(t, log_path(log_dir, t), submitted[n])
+                if rec is None and requeued.get(n, 0) < REQUEUES:
+                    requeued[n] = requeued.get(n, 0) + 1
+                    attempts[n] -= 1  # not its attempt: run it again
+                    waiting.add(n)
+                    continue
+                rec = rec or {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
+                              "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
+                              "message": f"the worker running it failed: {type(exc).__name__}: {exc}"[:500],
+                              "files": journal.record_files(t.reads, t.writes)}
             rec["attempts"] = attempts[n]
             if rec["status"] != "ok" and attempts[n] <= retry:
                 waiting.add(n)  # submitted again on the next pass
