@@ -53,7 +53,10 @@ print(floor(files))
 
 
 def _env(cache: Path) -> dict:
-    return dict(os.environ, PYTHONPATH=str(ROOT), USDSMILE_CACHE_DIR=str(cache), USDSMILE_PROGRESS="never")
+    # NUMPY_MADVISE_HUGEPAGE as the usdsmile command sets it, so the library loop runs as the
+    # batch's workers do
+    return dict(os.environ, PYTHONPATH=str(ROOT), USDSMILE_CACHE_DIR=str(cache), USDSMILE_PROGRESS="never",
+                NUMPY_MADVISE_HUGEPAGE=os.environ.get("NUMPY_MADVISE_HUGEPAGE", "0"))
 
 
 def _usdsmile(*args, env, cwd=None) -> subprocess.CompletedProcess:

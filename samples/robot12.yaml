@@ -2,8 +2,9 @@
 # (schema: docs/robot.md). Hobby servos in degrees; home is the neutral face.
 #
 # Brows, lids, lip corners and jaw follow unit-free smile parameters (param.*: displacement
-# from neutral / the face's own fapu unit), so this file fits any face usdsmile rigs; eyes
-# follow the pupils' gaze and the neck the head rotation, both in degrees.
+# from neutral / the face's own fapu unit), so they fit any face usdsmile rigs; eyes follow
+# the pupils' gaze (a face whose pupils are bound to eye prims: the hero and the ICT sample,
+# not the villain, which is refused in one line) and the neck the head rotation, both in degrees.
 format: usdsmile.calibration
 version: 1
 name: robot12

@@ -45,12 +45,23 @@ def digest(path: str) -> str | None:
             h.update(str(f.relative_to(p)).encode() + b"\0" + (digest(str(f)) or "").encode() + b"\0")
         return "dir:" + h.hexdigest()
     try:
+        st = os.stat(p)
+        key = (os.path.realpath(p), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        known = _DIGESTS.get(key)
+        if known is not None:
+            return known
         with open(p, "rb") as fh:
-            return hashlib.file_digest(fh, "sha256").hexdigest()
-    except FileNotFoundError:
+            value = hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError:  # absent or unreadable
         return None
-    except OSError:
-        return None
+    if len(_DIGESTS) < 65536:
+        _DIGESTS[key] = value
+    return value
+
+
+#: file digests by (real path, device, inode, size, mtime): a source that 200 transfers read is
+#: hashed once per process, not 400 times (after each task and at each rerun's check)
+_DIGESTS: dict[tuple, str] = {}
 
 
 def digests(paths) -> dict[str, str | None]:

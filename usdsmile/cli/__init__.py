@@ -205,6 +205,8 @@ def main(argv: list[str] | None = None) -> int:
     from usdsmile.core import atomic, deadline
 
     atomic.PUBLISHED.clear()
+    if "usdsmile.usd.filenames" in sys.modules:  # names given to an earlier command (a batch worker's)
+        sys.modules["usdsmile.usd.filenames"].forget()
     try:
         from usdsmile.core import environment
 

@@ -14,7 +14,7 @@ def register(sub, help_text: str) -> None:
     p.add_argument("name", nargs="?", help="a smile type or adjective to resolve")
     p.add_argument("--match", metavar="FACE", help="rank the 32 library types nearest to FACE's set --smile")
     p.add_argument("--smile", metavar="NAME", help="with --match: FACE's smile set to recognise")
-    p.add_argument("--top", type=int, default=32, metavar="N", help="with --match: print the N nearest (default all)")
+    p.add_argument("--top", type=int, default=None, metavar="N", help="with --match: print the N nearest (default all)")
     add_rig_flag(p)
     add_json_flag(p, "catalogue", "the types")
     p.set_defaults(func=run)
@@ -69,7 +69,7 @@ def _match(args) -> int:
         raise UsageError("--match FACE needs --smile NAME (FACE's set to recognise)")
     if args.name is not None:
         raise UsageError("give NAME or --match FACE, not both")
-    if args.top < 1:
+    if args.top is not None and args.top < 1:
         raise UsageError(f"--top must be at least 1, got {args.top}")
     rig, name, ranking = match_face(args.match, args.smile, args.rig)
     if args.json:

@@ -81,10 +81,8 @@ def types() -> tuple[str, ...]:
 
 
 def has(type_id: str) -> bool:
-    try:
-        return type_id in rig().smiles
-    except InputError:
-        return False
+    """Whether the library has a set for ``type_id`` (a missing or broken library raises)."""
+    return type_id in rig().smiles
 
 
 def entry(type_id: str) -> dict | None:

@@ -32,6 +32,11 @@ def original_file(path: str) -> str:
 _GIVEN: dict[str, str] = {}  # real path -> the path as a caller gave it to open_stage (for messages)
 
 
+def forget() -> None:
+    """Start a new command's naming (a batch worker runs thousands of commands in one process)."""
+    _GIVEN.clear()
+
+
 def remember(path: str, file: str) -> None:
     """Name ``file`` (as the caller gave it) in messages about the stage opened from ``path``."""
     if len(_GIVEN) < 4096:
