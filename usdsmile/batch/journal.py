@@ -76,7 +76,7 @@ def layer_dependencies(paths) -> list[str]:
     from usdsmile.usd.usdio import USD_SUFFIXES
 
     named = set(paths)
-    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and os.path.isfile(p)]
+    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and os.path.isfile(p) and _may_refer(p)]
     if not usd:
         return []
     from usdsmile.core.errors import UsdSmileError
@@ -93,6 +93,18 @@ def layer_dependencies(paths) -> list[str]:
             if real and os.path.isfile(real) and real not in named and os.path.realpath(real) != os.path.realpath(path):
                 found.add(real)
     return sorted(found)
+
+
+def _may_refer(path: str) -> bool:
+    """False for a text layer that names no asset (every asset path in .usda is ``@...@``):
+    no need to parse it for dependencies."""
+    if not path.lower().endswith(".usda"):
+        return True
+    try:
+        with open(path, "rb") as fh:
+            return b"@" in fh.read()
+    except OSError:
+        return True
 
 
 def record_files(reads, writes) -> dict[str, str | None]:
