@@ -36,6 +36,7 @@ class Part:
     point_of_vertex: np.ndarray | None  # (v,) USD point of each vertex; None: vertex i is point i
     to_gltf: np.ndarray  # (4, 4) row-vector: the mesh's local space -> glTF
     targets: dict = field(default_factory=dict)  # smile -> (v, 3) float32 offsets, glTF space
+    n_points: int = 0  # the USD mesh's points
 
     @property
     def follows_head(self) -> bool:
@@ -157,7 +158,8 @@ def read_part(stage, prim_path: str, mode: str, to_world: np.ndarray, world_to_g
     indices = np.ascontiguousarray(indices)  # non-negative: int32 is read as uint32 without a copy
     indices = indices.view(np.uint32) if indices.dtype == np.int32 else indices.astype(np.uint32)
     return Part(prim_path, mode, positions.astype(np.float32), vnormals.astype(np.float32, copy=False),
-                indices, None if uvs is None else uvs.astype(np.float32, copy=False), point_of_vertex, m)
+                indices, None if uvs is None else uvs.astype(np.float32, copy=False), point_of_vertex, m,
+                n_points=len(mesh.points))
 
 
 def part_offsets(part: Part, offsets) -> np.ndarray:
@@ -166,16 +168,19 @@ def part_offsets(part: Part, offsets) -> np.ndarray:
     return off if part.point_of_vertex is None else off[part.point_of_vertex]
 
 
-def smile_offsets(stage, rig, names, cache_dir=None) -> tuple[dict, dict]:
+def smile_offsets(stage, rig, names, cache_dir=None, *, attached=None, sizes=None) -> tuple[dict, dict]:
     """``(smile -> mesh path -> (n, 3) mesh-local offsets, smile -> source)``: the asset's
-    BlendShapes where the skin has one for the smile, else the bake's computation."""
+    BlendShapes where the skin has one for the smile, else the bake's computation.
+    ``attached`` (the rig's attachments) and ``sizes`` (mesh path -> points): when the caller
+    has read them already."""
     from usdsmile.mesh import shapes
     from usdsmile.usd import basis, skel
     from usdsmile.usd.attachments import AttachedShapes, jaw_motion, read_attachments
 
-    attached = read_attachments(stage, rig)
-    sizes = {m: len(usdio.read_mesh(stage, m, topology=False).points)  # each mesh read once, not once a smile
-             for m in [rig.mesh] + [att.mesh for att in attached]}
+    attached = read_attachments(stage, rig) if attached is None else attached
+    if sizes is None:  # each mesh read once, not once a smile
+        sizes = {m: len(usdio.read_mesh(stage, m, topology=False).points)
+                 for m in [rig.mesh] + [att.mesh for att in attached]}
     out, sources = {}, {}
     face_basis, computer = None, None
     for name in names:
@@ -190,7 +195,7 @@ def smile_offsets(stage, rig, names, cache_dir=None) -> tuple[dict, dict]:
             continue
         if face_basis is None:
             face_basis, _ = basis.asset_basis(stage, rig, cache_dir=cache_dir)
-            computer = AttachedShapes(stage, rig)
+            computer = AttachedShapes(stage, rig, attached)
         smile = rig.smiles[name]
         skin = shapes.mesh_offsets(rig, smile, face_basis)
         got = {rig.mesh: skin}
@@ -262,10 +267,12 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
     mpu, up = float(UsdGeom.GetStageMetersPerUnit(stage)), str(UsdGeom.GetStageUpAxis(stage))
     w2g = space.world_to_gltf(mpu, up)
     cache = xform_cache()
-    meshes = [(rig.mesh, "skin")] + [(a.mesh, a.mode) for a in read_attachments(stage, rig)]
+    attached = read_attachments(stage, rig)
+    meshes = [(rig.mesh, "skin")] + [(a.mesh, a.mode) for a in attached]
     parts = [read_part(stage, p, mode, local_to_world(cache, stage.GetPrimAtPath(p)), w2g) for p, mode in meshes]
     skin_to_gltf = parts[0].to_gltf
-    offsets, sources = smile_offsets(stage, rig, names, cache_dir)
+    offsets, sources = smile_offsets(stage, rig, names, cache_dir, attached=attached,
+                                     sizes={part.prim: part.n_points for part in parts})
     for part in parts:
         if any(part.prim in offsets[n] for n in names):
             for n in names:
@@ -307,6 +314,6 @@ def gather(stage, rig, spec: str | None = None, *, bake=None, fps: float = 24.0,
                           _face_to_gltf(rig, mo.keypoints, skin_to_gltf), (tl.start, tl.end), tl.fps)
     from usdsmile.export import gaze
 
-    scene.eyes = gaze.eyes(stage, rig, parts, names, w2g, lambda r: _head_quat(rig, r, skin_to_gltf), tl,
-                           positions)
+    scene.eyes = gaze.eyes(stage, rig, parts, names, w2g, lambda r: _head_quat(rig, r, skin_to_gltf), positions,
+                           tl, cache)
     return scene

@@ -34,15 +34,16 @@ def _apex(name: str):
                            active=np.array([0]), weights=np.ones((1, 1)))
 
 
-def eyes(stage, rig, parts, names, world_to_gltf, quat, timeline=None, smiling=None) -> list[Eye]:
+def eyes(stage, rig, parts, names, world_to_gltf, quat, smiling, timeline=None, cache=None) -> list[Eye]:
     """The :class:`Eye` of every pupil bound to an eye prim that some exported mesh lies at or
     under. ``quat``: face-frame column rotations (f, 3, 3) -> glTF quaternions (f, 4);
-    ``smiling``: smile -> label -> smiling position (face frame)."""
+    ``smiling``: smile -> label -> smiling position (face frame); ``cache``: the caller's
+    UsdGeom.XformCache."""
     from usdsmile.export import space
     from usdsmile.usd.animate import eye_centre_face, eye_prims
     from usdsmile.usd.spaces import local_to_world, xform_cache
 
-    cache = xform_cache()
+    cache = xform_cache() if cache is None else cache
     skin_l2w = local_to_world(cache, stage.GetPrimAtPath(rig.mesh))
     out = []
     for label, prim in eye_prims(stage, rig):

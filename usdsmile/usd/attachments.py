@@ -197,9 +197,9 @@ class AttachedShapes:
     meshes from the skin's offsets, jaw meshes from the jaw's motion (one read of the
     attachments and the skin for every smile)."""
 
-    def __init__(self, stage, rig):
+    def __init__(self, stage, rig, attachments=None):
         self.stage, self.rig = stage, rig
-        self.attachments = read_attachments(stage, rig)
+        self.attachments = read_attachments(stage, rig) if attachments is None else attachments
         self.surface = [a for a in self.attachments if a.mode == "surface"]
         self.jaw = [a for a in self.attachments if a.mode == "jaw"]
         self.skin = usdio.read_mesh(stage, rig.mesh) if self.surface else None
