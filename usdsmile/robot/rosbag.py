@@ -56,11 +56,11 @@ def check_available() -> None:
     _rosbags()
 
 
-def check_target(path: Path) -> None:
+def check_target(path: Path, *, what: str = "output") -> None:
     if path.exists() and not (path.is_dir() and (path / "metadata.yaml").is_file()):
         raise OutputError("exists and is not a rosbag2 folder: not replacing it", file=str(path))
     if not path.parent.is_dir():
-        raise OutputError("folder of the output does not exist", file=str(path))
+        raise OutputError(f"folder of the {what} does not exist", file=str(path))
 
 
 def write(path, doc: dict) -> Path:
