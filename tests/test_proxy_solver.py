@@ -18,6 +18,7 @@ from usdsmile.mesh import settings, subdivision, topology
 from usdsmile.mesh.cache import cached_basis
 from usdsmile.mesh.deform import build_basis
 from usdsmile.mesh.operators import _as_handles
+from usdsmile.mesh.prolongated import ProlongatedBasis
 from usdsmile.mesh.static import default_static_mask
 
 #: the smile-like handle motion (cm on the ICT face) used for the agreement checks
@@ -139,7 +140,10 @@ def test_the_cache_round_trip_of_a_proxy_basis(small_limits, tmp_path):
     warm = cached_basis(points, tris, handles, cache_dir=tmp_path)
     assert warm.method == cold.method and warm.key == cold.key
     assert np.array_equal(warm.weights, cold.weights) and np.array_equal(warm.static, cold.static)
-    assert warm.weights.dtype == np.float32
+    # the cache keeps the factors D P A, float32 (~3x smaller than the dense weights)
+    assert isinstance(warm, ProlongatedBasis) and warm.coarse.dtype == np.float32 == warm.bary.dtype
+    d = motion(labels)
+    assert np.abs(warm.apply(d) - warm.weights @ d).max() <= 1e-12 * np.abs(d).max()  # one basis, two orders
     d = motion(labels)
     moved = warm.apply(d)
     c = _as_handles(handles, len(points))

@@ -115,20 +115,24 @@ def _read_stored_npy(stream, info: zipfile.ZipInfo) -> np.ndarray | None:
     if fortran or dtype.hasobject:
         return None
     array = np.empty(shape, dtype=dtype)
-    view = memoryview(array).cast("B")
+    if array.size == 0:
+        return array
+    view = memoryview(array.reshape(-1).view(np.uint8))
     if stream.readinto(view) != view.nbytes:
         return None
     return array
 
 
-def handles_hold(weights: np.ndarray, coo: tuple, tol: float = 1e-4) -> bool:
+def handles_hold(weights, coo: tuple, tol: float = 1e-4) -> bool:
     """True when ``C W = I``: every handle's weighted vertices sum to 1 in its own column and 0
-    in the others (what a basis built for these handles satisfies; float32 rounding aside)."""
+    in the others (what a basis built for these handles satisfies; float32 rounding aside).
+    ``weights``: the (n, k) matrix, or a basis with ``take(rows)`` (a prolongated one)."""
     rows, cols, vals, k = coo
-    if weights.ndim != 2 or weights.shape[1] != k:
+    at = weights.take(cols) if hasattr(weights, "coarse") else weights[cols]
+    if at.ndim != 2 or at.shape[1] != k:
         return False
     cw = np.zeros((k, k))
-    np.add.at(cw, rows, vals[:, None] * weights[cols].astype(np.float64))
+    np.add.at(cw, rows, vals[:, None] * at.astype(np.float64))
     return bool(np.abs(cw - np.eye(k)).max() <= tol)
 
 
@@ -146,6 +150,8 @@ def _load(path: Path, key: str, n: int, k: int, coo: tuple | None = None) -> Def
             static = data["static"]
             method = str(data["method"])
             crc = np.asarray(data["crc"])
+            if "coarse" in data.files:
+                return _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo)
             weights = _read_stored_npy(stream, data.zip.getinfo("weights.npy"))
     except Exception:  # noqa: BLE001 - any unreadable file is a cache miss
         return None
@@ -159,6 +165,37 @@ def _load(path: Path, key: str, n: int, k: int, coo: tuple | None = None) -> Def
     if coo is not None and not handles_hold(weights, coo):
         return _rejected(path, "does not meet this face's handle constraints (C W != I)")
     return DeformationBasis._trusted(weights, static, method, key)
+
+
+#: the arrays of a prolongated basis's cache entry (usdsmile.mesh.prolongated), checksummed in this order
+PROLONGATED = ("index", "bary", "coarse", "exact_rows", "exact_values")
+
+
+def _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo):
+    from usdsmile.mesh.prolongated import ProlongatedBasis
+
+    parts = {}
+    for name in PROLONGATED:
+        a = _read_stored_npy(stream, data.zip.getinfo(name + ".npy"))
+        if a is None:
+            return _rejected(path, "is torn, of another shape or fails its checksum")
+        parts[name] = a
+    if (static.shape != (n,) or static.dtype != bool or crc.shape != (len(PROLONGATED) + 1,)
+            or parts["index"].shape != (3, n) or parts["coarse"].ndim != 2 or parts["coarse"].shape[1] != k
+            or not np.array_equal(crc, _crcs([*parts.values(), static]))):
+        return _rejected(path, "is torn, of another shape or fails its checksum")
+    try:  # checks the shapes, the index range and finiteness
+        basis = ProlongatedBasis(*parts.values(), static, method, key)
+    except ValueError:
+        return _rejected(path, "holds non-finite weights or indices out of range")
+    if coo is not None and not handles_hold(basis, coo):
+        return _rejected(path, "does not meet this face's handle constraints (C W != I)")
+    return basis
+
+
+def _crcs(arrays) -> np.ndarray:
+    """CRC32 of each array's bytes, (len(arrays),) uint32."""
+    return np.array([zlib.crc32(np.ascontiguousarray(a).reshape(-1).view(np.uint8)) for a in arrays], dtype=np.uint32)
 
 
 def save_npz(path: Path, **arrays) -> None:
@@ -179,6 +216,11 @@ def save_npz(path: Path, **arrays) -> None:
 
 
 def _store(path: Path, basis: DeformationBasis) -> None:
+    if hasattr(basis, "coarse"):  # prolongated: its factors (~3x smaller than the dense weights)
+        parts = basis.arrays()
+        save_npz(path, **parts, static=basis.static, key=np.str_(basis.key), method=np.str_(basis.method),
+                 crc=_crcs([*(parts[name] for name in PROLONGATED), basis.static]))
+        return
     save_npz(path, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
              method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))
 
@@ -186,7 +228,10 @@ def _store(path: Path, basis: DeformationBasis) -> None:
 def _as_stored(basis: DeformationBasis, key: str, c_rows: tuple) -> DeformationBasis:
     """The basis as the cache keeps it: float32 weights (4 bytes a weight: 140 MB instead of
     280 MB at 1.75M vertices and 20 handles), with each single-vertex handle's row set to its
-    exact value e_j / w (the solve meets it to ~1e-15), so that handle still moves exactly."""
+    exact value e_j / w (the solve meets it to ~1e-15), so that handle still moves exactly.
+    A prolongated basis keeps its factors (float32) and those rows."""
+    if hasattr(basis, "coarse"):
+        return basis.stored(c_rows, key)
     w = np.array(basis.weights, dtype=np.float32)
     rows, cols, vals, k = c_rows
     single = np.bincount(rows, minlength=k) == 1

@@ -136,7 +136,7 @@ class DeformationBasis:
 
     @property
     def n_vertices(self) -> int:
-        return int(self.weights.shape[0])
+        return int(self.static.shape[0])
 
     @property
     def n_handles(self) -> int:
@@ -149,6 +149,10 @@ class DeformationBasis:
             raise ValueError(f"handle_displacements must have shape ({self.n_handles}, 3), got {d.shape}")
         if not np.all(np.isfinite(d)):
             raise ValueError("handle_displacements hold NaN or inf")
+        return self._product(d)
+
+    def _product(self, d: np.ndarray) -> np.ndarray:
+        """``weights @ d`` for checked (k, 3) float64 ``d``."""
         if self.weights.dtype == np.float64:
             with _serial_blas():
                 return self.weights @ d
@@ -204,10 +208,12 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     if hierarchy is None and (reduced == "proxy" or (reduced is None and big)):
         from usdsmile.mesh.proxysolve import proxy_solve  # any other large mesh: a proxy
 
-        weights, static, solver = proxy_solve(pts, tris, c, used, mask, settings.PROXY_TARGET)
-        if not np.all(np.isfinite(weights)):
+        from usdsmile.mesh.prolongated import ProlongatedBasis
+
+        p_mat, coarse, free, static, solver = proxy_solve(pts, tris, c, used, mask, settings.PROXY_TARGET)
+        if not np.all(np.isfinite(coarse)):
             raise ValueError("the deformation basis is not finite (degenerate mesh?)")
-        return DeformationBasis(weights, static, f"{settings.METHOD_VERSION}/{solver}")
+        return ProlongatedBasis.from_prolongation(p_mat, coarse, free, static, f"{settings.METHOD_VERSION}/{solver}")
     static_c = None
     if mask is None:
         if hierarchy is not None:

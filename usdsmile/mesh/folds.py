@@ -69,10 +69,15 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
 
     points (n, 3) and pivot (3,) in the anatomy's frame; weights (n, k) the residual basis;
     jaw_weights (n,) or None; glide_radius G.  A degenerate triangle gets s = 0 (always tested).
+    ``weights`` may also be a basis with ``take(rows)`` (a prolongated one: its rows are
+    formed chunk by chunk, never the whole matrix).
     """
     pts = np.asarray(points, dtype=np.float64)
     tris = np.asarray(triangles, dtype=np.int64)
-    k = int(np.shape(weights)[1])
+    if hasattr(weights, "take") and not isinstance(weights, np.ndarray):
+        rows, k = weights.take, int(weights.n_handles)
+    else:
+        rows, k = (lambda r: np.take(weights, r, axis=0)), int(np.shape(weights)[1])
     per_tri = np.zeros((len(tris), 2), dtype=np.float32)
     blocks = np.zeros(((len(tris) + BLOCK - 1) // BLOCK, k), dtype=np.float32)
     up, down = np.float32(np.inf), np.float32(0)
@@ -92,13 +97,17 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
             for i, li in ((1, safe1), (2, safe2)):
                 reach = np.linalg.norm(np.take(pts, t[:, i], axis=0) - c, axis=1) + glide_radius
                 jaw_rate = np.maximum(jaw_rate, np.abs(np.take(w, t[:, i]) - np.take(w, t[:, 0])) * reach / li)
-        w0 = np.asarray(np.take(weights, t[:, 0], axis=0), dtype=np.float32)
+        w0 = np.asarray(rows(t[:, 0]))
+        wide = w0.dtype != np.float32  # float64 rows (a prolongated basis): rounded up to float32
+        w0 = w0.astype(np.float64 if wide else np.float32, copy=False)
         rate = None
         for i, li in ((1, safe1), (2, safe2)):
-            diff = np.asarray(np.take(weights, t[:, i], axis=0), dtype=np.float32)
+            diff = np.array(rows(t[:, i]), dtype=w0.dtype)
             diff -= w0
             np.abs(diff, out=diff)
-            diff *= (1.0 / li).astype(np.float32)[:, None]
+            diff *= (1.0 / li).astype(w0.dtype)[:, None]
+            if wide:
+                diff = np.nextafter(diff.astype(np.float32), up)
             rate = diff if rate is None else np.maximum(rate, diff, out=rate)
         pad = (-len(t)) % BLOCK
         rate = np.concatenate([rate, np.zeros((pad, k), np.float32)]) if pad else rate

@@ -42,8 +42,10 @@ sparse = LazyModule("scipy.sparse")
 
 
 def proxy_solve(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, mask: np.ndarray | None,
-                target: int) -> tuple[np.ndarray, np.ndarray, str]:
-    """(weights (n, k), static (n,) bool, solver label) of the proxy solve."""
+                target: int):
+    """(p_mat (n, m) csr, coarse weights (m, k), free (n,) bool, static (n,) bool, solver label)
+    of the proxy solve: the basis is ``D P A`` (D zeroing the rows that are not free; see
+    :class:`usdsmile.mesh.prolongated.ProlongatedBasis`)."""
     px = build_proxy(pts, tris, target, keep=np.unique(c.indices[c.data != 0]))
     p_mat = px.prolongation
     n, m = p_mat.shape
@@ -62,9 +64,9 @@ def proxy_solve(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, mask: np
     _check_handles_movable(c_coarse, free_c)
     q, idx = _biharmonic_system(px.points, px.triangles, free_c)
     a = _solve_constrained(q, c_coarse[:, idx])
-    weights = np.asarray(p_mat[:, idx] @ a)
-    weights[~free] = 0.0
-    return weights, static, f"proxy:{len(idx)}"
+    coarse = np.zeros((m, a.shape[1]))
+    coarse[idx] = a
+    return p_mat, coarse, free, static, f"proxy:{len(idx)}"
 
 
 def proxy_static(pts: np.ndarray, tris: np.ndarray, c, used: np.ndarray, target: int) -> np.ndarray:

@@ -12,7 +12,7 @@ Handle = tuple[Sequence[int], Sequence[float]]
 
 
 #: bump when anything changes the numbers a basis holds (part of the cache key)
-METHOD_VERSION = "usdsmile.deform/biharmonic/3"
+METHOD_VERSION = "usdsmile.deform/biharmonic/4"
 #: free vertices up to which the bi-Laplacian is factorised directly
 DIRECT_MAX_FREE = 60_000
 #: the subdivision-Galerkin solve works on the finest ancestor with at most this many vertices

@@ -106,8 +106,9 @@ def _alias_path(stage, rig: FaceRig, mesh, cache_dir):
         b = rig.keypoints[label].binding
         parts.append(f"{label}|{b.vertex_indices}|{b.weights}")
     parts.append(repr(np.asarray(rig.frame, dtype=np.float64).tolist()))
-    # the points' own content (hashing 24 MB at 1M points takes ~30 ms): a file rewritten with its
-    # size, modification time and inode kept still misses
-    parts.append(hashlib.blake2b(np.ascontiguousarray(mesh.points).tobytes(), digest_size=20).hexdigest())
+    # the points' own content, as float32 (what USD stores: 12 MB at 1M points, ~10 ms with
+    # SHA-256's CPU instructions): a file rewritten with its size, modification time and inode
+    # kept still misses
+    parts.append(hashlib.sha256(memoryview(np.ascontiguousarray(mesh.points, dtype="<f4")).cast("B")).hexdigest())
     digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()[:40]
     return cache_directory(cache_dir) / f"alias-{digest}.txt"
