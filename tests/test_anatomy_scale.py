@@ -118,3 +118,41 @@ def test_the_bounded_fold_check_deforms_exactly_as_testing_every_triangle(hero_b
         assert seen, name
         if name == "knowing":  # a closed-mouth smile: most triangles provably keep their side
             assert max(seen) < 0.4, seen
+
+
+def test_each_watched_triangle_starts_at_its_largest_sine_and_keeps_its_orientation(hero_basis):
+    _, basis = hero_basis
+    face = basis.anatomy
+    pts, tris = basis.points, face.triangles.astype(np.int64)
+    turned = folds.best_corner_first(pts, tris)
+    assert np.array_equal(turned, tris)  # the anatomy stores them so already
+
+    def sines(t):
+        out = []
+        for j in range(3):
+            a, b, c = pts[t[:, j]], pts[t[:, (j + 1) % 3]], pts[t[:, (j + 2) % 3]]
+            u, v = b - a, c - a
+            out.append(np.linalg.norm(np.cross(u, v), axis=1) / (np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)))
+        return np.stack(out, axis=1)
+
+    # from any rotation of the corners, the same turned triangles (same orientation: a cyclic turn)
+    rng = np.random.default_rng(3)
+    shift = rng.integers(0, 3, len(tris))
+    scrambled = np.stack([tris[np.arange(len(tris)), (shift + j) % 3] for j in range(3)], axis=1)
+    again = folds.best_corner_first(pts, scrambled)
+    assert np.array_equal(again, turned)
+    s = sines(turned)
+    assert np.all(s[:, 0] >= s.max(axis=1) - 1e-12)
+    n_before = np.cross(pts[scrambled[:, 1]] - pts[scrambled[:, 0]], pts[scrambled[:, 2]] - pts[scrambled[:, 0]])
+    n_after = np.cross(pts[again[:, 1]] - pts[again[:, 0]], pts[again[:, 2]] - pts[again[:, 0]])
+    assert np.allclose(n_before, n_after, rtol=1e-9, atol=1e-12)
+    # and the bound clears at least as many triangles as from the scrambled corners
+    w = basis.basis.weights
+    from_turned = folds.fold_bounds(pts, turned, w, face.weights, face.pivot, 0.0)
+    from_scrambled = folds.fold_bounds(pts, scrambled, w, face.weights, face.pivot, 0.0)
+    counts = []
+    for scale in (0.01, 0.03, 0.1):
+        residual = rng.normal(size=(w.shape[1], 3)) * scale
+        counts.append((len(folds.candidates(from_turned, 0.0, residual)),
+                       len(folds.candidates(from_scrambled, 0.0, residual))))
+    assert all(a <= b for a, b in counts) and any(a < 0.8 * b for a, b in counts), counts

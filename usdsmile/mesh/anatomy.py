@@ -159,10 +159,10 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
         lids.append(layer)
     if weights is not None:  # what the cache stores: a warm run computes the same numbers
         weights = weights.astype(np.float32)
-    from usdsmile.mesh.folds import spatial_order
+    from usdsmile.mesh.folds import best_corner_first, spatial_order
 
     watch = tris[~static[tris].all(axis=1)]
-    watch = watch[spatial_order(pts, watch)]  # blocks of the fold bounds: patches
+    watch = best_corner_first(pts, watch[spatial_order(pts, watch)])  # blocks of the fold bounds: patches
     return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, watch, len(pts))
 
 

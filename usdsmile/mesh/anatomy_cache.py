@@ -18,7 +18,7 @@ from usdsmile.mesh import anatomy as anat
 from usdsmile.mesh.cache import save_npz
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/9"
+VERSION = "usdsmile.anatomy/10"
 
 
 def input_key(points, triangles, handles, eyeballs, pivot) -> str:
