@@ -142,7 +142,7 @@ def test_each_watched_triangle_starts_at_its_largest_sine_and_keeps_its_orientat
     again = folds.best_corner_first(pts, scrambled)
     assert np.array_equal(again, turned)
     s = sines(turned)
-    assert np.all(s[:, 0] >= s.max(axis=1) - 1e-12)
+    assert np.all(s[:, 0] >= s.max(axis=1) - 1e-6)  # (which edge is longest: decided in float32)
     n_before = np.cross(pts[scrambled[:, 1]] - pts[scrambled[:, 0]], pts[scrambled[:, 2]] - pts[scrambled[:, 0]])
     n_after = np.cross(pts[again[:, 1]] - pts[again[:, 0]], pts[again[:, 2]] - pts[again[:, 0]])
     assert np.allclose(n_before, n_after, rtol=1e-9, atol=1e-12)

@@ -93,7 +93,7 @@ def test_bad_factors_are_refused():
 def test_fold_bounds_from_the_factors_bound_the_same_deformation(proxy_path):
     points, tris, labels, handles = proxy_path
     basis = build_basis(points, tris, handles)
-    from_rows = folds.fold_bounds(points, tris, basis, None, None, 0.0)
+    from_rows = folds.fold_bounds(points, tris, basis.weights, None, None, 0.0)  # float64
     from_dense = folds.fold_bounds(points, tris, basis.weights.astype(np.float32), None, None, 0.0)
     assert np.array_equal(from_rows[0], from_dense[0])
     # the rows' float64 differences rounded up: never below the dense float32 ones' bound by

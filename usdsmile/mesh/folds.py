@@ -64,22 +64,21 @@ def spatial_order(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
 
 def best_corner_first(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     """The triangles with their corners turned (cyclically: the orientation is kept) so that
-    corner 0 is the one with the largest sine: the bound's ``s`` is then as large as it can
-    be for each triangle (a needle's sharp corner no longer decides; on a 1M-point decimated
-    face 2.3x fewer triangles are left to test for a smile)."""
+    corner 0 is the one with the largest sine, the corner facing the longest edge (law of
+    sines): the bound's ``s`` is then as large as it can be for each triangle (a needle's
+    sharp corner no longer decides; on a 1M-point decimated face 2.3x fewer triangles are
+    left to test for a smile).  Ties keep the lowest corner as stored."""
     tris = np.asarray(triangles)
     if len(tris) == 0:
         return tris
-    pts = np.asarray(points, dtype=np.float64)
-    corner = [np.take(pts, tris[:, j], axis=0) for j in range(3)]
-    sines = np.empty((len(tris), 3))
-    for j in range(3):
-        u, v = corner[(j + 1) % 3] - corner[j], corner[(j + 2) % 3] - corner[j]
-        lengths = np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
-        sines[:, j] = np.linalg.norm(np.cross(u, v), axis=1) / np.where(lengths > 0, lengths, np.inf)
-    first = np.argmax(sines, axis=1)  # ties (and degenerate triangles): the lowest corner, as stored
-    rows = np.arange(len(tris))
-    return np.stack([tris[rows, (first + j) % 3] for j in range(3)], axis=1).astype(tris.dtype, copy=False)
+    pts = np.asarray(points, dtype=np.float32)  # which edge is longest: float32 is plenty
+    corner = [np.take(pts, np.ascontiguousarray(tris[:, j]), axis=0) for j in range(3)]
+    facing = np.empty((len(tris), 3), dtype=np.float32)
+    for j in range(3):  # the squared length of the edge facing corner j
+        d = corner[(j + 2) % 3] - corner[(j + 1) % 3]
+        facing[:, j] = np.einsum("ij,ij->i", d, d)
+    first = np.argmax(facing, axis=1)
+    return np.take_along_axis(tris, (first[:, None] + np.arange(3)) % 3, axis=1)
 
 
 def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights, pivot,
@@ -90,15 +89,12 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
 
     points (n, 3) and pivot (3,) in the anatomy's frame; weights (n, k) the residual basis;
     jaw_weights (n,) or None; glide_radius G.  A degenerate triangle gets s = 0 (always tested).
-    ``weights`` may also be a basis with ``take(rows)`` (a prolongated one: its rows are
-    formed chunk by chunk, never the whole matrix).
+    float32 weights (a cached dense basis) are differenced exactly in float32; float64 ones (a
+    prolongated basis's products) in float64, rounded up to float32.
     """
     pts = np.asarray(points, dtype=np.float64)
     tris = np.asarray(triangles, dtype=np.int64)
-    if hasattr(weights, "take") and not isinstance(weights, np.ndarray):
-        rows, k = weights.take, int(weights.n_handles)
-    else:
-        rows, k = (lambda r: np.take(weights, r, axis=0)), int(np.shape(weights)[1])
+    k = int(np.shape(weights)[1])
     per_tri = np.zeros((len(tris), 2), dtype=np.float32)
     blocks = np.zeros(((len(tris) + BLOCK - 1) // BLOCK, k), dtype=np.float32)
     up, down = np.float32(np.inf), np.float32(0)
@@ -118,17 +114,17 @@ def fold_bounds(points: np.ndarray, triangles: np.ndarray, weights, jaw_weights,
             for i, li in ((1, safe1), (2, safe2)):
                 reach = np.linalg.norm(np.take(pts, t[:, i], axis=0) - c, axis=1) + glide_radius
                 jaw_rate = np.maximum(jaw_rate, np.abs(np.take(w, t[:, i]) - np.take(w, t[:, 0])) * reach / li)
-        w0 = np.asarray(rows(t[:, 0]))
+        w0 = np.take(weights, t[:, 0], axis=0)
         wide = w0.dtype != np.float32  # float64 rows (a prolongated basis): rounded up to float32
         w0 = w0.astype(np.float64 if wide else np.float32, copy=False)
         rate = None
         for i, li in ((1, safe1), (2, safe2)):
-            diff = np.array(rows(t[:, i]), dtype=w0.dtype)
+            diff = np.take(weights, t[:, i], axis=0).astype(w0.dtype, copy=False)
             diff -= w0
             np.abs(diff, out=diff)
             diff *= (1.0 / li).astype(w0.dtype)[:, None]
-            if wide:
-                diff = np.nextafter(diff.astype(np.float32), up)
+            if wide:  # rounded to nearest: the final relative 1e-6 covers it
+                diff = diff.astype(np.float32)
             rate = diff if rate is None else np.maximum(rate, diff, out=rate)
         pad = (-len(t)) % BLOCK
         rate = np.concatenate([rate, np.zeros((pad, k), np.float32)]) if pad else rate

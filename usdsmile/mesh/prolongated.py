@@ -85,7 +85,14 @@ class ProlongatedBasis(DeformationBasis):
         """The dense (n, k) float64 matrix (materialised on first use, then kept)."""
         dense = self.__dict__.get("_dense")
         if dense is None:
-            dense = self.take(np.arange(self.n_vertices))
+            from scipy import sparse
+
+            n = self.n_vertices
+            p = sparse.csr_matrix((self.bary.T.reshape(-1).astype(np.float64), self.index.T.reshape(-1),
+                                   np.arange(0, 3 * n + 1, 3)), shape=(n, len(self.coarse)))
+            dense = np.asarray(p @ self.coarse.astype(np.float64))
+            if len(self.exact_rows):
+                dense[self.exact_rows] = self.exact_values
             dense.flags.writeable = False
             object.__setattr__(self, "_dense", dense)
         return dense

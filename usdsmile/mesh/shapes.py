@@ -86,7 +86,7 @@ def basis(rig: FaceRig, mesh_points, triangles, *, cache_dir=None, eyeballs=()):
             face = anatomy.build(pts, triangles, hs, labels, kp, pivot=pivot, eyeballs=eyeballs)
         residual = cached_basis(pts, triangles, hs, face.static, cache_dir=cache_dir)
         if face.bounds is None:  # built now: its fold bounds need the residual basis
-            face = anatomy.with_bounds(face, residual if hasattr(residual, "coarse") else residual.weights, pts)
+            face = anatomy.with_bounds(face, residual.weights, pts)
             _store_anatomy(folder, ikey, face)
     except (ValueError, ArithmeticError, RuntimeError) as exc:  # RuntimeError: scipy's "Factor is exactly singular"
         raise AssetError(f"cannot deform the mesh: {exc}", file=rig.file, prim=rig.mesh) from exc
