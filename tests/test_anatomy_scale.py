@@ -156,3 +156,33 @@ def test_each_watched_triangle_starts_at_its_largest_sine_and_keeps_its_orientat
         counts.append((len(folds.candidates(from_turned, 0.0, residual)),
                        len(folds.candidates(from_scrambled, 0.0, residual))))
     assert all(a <= b for a, b in counts) and any(a < 0.8 * b for a, b in counts), counts
+
+
+def test_a_warm_anatomy_is_the_cold_one_and_a_damaged_record_is_rebuilt(hero, tmp_path):
+    stage = usdio.open_stage(hero)
+    rig = usdio.read_rig(stage)
+    cache = tmp_path / "cache"
+    cold, _ = asset_basis(stage, rig, cache_dir=cache)
+    warm, mesh = asset_basis(stage, rig, cache_dir=cache)
+    assert len(mesh.face_vertex_counts) == 0  # the fast path: no topology read
+    for name in ("static", "triangles", "used", "weights"):
+        assert np.array_equal(getattr(warm.anatomy, name), getattr(cold.anatomy, name)), name
+    assert all(np.array_equal(a, b) for a, b in zip(warm.anatomy.bounds, cold.anatomy.bounds))
+    hd = shapes.handle_displacements(rig, rig.smiles["knowing"])
+    assert np.array_equal(warm.apply(hd), cold.apply(hd))
+    # the key points land on their targets through the last correction (their own rows only)
+    from usdsmile.mesh.anatomy import handle_matrix
+
+    moved = warm.apply(hd)
+    c = handle_matrix(shapes.handles(rig, shapes.handle_labels(rig)), len(moved))
+    assert np.abs(c @ moved - hd).max() <= 1e-9 * np.abs(hd).max()
+    # a flipped byte inside the watched triangles: that record is a miss, rebuilt and equal
+    for record in cache.glob("anatomy-*.npz"):
+        raw = bytearray(record.read_bytes())
+        raw[raw.find(b"watch.npy") + 300] ^= 0x55
+        record.unlink()  # (the two records are one file, hard-linked)
+        record.write_bytes(bytes(raw))
+    again, mesh = asset_basis(stage, rig, cache_dir=cache)
+    assert len(mesh.face_vertex_counts) > 0  # not taken from the damaged record: built again
+    assert np.array_equal(again.apply(hd), cold.apply(hd))
+    assert np.array_equal(again.anatomy.triangles, cold.anatomy.triangles)

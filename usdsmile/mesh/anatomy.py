@@ -166,12 +166,14 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
     return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, watch, len(pts))
 
 
-def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n, bounds=None) -> Anatomy:
-    """An :class:`Anatomy` from its stored parts (``watch``: the triangles that can turn over)."""
+def assemble(labels, keypoints, pivot, weights, static, lids, handles, watch, n, bounds=None, used=None) -> Anatomy:
+    """An :class:`Anatomy` from its stored parts (``watch``: the triangles that can turn over;
+    ``used``: their points, found from them when not given)."""
     # int32 as the cache stores them (a warm run converts nothing)
     watch = np.ascontiguousarray(watch, dtype=np.int32 if n < 2 ** 31 else np.int64).reshape(-1, 3)
-    used = np.zeros(n, bool)
-    used[watch.reshape(-1)] = True
+    if used is None:
+        used = np.zeros(n, bool)
+        used[watch.reshape(-1)] = True
     return Anatomy(tuple(labels), keypoints, pivot, weights, np.asarray(static, dtype=bool), tuple(lids),
                    handle_matrix(handles, n), watch, used, bounds)
 
@@ -205,10 +207,17 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
         repaired = disp is not checked
         step = hd - c @ disp
         residual = residual + step
+        if not (pushed or repaired):
+            # only the basis's own float32 rounding is left (C W = I to ~1e-7): put the key
+            # points back through the rows of their own points (C touches no other), a change
+            # of ~1e-7 of the step there, below what the float32 offsets hold; another round
+            # would find the same
+            rows = np.sort(c.cols)
+            rows = rows[np.r_[True, rows[1:] != rows[:-1]]]  # (np.unique would import numpy.ma: 12 ms)
+            disp[rows] += basis.take(rows) @ step
+            break
         disp = disp + basis.apply(step)  # the key points back on their targets
-        # a round that pushed no lid and repaired no fold only put the key points back (to
-        # rounding): another round would find the same
-        if not (pushed or repaired) or np.array_equal(before, disp):
+        if np.array_equal(before, disp):
             break
     return disp
 

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from usdsmile.mesh import anatomy as anat
-from usdsmile.mesh.cache import save_npz
+from usdsmile.mesh.cache import crcs, read_members, save_npz
 from usdsmile.mesh.eyeball import LidLayer
 
-VERSION = "usdsmile.anatomy/10"
+VERSION = "usdsmile.anatomy/11"
 
 
 def input_key(points, triangles, handles, eyeballs, pivot) -> str:
@@ -47,8 +47,12 @@ def key(basis_key: str, eyeballs, pivot) -> str:
     return h.hexdigest()
 
 
+#: the large arrays of a record, read straight into memory and checked by the record's own CRC32s
+CHECKED = ("static", "watch", "used", "weights", "bounds", "block_rates")
+
+
 def store(directory: Path, digest: str, anatomy: "anat.Anatomy") -> None:
-    arrays = {"static": anatomy.static, "watch": anatomy.triangles.astype(np.int32),
+    arrays = {"static": anatomy.static, "watch": anatomy.triangles.astype(np.int32), "used": anatomy.used,
               "pivot": np.zeros(0) if anatomy.pivot is None else anatomy.pivot,
               "weights": np.zeros(0, np.float32) if anatomy.weights is None else anatomy.weights,
               "lids": np.array(len(anatomy.lids)),
@@ -58,25 +62,26 @@ def store(directory: Path, digest: str, anatomy: "anat.Anatomy") -> None:
         arrays[f"lid{i}_indices"] = layer.indices
         arrays[f"lid{i}_thickness"] = layer.thickness
         arrays[f"lid{i}_fade"] = layer.fade
-    save_npz(directory / f"anatomy-{digest}.npz", **arrays)
+    save_npz(directory / f"anatomy-{digest}.npz", **arrays, crc=crcs([arrays[name] for name in CHECKED]))
 
 
 def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: int) -> "anat.Anatomy | None":
     path = directory / f"anatomy-{digest}.npz"
     if not path.is_file():
         return None
+    lid_names = [f"lid{i}_{part}" for i in range(len(eyeballs)) for part in ("indices", "thickness", "fade")]
     try:
-        with np.load(path, allow_pickle=False) as d:
-            static, watch, pivot, weights = d["static"], d["watch"], d["pivot"], d["weights"]
-            bounds = (d["bounds"], d["block_rates"])
-            lids = []
-            for i, ball in enumerate(eyeballs):
-                lids.append(LidLayer(ball, d[f"lid{i}_indices"], d[f"lid{i}_thickness"], d[f"lid{i}_fade"]))
-            if int(d["lids"]) != len(eyeballs):
-                return None
+        d = read_members(path, CHECKED, small=("pivot", "lids", "crc", *lid_names))
+        if d is None or int(d["lids"]) != len(eyeballs) or not np.array_equal(d["crc"], crcs([d[k] for k in CHECKED])):
+            return None
     except Exception:  # noqa: BLE001 - an unreadable record is a miss
         return None
-    if static.shape != (n,) or (len(weights) and weights.shape != (n,)) or (len(watch) and watch.max() >= n):
+    static, watch, used, pivot, weights = d["static"], d["watch"], d["used"], d["pivot"], d["weights"]
+    bounds = (d["bounds"], d["block_rates"])
+    lids = [LidLayer(ball, d[f"lid{i}_indices"], d[f"lid{i}_thickness"], d[f"lid{i}_fade"])
+            for i, ball in enumerate(eyeballs)]
+    if (static.shape != (n,) or used.shape != (n,) or used.dtype != bool or (len(weights) and weights.shape != (n,))
+            or watch.ndim != 2 or (len(watch) and watch.max() >= n)):
         return None
     from usdsmile.mesh.folds import BLOCK
 
@@ -86,4 +91,4 @@ def load(directory: Path, digest: str, labels, keypoints, handles, eyeballs, n: 
             or not (np.all(np.isfinite(per_tri)) and np.all(np.isfinite(blocks)))):
         return None  # (no bounds: stored before the residual basis existed; rebuilt then)
     return anat.assemble(labels, keypoints, pivot if len(pivot) else None, weights if len(weights) else None,
-                         static, lids, handles, watch, n, bounds)
+                         static, lids, handles, watch, n, bounds, used=used)

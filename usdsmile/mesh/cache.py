@@ -182,7 +182,7 @@ def _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo):
         parts[name] = a
     if (static.shape != (n,) or static.dtype != bool or crc.shape != (len(PROLONGATED) + 1,)
             or parts["index"].shape != (3, n) or parts["coarse"].ndim != 2 or parts["coarse"].shape[1] != k
-            or not np.array_equal(crc, _crcs([*parts.values(), static]))):
+            or not np.array_equal(crc, crcs([*parts.values(), static]))):
         return _rejected(path, "is torn, of another shape or fails its checksum")
     try:  # checks the shapes, the index range and finiteness
         basis = ProlongatedBasis(*parts.values(), static, method, key)
@@ -193,9 +193,28 @@ def _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo):
     return basis
 
 
-def _crcs(arrays) -> np.ndarray:
-    """CRC32 of each array's bytes, (len(arrays),) uint32."""
-    return np.array([zlib.crc32(np.ascontiguousarray(a).reshape(-1).view(np.uint8)) for a in arrays], dtype=np.uint32)
+def crcs(arrays) -> np.ndarray:
+    """CRC32 of each array's bytes, (len(arrays),) uint32 (in two threads when they are large:
+    zlib releases the GIL)."""
+    raw = [np.ascontiguousarray(a).reshape(-1).view(np.uint8) for a in arrays]
+    if sum(r.nbytes for r in raw) < (8 << 20):
+        return np.array([zlib.crc32(r) for r in raw], dtype=np.uint32)
+    with ThreadPoolExecutor(2) as pool:
+        return np.array(list(pool.map(zlib.crc32, raw)), dtype=np.uint32)
+
+
+def read_members(path: Path, names, small=()) -> dict | None:
+    """The named arrays of a cache entry written by :func:`save_npz`, read straight into
+    memory (``small``: through ``np.load``); None when a member is missing or not stored
+    plainly.  The caller checks them (zip's own CRC is not: the entry carries its own)."""
+    with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
+        out = {name: data[name] for name in small}
+        for name in names:
+            a = _read_stored_npy(stream, data.zip.getinfo(name + ".npy"))
+            if a is None:
+                return None
+            out[name] = a
+    return out
 
 
 def save_npz(path: Path, **arrays) -> None:
@@ -219,7 +238,7 @@ def _store(path: Path, basis: DeformationBasis) -> None:
     if hasattr(basis, "coarse"):  # prolongated: its factors (~3x smaller than the dense weights)
         parts = basis.arrays()
         save_npz(path, **parts, static=basis.static, key=np.str_(basis.key), method=np.str_(basis.method),
-                 crc=_crcs([*(parts[name] for name in PROLONGATED), basis.static]))
+                 crc=crcs([*(parts[name] for name in PROLONGATED), basis.static]))
         return
     save_npz(path, weights=basis.weights, static=basis.static, key=np.str_(basis.key),
              method=np.str_(basis.method), crc=_checksum(basis.weights, basis.static))

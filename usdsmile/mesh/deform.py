@@ -151,6 +151,10 @@ class DeformationBasis:
             raise ValueError("handle_displacements hold NaN or inf")
         return self._product(d)
 
+    def take(self, rows) -> np.ndarray:
+        """Rows ``rows`` of ``weights``, (len(rows), k) float64."""
+        return np.asarray(self.weights[np.asarray(rows, dtype=np.int64)], dtype=np.float64)
+
     def _product(self, d: np.ndarray) -> np.ndarray:
         """``weights @ d`` for checked (k, 3) float64 ``d``."""
         if self.weights.dtype == np.float64:

@@ -16,7 +16,6 @@ files: a transfer's SRC, a measure's poses).
 from __future__ import annotations
 
 import contextlib
-import difflib
 import os
 import shutil
 from dataclasses import dataclass
@@ -48,6 +47,8 @@ class Edit:
 
     def diff(self, context: int = 0, limit: int = 80) -> list[str]:
         """A unified diff of the edited layer (for ``--dry-run``)."""
+        import difflib
+
         after = self.layer.ExportToString()
         lines = list(difflib.unified_diff(self.before.splitlines(), after.splitlines(),
                                           str(self.target), str(self.target), n=context, lineterm=""))
