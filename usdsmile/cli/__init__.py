@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
 from usdsmile import __version__
@@ -172,24 +171,6 @@ def _parser() -> argparse.ArgumentParser:
     return _PARSER[0]
 
 
-def _no_hugepages() -> None:
-    """Let numpy stop asking the kernel for transparent huge pages (unless the user's
-    ``NUMPY_MADVISE_HUGEPAGE`` says otherwise): where THP defrag is ``madvise`` (the common
-    default) every large temporary then waits on direct compaction.  On the bench VM that was
-    2.3 of the 2.9 s of sorting a 1M-point face's 2M triangles, and the first transfer of that
-    face 21 -> 16 s (docs/transfer.md, Speed)."""
-    if "NUMPY_MADVISE_HUGEPAGE" in os.environ:
-        return
-    if "numpy" not in sys.modules:  # read when numpy is imported (and by our subprocesses)
-        os.environ["NUMPY_MADVISE_HUGEPAGE"] = "0"
-        return
-    import numpy as np
-
-    setter = getattr(getattr(np, "_core", np).multiarray, "_set_madvise_hugepage", None)
-    if setter is not None:
-        setter(False)
-
-
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; return the exit code (never raises SystemExit)."""
     parser = _parser()
@@ -201,7 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     _install_sigterm()
-    _no_hugepages()
+    from usdsmile.cli import tuning
+
+    tuning.tune_memory()
     from usdsmile.core import atomic, deadline
 
     atomic.PUBLISHED.clear()
