@@ -185,7 +185,9 @@ def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Han
     the direct solve, ``"proxy"`` the decimated-proxy solve of any mesh
     (:mod:`usdsmile.mesh.proxysolve`: the default above ``DIRECT_MAX_FREE`` free vertices
     for a mesh that is not a Loop result); None chooses.
-    Returns a DeformationBasis with weights (n, k) float64.  Raises ValueError on bad shapes,
+    Returns a DeformationBasis with weights (n, k) float64 (the proxy path: a
+    :class:`usdsmile.mesh.prolongated.ProlongatedBasis`, the same deformation kept as its
+    factors).  Raises ValueError on bad shapes,
     dependent handles, or a non-finite result.
     """
     if method not in settings.METHODS:

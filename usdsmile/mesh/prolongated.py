@@ -4,10 +4,10 @@ The proxy solve (:mod:`usdsmile.mesh.proxysolve`) finds the basis of a large mes
 coarse weights ``A`` (m, k) on a decimated proxy, prolongated to the mesh by ``P`` (n, m:
 each mesh point a barycentric combination of at most three proxy points) with the static
 rows zeroed (``D``).  Kept in that form the basis is ~3x smaller than the dense (n, k)
-matrix (at 1M points and 18 handles: ~24 MB instead of 72 MB of float32, which is what the
-cache writes and reads), and applying it is one small product ``A d`` (m, 3) and three
-row gathers from it (the gathers hit an array of ~1 MB that stays in the cache, where the
-dense product streams the whole matrix).
+matrix (the cache entry of a 996,323-point face with 18 handles and a 40,771-point proxy:
+27.8 MB instead of 72.7 MB of float32 weights, which is what a first transfer writes and
+a further one reads), and applying it is one small product ``A d`` (m, 3) and three row
+gathers from it (from an array of ~1 MB).
 
 ``rows`` overrides a few rows exactly: each single-vertex handle's row is ``e_j / w`` (as
 ``cache._as_stored`` does for a dense basis), so that handle still moves exactly through
