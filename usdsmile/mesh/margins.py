@@ -34,6 +34,8 @@ SOCKET_DEEP, SOCKET_SPAN = 0.08, 0.2
 #: gets deeper than CREASE_MIN somewhere, the corner is its groove-weighted middle (else
 #: the opening's end)
 CREASE_END, CREASE_MIN = 0.001, 0.004
+#: the mouth's plane-free opening: a valley narrower than this (eye widths) between the lips
+LIP_SPAN = 0.1
 #: how far (eye widths) up and down the mouth's middle to look for its opening
 MOUTH_SEEK = 0.2
 
@@ -148,7 +150,51 @@ def _crease(dm: DepthMap, plane, col: int, row: int, reach: int):
     return lo + k
 
 
-def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, seek_ew=0.0):
+def _local_opening(dm: DepthMap, ew: float, seek_ew: float) -> np.ndarray:
+    """No surface, or a surface ``DEEP`` behind a vertical grey closing ``LIP_SPAN`` tall (the
+    mouth: it fills the line between the lips, not the fall under the nose or over the chin)
+    or the eye's socket mask: an opening told by its own column, plane-free."""
+    if not seek_ew:
+        return _socket(dm, ew)
+    z = np.where(dm.hit, dm.depth, (dm.depth[dm.hit].min() if dm.hit.any() else 0.0) - ew)
+    k = int(round(LIP_SPAN * ew / dm.step)) | 1
+    return ~dm.hit | (ndimage.grey_closing(z, size=(k, 1)) - z > DEEP * ew)
+
+
+def _edges(dm: DepthMap, mask: np.ndarray, xm: float, yc: float, reach: int, sides, first: bool):
+    """(top, bottom, column) of the opening of ``mask`` in the column of ``xm``: the one nearest
+    ``yc`` (``first``), else the widest that crosses that column; ``sides`` (the mouth: the
+    window's first and last column between the corners) an opening must not reach."""
+    row, col = dm.cell(xm, yc)
+    h, w = mask.shape
+    if not (0 <= col < w):
+        return None
+    lab, n = ndimage.label(mask)
+    if first:
+        seed = _seed(mask, dm, xm, yc, max(reach, 3))
+        picks = [] if seed is None else [seed]
+    else:  # the widest opening through the column within reach (a lip line spans the mouth)
+        rows = [r for r in range(max(row - reach, 0), min(row + reach, h - 1) + 1) if mask[r, col]]
+        spans = {}
+        for r in rows:
+            k = lab[r, col]
+            if k not in spans:
+                cs = np.nonzero((lab == k).any(axis=0))[0]
+                spans[k] = (-(cs.max() - cs.min()), abs(r - row), r)
+            elif abs(r - row) < spans[k][1]:
+                spans[k] = (spans[k][0], abs(r - row), r)
+        picks = [(v[2], col) for v in sorted(spans.values())[:1]]
+    for seed in picks:
+        comp = lab == lab[seed]
+        if sides and (comp[:, max(sides[0], 0)].any() or comp[:, min(sides[1], w - 1)].any()):
+            return None  # reaches past the corners: not the mouth's opening
+        edges = _column_edges(mask, comp, seed[1], seed[0])
+        if edges is not None:
+            return (*edges, seed[1])
+    return None
+
+
+def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, seek_ew=0.0, local=True):
     """Upper and lower margin points in the column midway between ``corners``.
 
     ``seek_ew`` > 0 (the mouth): look for the opening that far up and down the column (a
@@ -178,24 +224,40 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
         c0, c1 = dm.cell(min(a[0], b[0]) + 0.03 * ew, yc)[1], dm.cell(max(a[0], b[0]) - 0.03 * ew, yc)[1]
         open_mask[:, :max(c0, 0)] = False
         open_mask[:, c1 + 1:] = False
-    seed = _seed(open_mask, dm, xm, yc, max(reach, 3))
-    if seed is not None:
-        comp_lab, _ = ndimage.label(open_mask)
-        comp = comp_lab == comp_lab[seed]
-        enclosed = not seek_ew or not (comp[:, max(c0, 0)].any() or comp[:, min(c1, comp.shape[1] - 1)].any())
-        edges = _column_edges(open_mask, comp, seed[1], seed[0]) if enclosed else None
-        if edges is not None:
-            top, bottom = edges
-            if seek_ew:  # the lips: thick and rounded, the pixel's surface point
-                up = _pixel_point(dm, tris, target.points, top, seed[1])
-                lo = _pixel_point(dm, tris, target.points, bottom, seed[1])
-            else:  # the lids: thin and steep at the margin, the margin exactly
-                up = _margin_point(dm, tris, target.points, face_pts, top, seed[1], +1)
-                lo = _margin_point(dm, tris, target.points, face_pts, bottom, seed[1], -1)
-            if up is not None and lo is not None:
-                return up, lo, "margin above/below the opening"
-    if seek_ew:  # no opening between the corners: look where the template's lips are
-        return _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew)
+    # the opening against the plane of the template's points, else against the column's own
+    # surroundings (a template guess off the lid or lip line tilts that plane)
+    for mask in (open_mask, None) if local else (open_mask,):
+        if mask is None:  # the template's own lips first (a closed mouth), then plane-free
+            near = _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, local=False) \
+                if seek_ew else None
+            if near is not None:
+                return near
+            mask = _local_opening(dm, ew, seek_ew)
+        if seek_ew:
+            mask[:, :max(c0, 0)] = False
+            mask[:, c1 + 1:] = False
+        found = _edges(dm, mask, xm, yc, reach, seek_ew and (c0, c1), first=mask is open_mask)
+        if found is None:
+            continue
+        top, bottom, c = found
+        if mask is not open_mask and seek_ew and dm.hit[bottom + 1:top, c].all():
+            # no hole, only a groove: closed lips, either side of its deepest point
+            row = bottom + 1 + int(np.argmin(dm.depth[bottom + 1:top, c]))
+            up = _pixel_point(dm, tris, target.points, row + 1, c)
+            lo = _pixel_point(dm, tris, target.points, row - 1, c)
+            if up is not None and lo is not None and up[0] != lo[0]:
+                return up, lo, "either side of the closed crease"
+            continue
+        if seek_ew:  # the lips: thick and rounded, the pixel's surface point
+            up = _pixel_point(dm, tris, target.points, top, c)
+            lo = _pixel_point(dm, tris, target.points, bottom, c)
+        else:  # the lids: thin and steep at the margin, the margin exactly
+            up = _margin_point(dm, tris, target.points, face_pts, top, c, +1)
+            lo = _margin_point(dm, tris, target.points, face_pts, bottom, c, -1)
+        if up is not None and lo is not None:
+            return up, lo, "margin above/below the opening"
+    if seek_ew:  # neither the opening nor the lips' crease (the template's or the mesh's own)
+        return None
     row = _crease(dm, plane, col, dm.cell(xm, yc)[0], reach)
     if row is not None:
         up = _pixel_point(dm, tris, target.points, row + 1, col)
