@@ -220,7 +220,7 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     reach = int(round(gap_rows)) + 3
     if seek_ew:
         reach = max(reach, int(round(seek_ew * ew / dm.step)))
-    if seek_ew:  # between the corners only: the cheeks beyond them fall away behind the lips
+    if seek_ew:  # between the corners only
         c0, c1 = dm.cell(min(a[0], b[0]) + 0.03 * ew, yc)[1], dm.cell(max(a[0], b[0]) - 0.03 * ew, yc)[1]
         open_mask[:, :max(c0, 0)] = False
         open_mask[:, c1 + 1:] = False
@@ -233,10 +233,10 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
             if near is not None:
                 return near
             mask = _local_opening(dm, ew, seek_ew)
-        if seek_ew:
-            mask[:, :max(c0, 0)] = False
-            mask[:, c1 + 1:] = False
-        found = _edges(dm, mask, xm, yc, reach, seek_ew and (c0, c1), first=mask is open_mask)
+        # the plane's opening must end between the corners (the cheeks beyond them fall away
+        # behind the lips), the column's own may go on to the window's sides (0.1 beyond them)
+        sides = seek_ew and ((c0, c1) if mask is open_mask else (0, mask.shape[1] - 1))
+        found = _edges(dm, mask, xm, yc, reach, sides, first=mask is open_mask)
         if found is None:
             continue
         top, bottom, c = found
