@@ -262,7 +262,8 @@ def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, see
     if row is not None:
         up = _pixel_point(dm, tris, target.points, row + 1, col)
         lo = _pixel_point(dm, tris, target.points, row - 1, col)
-        if up is not None and lo is not None and up[0] != lo[0]:
+        deep = abs(dm.depth[row + 1, col] - dm.depth[row - 1, col]) > DEEP * ew  # one side in a socket
+        if up is not None and lo is not None and up[0] != lo[0] and not deep:
             return up, lo, "either side of the closed crease"
     return None
 
@@ -407,6 +408,11 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
             ("J", "K", ("LI", "RI"), 0.12, MOUTH_SEEK)]
     for upper, lower, corners, reach, seek in jobs:
         found = _pair(target, face_pts, guess_face, upper, lower, corners, eye_width, reach, seek)
+        if found is None and not seek:  # the template's lids off the opening: look around the corners'
+            shift = np.array([0.0, (guess_face[corners[0]][1] + guess_face[corners[1]][1]
+                                    - guess_face[upper][1] - guess_face[lower][1]) / 2, 0.0])
+            moved = {**guess_face, upper: guess_face[upper] + shift, lower: guess_face[lower] + shift}
+            found = _pair(target, face_pts, moved, upper, lower, corners, eye_width, 2 * reach)
         if found is None:
             continue
         (tu, bu, pu), (tl, bl, pl), how = found
