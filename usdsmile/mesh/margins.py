@@ -8,7 +8,9 @@ or mouth socket). The upper lid centre is the first surface above the opening in
 column midway between the eye corners, the lower lid centre the first below it: the
 visible lid margin, not the outer lid surface. J and K are found the same way in the
 midline column of the mouth; a closed mouth shows no opening, and J and K go either side
-of the deepest point of the lip crease. Corners and brows keep the template's place.
+of the deepest point of the lip crease. When the template's guess is off the opening (its
+plane tilted), the opening is told by its own column (a grey closing) instead. The eye
+corners are the opening's ends, the lip corners the lip line's; the brows stay put.
 """
 
 from __future__ import annotations
@@ -26,8 +28,6 @@ DEEP = 0.035
 STEP = 1.0 / 400.0
 #: a lip crease this deep (eye widths, against the lips either side) still counts as the lip line
 GROOVE = 0.008
-#: re-find the inner eye corners on the mesh (else the template's)
-INNER_CORNERS = True
 #: the eye opening: surface this far (eye widths) behind a vertical closing this tall
 SOCKET_DEEP, SOCKET_SPAN = 0.08, 0.2
 #: the inner canthus crease: followed while deeper than CREASE_END (eye widths); when it
@@ -169,29 +169,22 @@ def _edges(dm: DepthMap, mask: np.ndarray, xm: float, yc: float, reach: int, sid
     h, w = mask.shape
     if not (0 <= col < w):
         return None
-    lab, n = ndimage.label(mask)
+    lab, _ = ndimage.label(mask)
     if first:
         seed = _seed(mask, dm, xm, yc, max(reach, 3))
-        picks = [] if seed is None else [seed]
+        if seed is None:
+            return None
     else:  # the widest opening through the column within reach (a lip line spans the mouth)
         rows = [r for r in range(max(row - reach, 0), min(row + reach, h - 1) + 1) if mask[r, col]]
-        spans = {}
-        for r in rows:
-            k = lab[r, col]
-            if k not in spans:
-                cs = np.nonzero((lab == k).any(axis=0))[0]
-                spans[k] = (-(cs.max() - cs.min()), abs(r - row), r)
-            elif abs(r - row) < spans[k][1]:
-                spans[k] = (spans[k][0], abs(r - row), r)
-        picks = [(v[2], col) for v in sorted(spans.values())[:1]]
-    for seed in picks:
-        comp = lab == lab[seed]
-        if sides and (comp[:, max(sides[0], 0)].any() or comp[:, min(sides[1], w - 1)].any()):
-            return None  # reaches past the corners: not the mouth's opening
-        edges = _column_edges(mask, comp, seed[1], seed[0])
-        if edges is not None:
-            return (*edges, seed[1])
-    return None
+        if not rows:
+            return None
+        width = {k: np.ptp(np.nonzero((lab == k).any(axis=0))[0]) for k in {lab[r, col] for r in rows}}
+        seed = (min(rows, key=lambda r: (-width[lab[r, col]], abs(r - row), r)), col)
+    comp = lab == lab[seed]
+    if sides and (comp[:, max(sides[0], 0)].any() or comp[:, min(sides[1], w - 1)].any()):
+        return None  # reaches past the corners: not the mouth's opening
+    edges = _column_edges(mask, comp, seed[1], seed[0])
+    return None if edges is None else (*edges, seed[1])
 
 
 def _pair(target, face_pts, guess_face, upper, lower, corners, ew, reach_ew, seek_ew=0.0, local=True):
@@ -397,8 +390,6 @@ def refine(target, guess: dict, axes: np.ndarray, eye_width: float) -> dict[str,
     for side in "LR":  # the corners first: the lid centres are midway between them
         for label, inner, how in ((f"{side}F", False, "outer end of the eye opening"),
                                   (f"{side}D", True, "inner end of the eye opening and its crease")):
-            if inner and not INNER_CORNERS:
-                continue
             corner = _eye_corner(target, face_pts, guess_face, side, eye_width, inner)
             if corner is not None:
                 t, b, p = corner
