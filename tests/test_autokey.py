@@ -234,6 +234,21 @@ def test_ict_heads_all_parts_in_one_mesh(ict_placed, name):
     assert result.points["LH"].vertex is not None and err["LH"] < 0.05  # on the eyeball piece
 
 
+#: ICT identities tuned on by no rule and no other test (bench/autokey_accuracy.py's unseen set):
+#: before the plane-free openings, the first's K was 0.050 off, the second's upper lids 0.373 (the
+#: template's lids off the eye opening), the third's mouth 0.17 (the template's lips 0.15 too high)
+UNSEEN_ICT = {"id6-3,id8+3": ((6, -3.0), (8, 3.0)), "id3-2.7,id4+2.9,id6+2.9": ((3, -2.7), (4, 2.9), (6, 2.9)),
+              "id6+2.4,id7+2.4": ((6, 2.4), (7, 2.4))}
+
+
+@pytest.mark.parametrize("name", list(UNSEEN_ICT))
+def test_unseen_ict_identities_every_point_but_the_brows(name):
+    p, t, truth = ict_face(UNSEEN_ICT[name])
+    err = errors(autokey.place(p, t, Y_UP), truth)
+    rest = {l: err[l] for l in CORE if l[-1] not in "ABC"}
+    assert max(rest.values()) <= 0.05 and np.mean(list(rest.values())) <= 0.02, rest
+
+
 @pytest.mark.xfail(strict=True, reason="goal not met (docs/author.md): ICT's Multi-PIE brows sit 0.035-0.05 "
                    "eye widths above the brow ridge the template's brows land on; the outer brows are "
                    "0.060-0.074 off")
