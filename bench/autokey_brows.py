@@ -34,7 +34,7 @@ def faces():
     import test_autokey as T
 
     for name, build in autokey_accuracy.faces():
-        if name not in ("ict_jawOpen", "ict_smile", "ict_blink"):
+        if name not in ("ict_jawOpen", "ict_smile", "ict_blink") and not name.startswith("unseen_"):
             yield name, build
     for name, identity in OTHER_ICT.items():
         yield f"ict_{name}", lambda identity=identity: (*T.ict_face(identity), T.Y_UP)
