@@ -88,8 +88,16 @@ def problem(dst: Path, out: Path):
 
 
 def cached(cache: Path):
+    """(weights (n, k) float64, static, method) of the one basis in the cache folder (dense,
+    or a proxy basis's factors, usdsmile.mesh.prolongated)."""
     files = sorted(cache.glob("basis-*.npz"))
     with np.load(files[-1]) as z:
+        if "coarse" in z.files:
+            from usdsmile.mesh.cache import PROLONGATED
+            from usdsmile.mesh.prolongated import ProlongatedBasis
+
+            basis = ProlongatedBasis(*(z[name] for name in PROLONGATED), z["static"], str(z["method"]))
+            return basis.weights, basis.static, basis.method
         return z["weights"].astype(np.float64), z["static"], str(z["method"])
 
 

@@ -18,6 +18,7 @@ from typing import Sequence
 import numpy as np
 
 from usdsmile.mesh import settings
+from usdsmile.mesh.hashing import digests as _digests, halves as _halves
 from usdsmile.mesh.deform import DeformationBasis, build_basis
 from usdsmile.mesh.operators import (
     _as_points,
@@ -43,24 +44,6 @@ def cache_directory(cache_dir: str | os.PathLike[str] | None = None) -> Path:
     xdg = os.environ.get("XDG_CACHE_HOME")
     base = Path(xdg) if xdg else Path.home() / ".cache"
     return base / "usdsmile"
-
-
-def _digests(buffers: list) -> list[bytes]:
-    """SHA-256 digests of large buffers in two threads (hashlib releases the GIL; SHA-256 has
-    CPU instructions on x86 and ARM: 2x blake2b's speed on the bench machine)."""
-    def one(buf) -> bytes:
-        return hashlib.sha256(buf).digest()
-    if sum(memoryview(b).nbytes for b in buffers) < (8 << 20):
-        return [one(b) for b in buffers]
-    with ThreadPoolExecutor(2) as pool:
-        return list(pool.map(one, buffers))
-
-
-def _halves(array: np.ndarray) -> list[memoryview]:
-    """The bytes of a C-contiguous array in two halves (for two threads)."""
-    raw = memoryview(np.ascontiguousarray(array)).cast("B")
-    half = raw.nbytes // 2
-    return [raw[:half], raw[half:]]
 
 
 def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray | None,

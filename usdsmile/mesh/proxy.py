@@ -95,14 +95,10 @@ _LAST: list = []
 
 
 def _digest(pts: np.ndarray, tris: np.ndarray, target: int, keep) -> bytes:
-    import hashlib
+    from usdsmile.mesh.hashing import digest_of
 
-    h = hashlib.sha256(f"{pts.shape}|{tris.shape}|{int(target)}|".encode())
-    h.update(memoryview(pts).cast("B"))
-    h.update(memoryview(tris).cast("B"))
-    if keep is not None:
-        h.update(np.ascontiguousarray(keep, dtype=np.int64).tobytes())
-    return h.digest()
+    keep = np.zeros(0, np.int64) if keep is None else np.ascontiguousarray(keep, dtype=np.int64)
+    return digest_of(pts, tris, keep, text=f"{pts.shape}|{tris.shape}|{int(target)}|{keep.shape}|")
 
 
 def canonical_order(pts: np.ndarray) -> np.ndarray:
