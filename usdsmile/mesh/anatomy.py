@@ -140,18 +140,9 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
     tris = np.asarray(triangles, dtype=np.int64)
     labels = tuple(labels)
     kp = {l: np.asarray(v, dtype=np.float64) for l, v in keypoints.items()}
-    from concurrent.futures import ThreadPoolExecutor
-
     from usdsmile.mesh.coarse import coarse_mesh
-    from usdsmile.mesh.folds import best_corner_first, spatial_order
 
-    def fold_order():  # every triangle in the fold bounds' order; the watched ones are picked later
-        return best_corner_first(pts, tris[spatial_order(pts, tris)])
-
-    with ThreadPoolExecutor(1) as pool:  # (numpy releases the GIL: it runs beside the coarsening)
-        ordered = pool.submit(fold_order)
-        coarse = coarse_mesh(pts, tris, handles)  # a large mesh: the fields on the solver's coarse mesh
-        ordered = ordered.result()
+    coarse = coarse_mesh(pts, tris, handles)  # a large mesh: the fields on the solver's coarse mesh
     static = static_mask(pts, tris, handles, labels, kp, coarse)
     weights = None
     if jaw.has_jaw(kp):
@@ -168,7 +159,10 @@ def build(points, triangles, handles, labels, keypoints, *, pivot=None, eyeballs
         lids.append(layer)
     if weights is not None:  # what the cache stores: a warm run computes the same numbers
         weights = weights.astype(np.float32)
-    watch = ordered[~static[ordered].all(axis=1)]  # blocks of the fold bounds: patches
+    from usdsmile.mesh.folds import best_corner_first, spatial_order
+
+    watch = tris[~static[tris].all(axis=1)]
+    watch = best_corner_first(pts, watch[spatial_order(pts, watch)])  # blocks of the fold bounds: patches
     return assemble(labels, kp, pivot, weights, static, tuple(lids), handles, watch, len(pts))
 
 
