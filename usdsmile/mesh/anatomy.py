@@ -196,10 +196,11 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
     memo: dict = {}
     for _ in range(ROUNDS):
         before = disp
-        push = lid_push(anatomy, pts, disp, touched)
-        pushed = bool(np.any(push))
+        where, push = lid_push(anatomy, pts, disp, touched)
+        pushed = len(where) > 0
         if pushed:
-            disp = disp + push
+            disp = disp.copy()
+            disp[where] += push
         checked = disp
         if anatomy.triangles is not None:
             disp = unfold(anatomy, basis, pts, disp, hd, angle=angle, residual=residual, touched=touched,
@@ -222,17 +223,29 @@ def deform(anatomy: Anatomy, basis, points, handle_displacements) -> np.ndarray:
     return disp
 
 
-def lid_push(anatomy: Anatomy, pts, disp, touched=None) -> np.ndarray:
-    """(n, 3): what keeps every lid layer outside its eyeball (zero where nothing is inside);
-    ``touched`` (n,) bool, when given, is set where a point is pushed."""
-    push = np.zeros_like(disp)
+def lid_push(anatomy: Anatomy, pts, disp, touched=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (m,), push (m, 3))``: what keeps every lid layer outside its eyeball, at the
+    points it moves (each layer from the same ``disp``; a point two layers move gets their
+    sum); ``touched`` (n,) bool, when given, is set there.  Only the layers' points are read."""
+    where, pushes = [], []
     for layer in anatomy.lids:
-        step = eyes.keep_outside(layer, pts + disp)
-        push += step
-        if touched is not None and len(layer.indices):
-            moved = layer.indices[np.any(step[layer.indices] != 0, axis=1)]
-            touched[moved] = True
-    return push
+        if len(layer.indices) == 0:
+            continue
+        step = eyes.push_out(layer, pts[layer.indices] + disp[layer.indices])
+        moved = np.any(step != 0, axis=1)
+        where.append(layer.indices[moved])
+        pushes.append(step[moved])
+    if not where or sum(len(w) for w in where) == 0:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    idx, steps = np.concatenate(where), np.concatenate(pushes)
+    order = np.argsort(idx, kind="stable")  # (layer order within a point: the sums as before)
+    idx, steps = idx[order], steps[order]
+    first = np.r_[True, idx[1:] != idx[:-1]]
+    total = np.add.reduceat(steps, np.nonzero(first)[0], axis=0) if not first.all() else steps
+    idx = idx[first]
+    if touched is not None:
+        touched[idx] = True
+    return idx, total
 
 
 def unfold(anatomy: Anatomy, basis, pts, disp, hd, *, angle: float = 0.0, residual=None,

@@ -136,14 +136,19 @@ def keep_outside(layer: LidLayer, deformed: np.ndarray) -> np.ndarray:
     out = np.zeros_like(np.asarray(deformed, dtype=np.float64))
     if len(layer.indices) == 0:
         return out
-    q = deformed[layer.indices]
-    v = q - layer.eyeball.centre
+    out[layer.indices] = push_out(layer, deformed[layer.indices])
+    return out
+
+
+def push_out(layer: LidLayer, at: np.ndarray) -> np.ndarray:
+    """:func:`keep_outside` at the layer's own points only: ``at`` (m, 3) their deformed
+    positions (in ``layer.indices`` order), (m, 3) what to add."""
+    v = np.asarray(at, dtype=np.float64) - layer.eyeball.centre
     dist = np.linalg.norm(v, axis=1)
     u = v / np.maximum(dist, 1e-300)[:, None]
     need = layer.eyeball.surface_radius(u) + layer.thickness - dist
     push = np.maximum(need, 0.0) * layer.fade
-    out[layer.indices] = u * push[:, None]
-    return out
+    return u * push[:, None]
 
 
 #: films within this fraction of the eyeball's mean radius of it on the neutral are kept off it
