@@ -51,7 +51,7 @@ from usdsmile.usd.animate import (
     write_time_metadata,
 )
 from usdsmile.motion import BakeResult, Motion, motion, timeline, with_library
-from usdsmile.usd.edit import beside, check_not_input, editing, same_file
+from usdsmile.usd.edit import beside, check_output, editing
 
 MODES = ("skel", "points", "keypoints", "trajectory", "livelink")
 DEFAULT_FPS = 24.0
@@ -225,10 +225,7 @@ def _bake_keypoints(asset: Path, spec, frames, fps, curve, onset, offset, pivot,
     json_path, csv_path = keypoint_outputs(out, asset)
     stage = usdio.open_stage(asset)
     for p in (json_path, csv_path):
-        if same_file(p, asset):
-            raise UsageError("output is the asset itself", file=str(p))
-        check_not_input(p, (stage,))
-        atomic.check_writable(p)
+        check_output(p, asset, stage)
     rig = with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
     tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     pivot_face = parse_pivot(pivot, rig)

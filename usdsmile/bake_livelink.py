@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from usdsmile.core.errors import AssetError, UsageError
+from usdsmile.core.errors import AssetError
 
 DEFAULT_RATE = 60.0
 EYES = {"L": "LeftEye", "R": "RightEye"}
@@ -89,20 +89,17 @@ def bake_livelink(asset: Path, spec, frames, fps, curve, onset, offset, *, rate=
                   rig_path=None, dry_run=False, library=False):
     from usdsmile.motion import BakeResult, timeline, with_library
     from usdsmile.bake_trajectory import check_rate, face_motion
-    from usdsmile.core import atomic, livelink
+    from usdsmile.core import livelink
     from usdsmile.rigshapes import open_face
     from usdsmile.robot.trajectory import sample_times
     from usdsmile.solve import solve_set
     from usdsmile.usd import usdio
-    from usdsmile.usd.edit import check_not_input, same_file
+    from usdsmile.usd.edit import check_output
 
     rate = check_rate(DEFAULT_RATE if rate is None else rate)
     path = output(out, asset)
     stage = usdio.open_stage(asset)
-    if same_file(path, asset):
-        raise UsageError("output is the asset itself", file=str(path))
-    check_not_input(path, (stage,))
-    atomic.check_writable(path)
+    check_output(path, asset, stage)
     check_arkit_shapes(stage, usdio.read_rig(stage, rig_path), asset)
     face = open_face(asset, rig_path, stage=stage)
     rig = with_library(face.rig.with_(file=str(asset)), spec, library)

@@ -22,7 +22,7 @@ import numpy as np
 from usdsmile.core import atomic
 from usdsmile.core.errors import UsageError
 from usdsmile.usd import usdio
-from usdsmile.usd.edit import check_not_input, same_file
+from usdsmile.usd.edit import check_output
 
 FORMAT = "usdsmile.trajectory"
 VERSION = 1
@@ -125,16 +125,10 @@ def bake_trajectory(asset: Path, spec, frames, fps, curve, onset, offset, *, rat
     files = outputs(out, asset, cal is not None)
     stage = usdio.open_stage(asset)
     for key, p in files.items():
-        if same_file(p, asset):
-            raise UsageError("output is the asset itself", file=str(p))
-        if calibration is not None and same_file(p, calibration):
-            raise UsageError("output is the calibration file", file=str(p))
-        check_not_input(p, (stage,))
-        if key == "rosbag2":
+        check_output(p, asset, stage, calibration=calibration, writable=key != "rosbag2")
+        if key == "rosbag2":  # a folder: checked as one
             rosbag.check_available()
             rosbag.check_target(p)
-        else:
-            atomic.check_writable(p)
     rig = with_library(usdio.read_rig(stage, rig_path).with_(file=str(asset)), spec, library)
     tl = timeline(rig, spec, frames, fps, curve, onset, offset)
     model = face_motion(stage, rig, tl)

@@ -50,15 +50,12 @@ def _frames(bake):
 
 
 def _check_output(out, suffix: str, face) -> Path:
-    from usdsmile.core import atomic
-    from usdsmile.usd.edit import same_file
+    from usdsmile.usd.edit import check_output
 
     out = Path(out)
     if out.suffix.lower() != suffix:
         raise UsageError(f"the output must be a {suffix} file, got {out.name!r}", file=str(out))
-    if same_file(out, face):
-        raise UsageError("output is the asset itself", file=str(out))
-    atomic.check_writable(out)
+    check_output(out, face)
     return out
 
 

@@ -120,6 +120,22 @@ def check_not_input(target: str | os.PathLike, inputs, *, what: str = "output") 
         raise UsageError(f"{what} is one of the command's inputs; choose another file", file=str(target))
 
 
+def check_output(path: str | os.PathLike, asset, stage=None, *, calibration=None, writable: bool = True) -> None:
+    """The pre-flight of a file a command writes beside its asset: refuse (one line,
+    :class:`UsageError`) an output that is the asset itself, the ``calibration`` file, or a
+    layer ``stage`` uses, and (``writable``) one whose folder cannot take it."""
+    from usdsmile.core import atomic
+
+    if same_file(path, asset):
+        raise UsageError("output is the asset itself", file=str(path))
+    if calibration is not None and same_file(path, calibration):
+        raise UsageError("output is the calibration file", file=str(path))
+    if stage is not None:
+        check_not_input(path, (stage,))
+    if writable:
+        atomic.check_writable(path)
+
+
 def _local(asset) -> bool:
     """Whether ``asset`` names a local file (or a file inside a local package), not a resolver identifier."""
     from pxr import Ar
