@@ -35,14 +35,23 @@ def _die_with_parent() -> None:
     worker.warm()
 
 
+def _ready() -> None:
+    """A no-op task: submitting one per worker starts the workers (spawn, imports) at once."""
+
+
 class LocalEngine:
-    """``-j N`` worker processes on this machine, each importing USD once."""
+    """``-j N`` worker processes on this machine, each importing USD once. ``start``: start
+    them now (a batch does so before it reads and plans JOBS, so the workers' ~0.3 s of
+    interpreter start and imports overlap the planning instead of following it)."""
 
     name = "local"
 
-    def __init__(self, jobs: int):
+    def __init__(self, jobs: int, start: bool = False):
         self.jobs = jobs
         self._pool = self._new()
+        if start:
+            for _ in range(jobs):  # the pool spawns a worker per submission until it has ``jobs``
+                self._pool.submit(_ready)
 
     def _new(self):
         import multiprocessing

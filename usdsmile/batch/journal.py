@@ -44,24 +44,33 @@ def digest(path: str) -> str | None:
         for f in sorted(q for q in p.rglob("*") if q.is_file() and TEMP_MARK not in q.name):
             h.update(str(f.relative_to(p)).encode() + b"\0" + (digest(str(f)) or "").encode() + b"\0")
         return "dir:" + h.hexdigest()
+    known = _scan(path)
+    return None if known is None else known[0]
+
+
+def _scan(path: str) -> tuple[str, bool] | None:
+    """A file's SHA-256 and whether its bytes hold an ``@`` (every asset path a .usda layer names
+    is ``@...@``), from one read; None if absent or unreadable (or a folder)."""
     try:
-        st = os.stat(p)
-        key = (os.path.realpath(p), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        st = os.stat(path)
+        key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)  # the file itself, whatever names it
         known = _DIGESTS.get(key)
         if known is not None:
             return known
-        with open(p, "rb") as fh:
-            value = hashlib.file_digest(fh, "sha256").hexdigest()
-    except OSError:  # absent or unreadable
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except (OSError, ValueError):  # absent, unreadable, a folder
         return None
+    value = (hashlib.sha256(data).hexdigest(), b"@" in data)
     if len(_DIGESTS) < 65536:
         _DIGESTS[key] = value
     return value
 
 
-#: file digests by (real path, device, inode, size, mtime): a source that 200 transfers read is
-#: hashed once per process, not 400 times (after each task and at each rerun's check)
-_DIGESTS: dict[tuple, str] = {}
+#: (digest, holds an '@') by (device, inode, size, mtime): a source that 200 transfers read is
+#: read and hashed once per process, not 400 times (after each task and at each rerun's check),
+#: and a task's own files once for both its dependency scan and its record
+_DIGESTS: dict[tuple, tuple[str, bool]] = {}
 
 
 def digests(paths) -> dict[str, str | None]:
@@ -76,7 +85,7 @@ def layer_dependencies(paths) -> list[str]:
     from usdsmile.usd.usdio import USD_SUFFIXES
 
     named = set(paths)
-    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and os.path.isfile(p) and _may_refer(p)]
+    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and _may_refer(p)]
     if not usd:
         return []
     from usdsmile.core.errors import UsdSmileError
@@ -96,15 +105,14 @@ def layer_dependencies(paths) -> list[str]:
 
 
 def _may_refer(path: str) -> bool:
-    """False for a text layer that names no asset (every asset path in .usda is ``@...@``):
-    no need to parse it for dependencies."""
+    """Whether ``path`` is a file that may pull in others: False for a missing one, and for a text
+    layer that names no asset (no ``@``): no need to parse it for dependencies."""
+    if not os.path.isfile(path):
+        return False
     if not path.lower().endswith(".usda"):
         return True
-    try:
-        with open(path, "rb") as fh:
-            return b"@" in fh.read()
-    except OSError:
-        return True
+    known = _scan(path)
+    return True if known is None else known[1]
 
 
 def record_files(reads, writes) -> dict[str, str | None]:

@@ -89,24 +89,28 @@ def run_batch(jobs: str, *, workers: int | None = None, retry: int = 0, fmt: str
     if n < 1 or retry < 0:
         raise UsageError("-j and --retry must be >= 0, --chunk-size >= 1")
     start = time.perf_counter()
-    tasks, base = load(jobs, fmt)
-    jpath, logs = paths_for(jobs, journal_path, log_dir)
-    previous = {} if force else journal.load(jpath)
-    done = {t.number: done_record(previous[t.key], t) for t in tasks if journal.is_done(previous.get(t.key), t)}
-    todo = [t for t in tasks if t.number not in done]
-    make_folders(todo)
-    on_start(len(todo))
-    engine_name = f"dask {dask}" if dask else f"local, {n} worker{'s' if n != 1 else ''}"
-    results: dict[int, dict] = dict(done)
-    if todo:
-        engine = engines.DaskEngine(dask, n) if dask else engines.LocalEngine(min(n, len(todo)))
-        interrupted = True
-        try:
+    # the local workers start first: their interpreter start and imports overlap the planning
+    engine = None if dask else engines.LocalEngine(n, start=True)
+    interrupted = True
+    try:
+        tasks, base = load(jobs, fmt)
+        jpath, logs = paths_for(jobs, journal_path, log_dir)
+        previous = {} if force else journal.load(jpath)
+        done = {t.number: done_record(previous[t.key], t) for t in tasks
+                if journal.is_done(previous.get(t.key), t)}
+        todo = [t for t in tasks if t.number not in done]
+        make_folders(todo)
+        on_start(len(todo))
+        results: dict[int, dict] = dict(done)
+        if todo:
+            engine = engine or engines.DaskEngine(dask, n)
             results.update(engines.execute(tasks, engine, base, logs, jpath, retry=retry, done=set(done),
                                            on_result=on_result))
-            interrupted = False
-        finally:
+        interrupted = not todo  # nothing ran: stop the workers that were starting, do not wait for them
+    finally:
+        if engine is not None:
             engine.close(interrupted)
     _sweep(tasks)
+    engine_name = f"dask {dask}" if dask else f"local, {n} worker{'s' if n != 1 else ''}"
     records = [results[t.number] for t in tasks if t.number in results]
     return Outcome(jobs, engine_name, records, time.perf_counter() - start)

@@ -18,27 +18,34 @@ from usdsmile.batch import journal
 
 
 def warm() -> None:
-    """Import what every task needs, once per worker process."""
-    import pxr.Usd  # noqa: F401
-    import pxr.UsdGeom  # noqa: F401
-    import pxr.UsdSkel  # noqa: F401
+    """Import what every task needs, once per worker process: OpenUSD, the command line and
+    validation (every command's input checks). A command's own modules (transfer's solver,
+    ~0.1 s) load with its first task in the worker, and only in a batch that has one."""
+    import importlib
 
-    import usdsmile.cli  # noqa: F401
-    import usdsmile.transfer  # noqa: F401
-    import usdsmile.validate.runner  # noqa: F401
+    for name in ("pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "usdsmile.cli", "usdsmile.cli.validate",
+                 "usdsmile.validate.runner", "usdsmile.validate.report"):
+        importlib.import_module(name)
     from usdsmile.core import progress
 
     progress.configure("never")
 
 
+def _open_log(log_path: str):
+    try:
+        return open(log_path, "w", encoding="utf-8", errors="replace")
+    except FileNotFoundError:  # the first task of this log folder (the folder is made once, not each task)
+        os.makedirs(os.path.dirname(log_path) or ".", exist_ok=True)
+        return open(log_path, "w", encoding="utf-8", errors="replace")
+
+
 @contextlib.contextmanager
 def _captured(log_path: str):
-    os.makedirs(os.path.dirname(log_path) or ".", exist_ok=True)
     sys.stdout.flush()
     sys.stderr.flush()
     saved = os.dup(1), os.dup(2)
     py = sys.stdout, sys.stderr
-    with open(log_path, "w", encoding="utf-8", errors="replace") as log:
+    with _open_log(log_path) as log:
         os.dup2(log.fileno(), 1)
         os.dup2(log.fileno(), 2)
         sys.stdout = sys.stderr = log
