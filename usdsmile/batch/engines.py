@@ -60,13 +60,16 @@ class LocalEngine:
         return ProcessPoolExecutor(self.jobs, mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_die_with_parent)
 
+    #: tasks go in chunks (:func:`worker.run_chunk`), journaled by the worker that runs them
+    chunked = True
+
     def submit(self, *args):
         try:
-            return self._pool.submit(worker.run_task, *args)
+            return self._pool.submit(worker.run_chunk, *args)
         except RuntimeError:  # a worker died (killed, out of memory): start a new pool
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = self._new()
-            return self._pool.submit(worker.run_task, *args)
+            return self._pool.submit(worker.run_chunk, *args)
 
     def close(self, interrupted: bool = False) -> None:
         """Shut the pool; ``interrupted`` (Ctrl-C, SIGTERM): stop the running tasks first,
@@ -82,8 +85,10 @@ class DaskEngine:
     """A Dask distributed cluster: ``tcp://HOST:PORT`` (a running scheduler) or ``local``."""
 
     name = "dask"
+    chunked = False  # one task a Dask task (its own scheduling); the batch journals each result
 
     def __init__(self, address: str, jobs: int):
+        self.jobs = jobs
         try:
             from distributed import Client, LocalCluster
         except ImportError:
@@ -102,7 +107,7 @@ class DaskEngine:
         self._client.run(worker.warm)
 
     def submit(self, *args):
-        return self._client.submit(worker.run_task, *args, pure=False)
+        return self._client.submit(worker.run_chunk, *args, pure=False)
 
     def close(self, interrupted: bool = False) -> None:
         self._client.close()  # releases this client's futures: the scheduler drops what still runs
@@ -136,6 +141,40 @@ def log_path(log_dir: Path, task) -> str:
     return str(log_dir / f"{task.number:04d}-{task.command}.log")
 
 
+#: the most tasks one message to a local worker holds
+MAX_CHUNK = 16
+
+
+def chunks(ready: list[int], jobs: int, chunked: bool = True) -> list[list[int]]:
+    """``ready`` (task numbers, in order) in chunks that shrink as they run out (guided
+    scheduling: a quarter of what is left per worker, at most :data:`MAX_CHUNK`), so the
+    last messages hold one task each and no worker is left with a long tail."""
+    if not chunked:
+        return [[n] for n in ready]
+    out, i = [], 0
+    while i < len(ready):
+        k = max(1, min(MAX_CHUNK, -(-(len(ready) - i) // (4 * max(1, jobs)))))
+        out.append(ready[i:i + k])
+        i += k
+    return out
+
+
+def _salvage(chunk: list, log_dir: Path, journal_path: Path, offset: int, submitted: dict) -> list:
+    """A chunk whose worker died: the records its tasks got before (the worker journaled them:
+    read back from byte ``offset`` on), the timed-out open's own record (:func:`_lost`), and
+    ``(task, None)`` for a task to run again."""
+    journaled = {(r["key"], r.get("number")): r for r in journal.records_since(journal_path, offset)}
+    out = []
+    for t in chunk:
+        rec = journaled.get((t.key, t.number))
+        if rec is not None:
+            keep = {k: v for k, v in rec.items() if k not in ("format", "version")}
+            out.append((t, {**keep, "log": log_path(log_dir, t)}, True))
+        else:
+            out.append((t, _lost(t, log_path(log_dir, t), submitted[t.number]), False))
+    return out
+
+
 def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, retry: int = 0,
             done: set[int] = frozenset(), on_result: Callable[[dict], None] = lambda r: None) -> dict[int, dict]:
     """Run ``tasks`` (numbers in ``done`` are skipped as finished); each task's result record."""
@@ -152,6 +191,8 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
     arrived: queue.SimpleQueue = queue.SimpleQueue()  # futures as they finish (their done callbacks)
     submitted: dict[int, float] = {}
     requeued: dict[int, int] = {}
+    offset = journal.size(journal_path)  # what the workers journal in this batch starts here
+    in_worker = str(journal_path) if engine.chunked else None
 
     def block(number: int) -> None:
         t = by[number]
@@ -164,10 +205,15 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
         waiting.discard(number)
         on_result(rec)
 
+    def again(n: int) -> None:  # lost with its worker, not its own attempt: run it again
+        requeued[n] = requeued.get(n, 0) + 1
+        attempts[n] -= 1
+        waiting.add(n)
+
     with journal.Writer(journal_path) as book:
         while waiting or running:
-            progressed = True
-            while progressed:  # block what waits for a failure, submit what is ready
+            progressed, ready = True, []
+            while progressed:  # block what waits for a failure, gather what is ready
                 progressed = False
                 for n in sorted(waiting):
                     t = by[n]
@@ -175,36 +221,49 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                         block(n)
                         progressed = True
                     elif t.after <= finished:
-                        fut = engine.submit(t.to_json(), str(base), log_path(log_dir, t))
-                        running[fut] = n
+                        ready.append(n)
                         waiting.discard(n)
-                        attempts[n] = attempts.get(n, 0) + 1
-                        submitted[n] = time.time()
-                        fut.add_done_callback(arrived.put)
+            for chunk in chunks(sorted(ready), engine.jobs, engine.chunked):
+                for n in chunk:
+                    attempts[n] = attempts.get(n, 0) + 1
+                    submitted[n] = time.time()
+                fut = engine.submit([by[n].to_json() for n in chunk], str(base),
+                                    [log_path(log_dir, by[n]) for n in chunk], [attempts[n] for n in chunk],
+                                    retry, in_worker)
+                running[fut] = [by[n] for n in chunk]
+                fut.add_done_callback(arrived.put)
             if not running:
                 break
             fut = arrived.get()
-            n = running.pop(fut)
-            t = by[n]
+            chunk = running.pop(fut)
+            why = ""
             try:
-                rec = fut.result()
-            except Exception as exc:  # the worker died: this task's open timed out, or a neighbour's did
-                rec = _lost(t, log_path(log_dir, t), submitted[n])
-                if rec is None and requeued.get(n, 0) < REQUEUES:
-                    requeued[n] = requeued.get(n, 0) + 1
-                    attempts[n] -= 1  # not its attempt: run it again
-                    waiting.add(n)
-                    continue
-                rec = rec or {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
-                              "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
-                              "message": f"the worker running it failed: {type(exc).__name__}: {exc}"[:500],
-                              "files": journal.record_files(t.reads, t.writes)}
-            rec["attempts"] = attempts[n]
-            if rec["status"] != "ok" and attempts[n] <= retry:
-                waiting.add(n)  # submitted again on the next pass
-                continue
-            book.append({k: v for k, v in rec.items() if k != "log"})
-            results[n] = rec
-            (finished if rec["status"] == "ok" else failed).add(n)
-            on_result(rec)
+                outcome = [(by[rec["number"]], rec, journaled) for rec, journaled in fut.result()]
+            except Exception as exc:  # the worker died: a task's open timed out, or a neighbour's did
+                outcome = _salvage(chunk, log_dir, journal_path, offset, submitted)
+                why = f"the worker running it failed: {type(exc).__name__}: {exc}"[:500]
+            got = {t.number for t, _, _ in outcome}
+            for t in chunk:
+                if t.number not in got:  # the chunk stopped early (its worker was told to stop)
+                    again(t.number)
+            for t, rec, journaled in outcome:
+                n = t.number
+                if rec is None:
+                    if requeued.get(n, 0) < REQUEUES:
+                        again(n)
+                        continue
+                    rec = {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
+                           "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
+                           "message": why, "files": journal.record_files(t.reads, t.writes)}
+                rec["attempts"] = attempts[n]
+                if journaled:
+                    book.written_elsewhere()
+                else:
+                    if rec["status"] != "ok" and attempts[n] <= retry:
+                        waiting.add(n)  # submitted again on the next pass
+                        continue
+                    book.append({k: v for k, v in rec.items() if k != "log"})
+                results[n] = rec
+                (finished if rec["status"] == "ok" else failed).add(n)
+                on_result(rec)
     return results

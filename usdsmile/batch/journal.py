@@ -175,6 +175,57 @@ def _write_locked(fd: int, data: bytes) -> None:
         fcntl.flock(fd, fcntl.LOCK_UN)
 
 
+#: this process's open journals (a batch worker appends each task it finishes; opened once)
+_APPEND_FDS: dict[str, int] = {}
+
+
+def append(path: str, record: dict) -> None:
+    """Append one record from a worker process: written (under ``flock``) before the worker
+    returns the task, not fsynced (the batch's :class:`Writer` fsyncs the file for all)."""
+    fd = _APPEND_FDS.get(path)
+    if fd is not None and not _same_file(fd, path):  # removed or replaced since: append to the new one
+        os.close(_APPEND_FDS.pop(path))
+        fd = None
+    if fd is None:
+        fd = _APPEND_FDS[path] = _open(Path(path))
+    _write_locked(fd, _line(record))
+
+
+def _same_file(fd: int, path: str) -> bool:
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def size(path: Path) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
+def records_since(path: Path, offset: int) -> list[dict]:
+    """The records appended from byte ``offset`` on, in order (what a running batch's workers
+    journaled: the parent reads them when a worker died before returning its chunk)."""
+    records: list[dict] = []
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(offset)
+            data = fh.read()
+    except OSError:
+        return records
+    for line in data.decode("utf-8", "replace").splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict) and rec.get("format") == FORMAT and "key" in rec:
+            records.append(rec)
+    return records
+
+
 class Writer:
     """The journal of a running batch: each record written as its task finishes, fsynced at
     most every :data:`SYNC_SECONDS` and on close."""
@@ -192,6 +243,16 @@ class Writer:
         if self.fd < 0:
             self.fd = _open(self.path)
         _write_locked(self.fd, _line(record))
+        self.synced = False
+        now = time.monotonic()
+        if now - self.last_sync >= SYNC_SECONDS:
+            self.sync(now)
+
+    def written_elsewhere(self) -> None:
+        """Workers appended to the file: fsync it with this batch's own records (an fsync is the
+        file's, whichever descriptor asks), at most every :data:`SYNC_SECONDS` and on close."""
+        if self.fd < 0:
+            self.fd = _open(self.path)
         self.synced = False
         now = time.monotonic()
         if now - self.last_sync >= SYNC_SECONDS:

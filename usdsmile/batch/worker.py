@@ -105,3 +105,29 @@ def run_task(task: dict, base: str, log_path: str) -> dict:
             "argv": task["argv"], "status": status, "exit": int(code), "seconds": round(seconds, 3),
             "message": "" if code == 0 else _last_line(log_path), "log": log_path,
             "files": journal.record_files(task["reads"], task["writes"])}
+
+
+#: exit codes of a task stopped by Ctrl-C or SIGTERM: not finished, so neither journaled nor
+#: followed by the rest of its chunk
+_STOPPED = (130, 143)
+
+
+def run_chunk(tasks: list[dict], base: str, logs: list[str], attempts: list[int], retry: int,
+              journal_path: str | None = None) -> list[tuple[dict, bool]]:
+    """Run several planned tasks in turn (the local pool sends a chunk per message, not a task:
+    one message costs the batch ~0.3 ms, a small validate ~4 ms); each one's record and whether
+    this worker journaled it. With ``journal_path`` every finished task is appended to the
+    journal here, as it finishes (an ok one, or a failed one with no retry left), so a batch
+    killed mid-chunk loses none of the chunk's finished tasks."""
+    out: list[tuple[dict, bool]] = []
+    for task, log, attempt in zip(tasks, logs, attempts):
+        rec = run_task(task, base, log)
+        rec["attempts"] = attempt
+        stopped = rec["exit"] in _STOPPED
+        final = rec["status"] == "ok" or (attempt > retry and not stopped)
+        if journal_path is not None and final:
+            journal.append(journal_path, {k: v for k, v in rec.items() if k != "log"})
+        out.append((rec, journal_path is not None and final))
+        if stopped:
+            break  # the batch is being stopped: the rest of the chunk is not started
+    return out
