@@ -72,12 +72,14 @@ class LocalEngine:
             return self._pool.submit(worker.run_chunk, *args)
 
     def close(self, interrupted: bool = False) -> None:
-        """Shut the pool; ``interrupted`` (Ctrl-C, SIGTERM): stop the running tasks first,
-        each of which then removes its temporary files as a stopped command does."""
-        if interrupted:
-            for proc in list(getattr(self._pool, "_processes", {}).values()):
-                with contextlib.suppress(OSError, AttributeError):
-                    proc.terminate()
+        """Shut the pool, ending its workers with SIGTERM. ``interrupted`` (Ctrl-C, SIGTERM):
+        that stops the running tasks, each of which then removes its temporary files as a
+        stopped command does; otherwise every task has returned (and is journaled) and the
+        idle workers just end, instead of tearing down an interpreter that loaded OpenUSD
+        (~0.1 s at the end of every batch)."""
+        for proc in list(getattr(self._pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError, AttributeError):
+                proc.terminate()
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 

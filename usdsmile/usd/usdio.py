@@ -213,8 +213,9 @@ def read_keypoint(prim, file: str, problems: list | None = None) -> KeyPoint:
     if kind == "none":
         return KeyPoint(prim.GetName(), neutral, _NO_BINDING)
     try:
-        idx = tuple(int(i) for i in _get(prim, K.VERTEX_INDICES, schema))
-        w = tuple(float(x) for x in _get(prim, K.WEIGHTS, schema))
+        # np.asarray(...).tolist(): a VtArray's buffer, not its elements one by one (~4 us an array)
+        idx = tuple(int(i) for i in np.asarray(_get(prim, K.VERTEX_INDICES, schema)).tolist())
+        w = tuple(float(x) for x in np.asarray(_get(prim, K.WEIGHTS, schema)).tolist())
     except (TypeError, ValueError):
         _fail(problems, AssetError("not numeric", file=file, prim=path, attribute=K.VERTEX_INDICES))
         idx, w = (), ()
