@@ -72,6 +72,8 @@ class RigFacts:
         self.mesh_problems: list = []
         self._bound = self._size = self._frame_ok = self._good_xyz = None
         self._expected: dict[str, np.ndarray | None] = {}
+        #: what several rules derive from the rig, found by the first that asks (by name)
+        self.shared: dict[str, object] = {}
 
     def problems(self, *attributes: str) -> list[UsdSmileError]:
         """The reader's problems on these attributes."""

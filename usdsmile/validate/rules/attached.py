@@ -28,7 +28,11 @@ FOLLOW = 0.05
 
 
 def _attachments(asset: Asset, rig: RigFacts) -> list:
-    return [c for c in rig.prim.GetChildren() if c.GetTypeName() == ATTACHMENT_TYPE]
+    """The rig's attachment children (found once per rig: three rules ask)."""
+    found = rig.shared.get("attachments")
+    if found is None:
+        found = rig.shared["attachments"] = [c for c in rig.children.values() if c.GetTypeName() == ATTACHMENT_TYPE]
+    return found
 
 
 def _mesh_target(prim) -> str | None:

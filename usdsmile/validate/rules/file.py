@@ -119,6 +119,11 @@ class SchemaVersion(Rule, name="schema-version",
                                  "(usdsmile upgrade migrates them)")):
     def check(self, asset: Asset) -> Iterator[Finding]:
         for family in FAMILIES:
+            # a version problem is the type name's: look at the prims only when one of the
+            # family's type names on this stage has one (~50 us a rig of 21 key points otherwise)
+            names = [t for t in asset.by_type if family_version(t)[0] == family]
+            if all(usdio.version_problem(t, asset.file, "", "typeName") is None for t in names):
+                continue
             for prim in asset.family(family):
                 problem = usdio.version_problem(str(prim.GetTypeName()), asset.file, str(prim.GetPath()), "typeName")
                 if problem is not None:
