@@ -2,11 +2,12 @@
 
 Both are existing engines (``concurrent.futures`` with spawned processes; ``distributed``)
 driven by one loop, :func:`execute`: it submits every task whose predecessors are done,
-journals each result as it arrives (before counting it), retries a failed task up to
-``retry`` times, and marks a task ``blocked`` when one it waits for failed. The engines
-only run :func:`usdsmile.batch.worker.run_task`; the order, the journal and the report
-are the same whichever runs it.
-"""
+retries a failed task up to ``retry`` times, and marks a task ``blocked`` when one it waits
+for failed. Every finished task is journaled before it is counted: the local pool sends tasks
+in chunks (:func:`chunks`) and its worker journals each as it finishes
+(:func:`usdsmile.batch.worker.run_chunk`); a Dask result is journaled here as it arrives. The
+engines only run :func:`usdsmile.batch.worker.run_chunk`; the order, the journal and the
+report are the same whichever runs it."""
 
 from __future__ import annotations
 

@@ -5,10 +5,11 @@ digest (SHA-256) of every file it read or wrote and of every local layer those p
 (sublayers, references, clips), taken after it ran. A rerun skips a task
 whose last record succeeded and whose files all still have those digests; anything else
 runs again (a failed task, a changed input, a deleted or edited output). Each record is
-written (appended under ``flock``) before its task is counted as done, so a batch killed at
-any moment (SIGKILL included: the kernel holds what was written) loses no finished task,
-and several processes (farm chunks on shared storage) can append to one journal. A running
-batch (:class:`Writer`) fsyncs at most every :data:`SYNC_SECONDS` and when it ends, not
+written (appended under ``flock``, by the worker that ran the task in a local batch:
+:func:`append`) before its task is counted as done, so a batch killed at any moment (SIGKILL
+included: the kernel holds what was written) loses no finished task, and several processes
+(a batch's workers, farm chunks on shared storage) can append to one journal. A running
+batch (:class:`Writer`) fsyncs the file at most every :data:`SYNC_SECONDS` and when it ends, not
 after every record (an fsync cost ~2 ms a task, as much as validating a small asset): a
 machine that loses power mid-batch may lose the last fraction of a second of records,
 whose tasks then simply run again.
