@@ -114,9 +114,9 @@ _STOPPED = (130, 143)
 
 def run_chunk(tasks: list[dict], base: str, logs: list[str], attempts: list[int], retry: int,
               journal_path: str | None = None) -> list[tuple[dict, bool]]:
-    """Run several planned tasks in turn (the local pool sends a chunk per message, not a task:
-    one message a task cost the batch process ~0.3 ms of CPU a task, a small validate ~4 ms); each one's record and whether
-    this worker journaled it. With ``journal_path`` every finished task is appended to the
+    """Run several planned tasks in turn (the local pool sends a chunk per message: one message
+    a task cost the batch process ~0.3 ms of CPU a task, a small validate ~4 ms); each one's
+    record and whether this worker journaled it. With ``journal_path`` every finished task is appended to the
     journal here, as it finishes (an ok one, or a failed one with no retry left), so a batch
     killed mid-chunk loses none of the chunk's finished tasks."""
     out: list[tuple[dict, bool]] = []
