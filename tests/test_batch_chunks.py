@@ -80,3 +80,29 @@ def test_a_worker_killed_mid_chunk_loses_no_finished_task(tmp_path):
     again = json.loads(subprocess.run([sys.executable, "-m", "usdsmile", "batch", str(jobs), "--json"],
                                       cwd=tmp_path, env=env, capture_output=True, text=True).stdout)
     assert again["counts"] == {"ok": 0, "done": count, "failed": 0, "blocked": 0}
+
+
+def test_the_pool_gives_each_worker_its_share_of_the_cpus_and_keeps_usds_banner_off(tmp_path, monkeypatch):
+    from usdsmile.batch.engines import _worker_env
+    from usdsmile.batch.run import default_jobs
+
+    monkeypatch.delenv("PXR_WORK_THREAD_LIMIT", raising=False)
+    with _worker_env(2):
+        assert os.environ["PXR_WORK_THREAD_LIMIT"] == str(max(1, default_jobs() // 2))
+    assert "PXR_WORK_THREAD_LIMIT" not in os.environ  # the batch process's own is untouched
+    with _worker_env(1):  # one worker: USD's own default (all CPUs)
+        assert "PXR_WORK_THREAD_LIMIT" not in os.environ
+    monkeypatch.setenv("PXR_WORK_THREAD_LIMIT", "3")
+    with _worker_env(2):  # the user's limit stands
+        assert os.environ["PXR_WORK_THREAD_LIMIT"] == "3"
+    monkeypatch.delenv("PXR_WORK_THREAD_LIMIT")
+    for face in ("hero", "villain"):
+        shutil.copy(SAMPLES / f"{face}.usda", tmp_path / f"{face}.usda")
+    jobs = tmp_path / "jobs.yaml"
+    jobs.write_text("tasks:\n  - validate hero.usda\n  - validate villain.usda\n")
+    env = {k: v for k, v in os.environ.items() if k != "PXR_WORK_THREAD_LIMIT"}
+    proc = subprocess.run([sys.executable, "-m", "usdsmile", "batch", str(jobs), "-j", "2"], cwd=tmp_path,
+                          env=dict(env, PYTHONPATH=str(ROOT)), capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "PXR_WORK_THREAD_LIMIT" not in proc.stderr and "####" not in proc.stderr, proc.stderr
+    assert "2 ran ok" in proc.stdout

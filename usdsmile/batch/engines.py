@@ -40,6 +40,26 @@ def _ready() -> None:
     """A no-op task: submitting one per worker starts the workers (spawn, imports) at once."""
 
 
+@contextlib.contextmanager
+def _worker_env(jobs: int):
+    """The environment the pool's workers start with: one OpenUSD work thread each when there
+    are as many workers as CPUs (the workers are the parallelism; 2 workers x 2 TBB threads on
+    2 cores cost ~7% more CPU on 1,000 small validates). A limit the user set is kept."""
+    import os
+
+    from usdsmile.batch.run import default_jobs
+
+    threads = max(1, default_jobs() // max(1, jobs))
+    if jobs <= 1 or "PXR_WORK_THREAD_LIMIT" in os.environ:
+        yield
+        return
+    os.environ["PXR_WORK_THREAD_LIMIT"] = str(threads)
+    try:
+        yield
+    finally:
+        os.environ.pop("PXR_WORK_THREAD_LIMIT", None)
+
+
 class LocalEngine:
     """``-j N`` worker processes on this machine, each importing USD once. ``start``: start
     them now (a batch does so before it reads and plans JOBS, so the workers' ~0.3 s of
@@ -51,8 +71,9 @@ class LocalEngine:
         self.jobs = jobs
         self._pool = self._new()
         if start:
-            for _ in range(jobs):  # the pool spawns a worker per submission until it has ``jobs``
-                self._pool.submit(_ready)
+            with _worker_env(jobs):  # the pool spawns a worker per submission until it has ``jobs``
+                for _ in range(jobs):
+                    self._pool.submit(_ready)
 
     def _new(self):
         import multiprocessing
@@ -65,12 +86,13 @@ class LocalEngine:
     chunked = True
 
     def submit(self, *args):
-        try:
-            return self._pool.submit(worker.run_chunk, *args)
-        except RuntimeError:  # a worker died (killed, out of memory): start a new pool
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = self._new()
-            return self._pool.submit(worker.run_chunk, *args)
+        with _worker_env(self.jobs):  # a submission may start a worker
+            try:
+                return self._pool.submit(worker.run_chunk, *args)
+            except RuntimeError:  # a worker died (killed, out of memory): start a new pool
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._new()
+                return self._pool.submit(worker.run_chunk, *args)
 
     def close(self, interrupted: bool = False) -> None:
         """Shut the pool, ending its workers with SIGTERM. ``interrupted`` (Ctrl-C, SIGTERM):

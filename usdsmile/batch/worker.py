@@ -23,12 +23,43 @@ def warm() -> None:
     ~0.1 s) load with its first task in the worker, and only in a batch that has one."""
     import importlib
 
-    for name in ("pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel", "usdsmile.cli", "usdsmile.cli.validate",
-                 "usdsmile.validate.runner", "usdsmile.validate.report"):
+    with _no_thread_banner():
+        for name in ("pxr.Usd", "pxr.UsdGeom", "pxr.UsdSkel"):
+            importlib.import_module(name)
+    for name in ("usdsmile.cli", "usdsmile.cli.validate", "usdsmile.validate.runner", "usdsmile.validate.report"):
         importlib.import_module(name)
     from usdsmile.core import progress
 
     progress.configure("never")
+
+
+@contextlib.contextmanager
+def _no_thread_banner():
+    """OpenUSD prints a banner on stderr when ``PXR_WORK_THREAD_LIMIT`` is set, as the local pool
+    sets it for its workers: keep it off the batch's terminal, pass anything else through."""
+    import tempfile
+
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+        tmp = tempfile.TemporaryFile()
+    except (OSError, ValueError):  # no real fd 2
+        yield
+        return
+    os.dup2(tmp.fileno(), 2)
+    try:
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        tmp.seek(0)
+        text = tmp.read().decode("utf-8", "replace")
+        tmp.close()
+        kept = [ln for ln in text.splitlines(True)
+                if not (set(ln.strip()) <= {"#"} or "PXR_WORK_THREAD_LIMIT is overridden" in ln)]
+        if kept:
+            sys.stderr.write("".join(kept))
+            sys.stderr.flush()
 
 
 def _open_log(log_path: str):
