@@ -299,6 +299,9 @@ class quiet_usd:
     """
 
     captured: str = ""
+    #: (pid, file): the scratch file this process captures into, reused (a batch worker
+    #: validates thousands of single assets: a new temporary file each cost a few syscalls)
+    _spare: tuple[int, object] | None = None
 
     def __enter__(self):
         import sys
@@ -308,7 +311,13 @@ class quiet_usd:
         try:
             sys.stderr.flush()
             self._saved = os.dup(2)
-            self._tmp = tempfile.TemporaryFile(mode="w+b")
+            spare, quiet_usd._spare = quiet_usd._spare, None  # nested: the inner one makes its own
+            if spare is not None and spare[0] == os.getpid():
+                self._tmp = spare[1]
+                self._tmp.seek(0)
+                self._tmp.truncate()
+            else:
+                self._tmp = tempfile.TemporaryFile(mode="w+b")
             os.dup2(self._tmp.fileno(), 2)
         except (OSError, ValueError, AttributeError):  # no real fd 2 (embedded interpreters)
             self._tmp = None
@@ -321,7 +330,10 @@ class quiet_usd:
         os.close(self._saved)
         self._tmp.seek(0)
         quiet_usd.captured = self._tmp.read().decode("utf-8", "replace")
-        self._tmp.close()
+        if quiet_usd._spare is None:
+            quiet_usd._spare = (os.getpid(), self._tmp)
+        else:
+            self._tmp.close()
         return False
 
 
