@@ -13,6 +13,10 @@ Part 1, validate ``--assets`` small rigged faces (bench/validate.py's generator:
 
 Goals: processes / batch >= 3, batch / floor <= 1.3.
 
+Then where a batch's time goes, in one process over the same assets (CPU time, best of 4 x
+200): ``validate_file`` alone, against a worker's own function (``run_chunk``: the task's
+command line, its captured log, its journal record with digests) on the same assets.
+
 Part 2, ``--transfers`` transfers of the source's smile onto as many distinct rigged faces
 (the same face reshaped and resized per asset: every one a new mesh, so each builds its
 own deformation basis, caches empty on both sides):
@@ -50,6 +54,43 @@ from validate import floor
 files = [l for l in open(sys.argv[1]).read().splitlines() if l]
 print(floor(files))
 """
+
+
+SPLIT = """
+import sys, time
+from pathlib import Path
+from usdsmile.batch import engines, run, worker
+from usdsmile.validate.runner import validate_file
+worker.warm()
+tasks, base = run.load(sys.argv[1])
+logs, journal = Path(sys.argv[2]) / "split-logs", str(Path(sys.argv[2]) / "split.journal")
+files = [t.reads[0] for t in tasks]
+for f in files[:20]:
+    validate_file(f)
+n = min(200, len(tasks) // 2)
+task = alone = float("inf")
+for r in range(4):
+    a = [tasks[(r * n + i) % len(tasks)] for i in range(n)]
+    b = [files[(r * n + n // 2 + i) % len(files)] for i in range(n)]
+    c = time.process_time()
+    for i in range(0, n, 16):
+        part = a[i:i + 16]
+        worker.run_chunk([t.to_json() for t in part], str(base), [engines.log_path(logs, t) for t in part],
+                         [1] * len(part), 0, journal)
+    task = min(task, (time.process_time() - c) / n)
+    c = time.process_time()
+    for f in b:
+        validate_file(f)
+    alone = min(alone, (time.process_time() - c) / n)
+print(task, alone)
+"""
+
+
+def split_part(folder: Path, jobs: Path, env: dict) -> tuple[float, float]:
+    """CPU seconds per task of a worker's own function and of ``validate_file`` alone."""
+    out = subprocess.run([sys.executable, "-c", SPLIT, str(jobs), str(folder)], env=env, check=True,
+                         capture_output=True, text=True, cwd=folder).stdout.split()
+    return float(out[0]), float(out[1])
 
 
 def _env(cache: Path) -> dict:
@@ -100,7 +141,9 @@ def validate_part(folder: Path, count: int, workers: int, env: dict) -> dict:
         assert rigs >= count - count // 10
 
     floor()  # warm the file cache for all three
-    return {"processes": _timed(processes), "batch": _timed(batch), "floor": _timed(floor)}
+    times = {"processes": _timed(processes), "batch": _timed(batch), "floor": _timed(floor)}
+    times["task cpu"], times["validate cpu"] = split_part(folder, jobs, env)
+    return times
 
 
 def make_faces(folder: Path, count: int) -> tuple[Path, list[Path]]:
@@ -196,6 +239,9 @@ def main(argv=None) -> int:
             print(f"  {k:<10} {best[k]:8.1f} s  ({1e3 * best[k] / n:6.1f} ms/asset)")
         print(f"  processes / batch = {best['processes'] / best['batch']:.2f}  (goal >= 3)")
         print(f"  batch / floor     = {best['batch'] / best['floor']:.2f}  (goal <= 1.3)")
+        task, alone = best["task cpu"], best["validate cpu"]
+        print(f"  in one process: a worker's task {1e3 * task:.2f} ms CPU, validate_file alone {1e3 * alone:.2f} ms "
+              f"(the batch's own {1e3 * (task - alone):.2f} ms, task / validate_file = {task / alone:.2f})")
         if args.transfers:
             (folder / "transfers").mkdir()
             t = transfer_part(folder / "transfers", args.transfers, args.workers)
