@@ -5,10 +5,11 @@ digest (SHA-256) of every file it read or wrote and of every local layer those p
 (sublayers, references, clips), taken after it ran. A rerun skips a task
 whose last record succeeded and whose files all still have those digests; anything else
 runs again (a failed task, a changed input, a deleted or edited output). Each record is
-written (appended under ``flock``) before its task is counted as done, so a batch killed at
-any moment (SIGKILL included: the kernel holds what was written) loses no finished task,
-and several processes (farm chunks on shared storage) can append to one journal. A running
-batch (:class:`Writer`) fsyncs at most every :data:`SYNC_SECONDS` and when it ends, not
+written (appended under ``flock``, by the worker that ran the task in a local batch:
+:func:`append`) before its task is counted as done, so a batch killed at any moment (SIGKILL
+included: the kernel holds what was written) loses no finished task, and several processes
+(a batch's workers, farm chunks on shared storage) can append to one journal. A running
+batch (:class:`Writer`) fsyncs the file at most every :data:`SYNC_SECONDS` and when it ends, not
 after every record (an fsync cost ~2 ms a task, as much as validating a small asset): a
 machine that loses power mid-batch may lose the last fraction of a second of records,
 whose tasks then simply run again.
@@ -44,24 +45,33 @@ def digest(path: str) -> str | None:
         for f in sorted(q for q in p.rglob("*") if q.is_file() and TEMP_MARK not in q.name):
             h.update(str(f.relative_to(p)).encode() + b"\0" + (digest(str(f)) or "").encode() + b"\0")
         return "dir:" + h.hexdigest()
+    known = _scan(path)
+    return None if known is None else known[0]
+
+
+def _scan(path: str) -> tuple[str, bool] | None:
+    """A file's SHA-256 and whether its bytes hold an ``@`` (every asset path a .usda layer names
+    is ``@...@``), from one read; None if absent or unreadable (or a folder)."""
     try:
-        st = os.stat(p)
-        key = (os.path.realpath(p), st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+        st = os.stat(path)
+        key = (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)  # the file itself, whatever names it
         known = _DIGESTS.get(key)
         if known is not None:
             return known
-        with open(p, "rb") as fh:
-            value = hashlib.file_digest(fh, "sha256").hexdigest()
-    except OSError:  # absent or unreadable
+        with open(path, "rb") as fh:
+            data = fh.read()
+    except (OSError, ValueError):  # absent, unreadable, a folder
         return None
+    value = (hashlib.sha256(data).hexdigest(), b"@" in data)
     if len(_DIGESTS) < 65536:
         _DIGESTS[key] = value
     return value
 
 
-#: file digests by (real path, device, inode, size, mtime): a source that 200 transfers read is
-#: hashed once per process, not 400 times (after each task and at each rerun's check)
-_DIGESTS: dict[tuple, str] = {}
+#: (digest, holds an '@') by (device, inode, size, mtime): a source that 200 transfers read is
+#: read and hashed once per process, not 400 times (after each task and at each rerun's check),
+#: and a task's own files once for both its dependency scan and its record
+_DIGESTS: dict[tuple, tuple[str, bool]] = {}
 
 
 def digests(paths) -> dict[str, str | None]:
@@ -76,7 +86,7 @@ def layer_dependencies(paths) -> list[str]:
     from usdsmile.usd.usdio import USD_SUFFIXES
 
     named = set(paths)
-    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and os.path.isfile(p) and _may_refer(p)]
+    usd = [p for p in named if p.lower().endswith(USD_SUFFIXES) and _may_refer(p)]
     if not usd:
         return []
     from usdsmile.core.errors import UsdSmileError
@@ -96,15 +106,14 @@ def layer_dependencies(paths) -> list[str]:
 
 
 def _may_refer(path: str) -> bool:
-    """False for a text layer that names no asset (every asset path in .usda is ``@...@``):
-    no need to parse it for dependencies."""
+    """Whether ``path`` is a file that may pull in others: False for a missing one, and for a text
+    layer that names no asset (no ``@``): no need to parse it for dependencies."""
+    if not os.path.isfile(path):
+        return False
     if not path.lower().endswith(".usda"):
         return True
-    try:
-        with open(path, "rb") as fh:
-            return b"@" in fh.read()
-    except OSError:
-        return True
+    known = _scan(path)
+    return True if known is None else known[1]
 
 
 def record_files(reads, writes) -> dict[str, str | None]:
@@ -167,6 +176,57 @@ def _write_locked(fd: int, data: bytes) -> None:
         fcntl.flock(fd, fcntl.LOCK_UN)
 
 
+#: this process's open journals (a batch worker appends each task it finishes; opened once)
+_APPEND_FDS: dict[str, int] = {}
+
+
+def append(path: str, record: dict) -> None:
+    """Append one record from a worker process: written (under ``flock``) before the worker
+    returns the task, not fsynced (the batch's :class:`Writer` fsyncs the file for all)."""
+    fd = _APPEND_FDS.get(path)
+    if fd is not None and not _same_file(fd, path):  # removed or replaced since: append to the new one
+        os.close(_APPEND_FDS.pop(path))
+        fd = None
+    if fd is None:
+        fd = _APPEND_FDS[path] = _open(Path(path))
+    _write_locked(fd, _line(record))
+
+
+def _same_file(fd: int, path: str) -> bool:
+    try:
+        a, b = os.fstat(fd), os.stat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def size(path: Path) -> int:
+    try:
+        return os.path.getsize(path)
+    except OSError:
+        return 0
+
+
+def records_since(path: Path, offset: int) -> list[dict]:
+    """The records appended from byte ``offset`` on, in order (what a running batch's workers
+    journaled: the parent reads them when a worker died before returning its chunk)."""
+    records: list[dict] = []
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(offset)
+            data = fh.read()
+    except OSError:
+        return records
+    for line in data.decode("utf-8", "replace").splitlines():
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict) and rec.get("format") == FORMAT and "key" in rec:
+            records.append(rec)
+    return records
+
+
 class Writer:
     """The journal of a running batch: each record written as its task finishes, fsynced at
     most every :data:`SYNC_SECONDS` and on close."""
@@ -184,6 +244,16 @@ class Writer:
         if self.fd < 0:
             self.fd = _open(self.path)
         _write_locked(self.fd, _line(record))
+        self.synced = False
+        now = time.monotonic()
+        if now - self.last_sync >= SYNC_SECONDS:
+            self.sync(now)
+
+    def written_elsewhere(self) -> None:
+        """Workers appended to the file: fsync it with this batch's own records (an fsync is the
+        file's, whichever descriptor asks), at most every :data:`SYNC_SECONDS` and on close."""
+        if self.fd < 0:
+            self.fd = _open(self.path)
         self.synced = False
         now = time.monotonic()
         if now - self.last_sync >= SYNC_SECONDS:
