@@ -140,7 +140,19 @@ def plan(entries: list[Entry], defaults, base: Path, jobs: str) -> list[Task]:
     subs = _subparsers(parser)
     plain = [Entry(e.line, e.argv) for e in entries if not jobsfile.has_glob(e)]
     planned = {p for t in _parsed(plain, parser, subs, defaults, base, jobs) for p in t.writes}
-    tasks = _parsed(jobsfile.expand(entries, base, jobs, planned), parser, subs, defaults, base, jobs)
+    # a glob matches the files on disk, what every task without a glob writes, and what the
+    # tasks of the globs above it write (never its own outputs: a glob cannot feed itself)
+    expanded: list[Entry] = []
+    for e in entries:
+        if not jobsfile.has_glob(e):
+            expanded.append(e)
+            continue
+        matched = jobsfile.expand([e], base, jobs, planned)
+        planned |= {p for t in _parsed(matched, parser, subs, defaults, base, jobs) for p in t.writes}
+        expanded.extend(matched)
+    for number, e in enumerate(expanded, start=1):
+        e.number = number
+    tasks = _parsed(expanded, parser, subs, defaults, base, jobs)
     _order(tasks, jobs)
     return tasks
 
