@@ -113,3 +113,14 @@ def test_dask_local_gives_the_local_pools_outputs(tmp_path):
         runs[engine] = ({p.name: digest(p) for p in (tmp_path / engine / "out").iterdir()},
                         [(t["line"], t["argv"], t["status"]) for t in doc["tasks"]])
     assert runs["dask"] == runs["pool"]
+
+
+def test_retry_with_openjd_is_refused_and_writes_no_bundle(tmp_path):
+    jobs = folder(tmp_path, "tasks:\n  - validate faces/hero.usda\n", "jobs.yaml")
+    proc = batch(jobs, "--openjd", tmp_path / "bundle", "--retry", "2")
+    assert proc.returncode == 2
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1 and "--retry goes with" in err[0], err
+    assert not (tmp_path / "bundle").exists()
+    assert batch(jobs, "--openjd", tmp_path / "bundle").returncode == 0  # without --retry: the bundle
+    assert (tmp_path / "bundle" / "template.yaml").is_file()

@@ -66,6 +66,9 @@ def run(args) -> int:
         raise UsageError("give JOBS (a .yaml, .json or .csv file of tasks, or - for stdin)")
     if args.workers < 0 or args.retry < 0 or args.chunk_size < 1:
         raise UsageError("-j and --retry must be >= 0, --chunk-size >= 1")
+    if args.openjd and args.retry:
+        raise UsageError("--retry goes with a batch run here or on Dask; a farm retries its own tasks "
+                         "(a resubmitted OpenJD job skips what its journal says is done)")
     if args.check or args.openjd:
         tasks, base = batchrun.load(args.jobs, args.format)
         if args.openjd:
