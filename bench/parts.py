@@ -140,6 +140,7 @@ def jaw_figures(tmp: Path) -> None:
     import numpy as np
 
     from usdsmile.core.frame import to_face
+    from usdsmile.core.rotation import rotation_angle
     from usdsmile.mesh import attach, shapes
     from usdsmile.transfer import transfer
     from usdsmile.usd import attachments, usdio
@@ -166,7 +167,7 @@ def jaw_figures(tmp: Path) -> None:
             r, t = attach.rigid_fit(a, b)
             cells.append(f"{np.linalg.norm(b - a, axis=1).max() / size:.3f} | "
                          f"{np.linalg.norm(a @ r.T + t - b, axis=1).max() / size:.0e} | "
-                         f"{np.degrees(attach.rotation_angle(r)):.1f} deg")
+                         f"{np.degrees(rotation_angle(r)):.1f} deg")
         low = cells[0] if "|" in cells[0] else f"{cells[0]} | — | —"
         print(f"| {smile} | {low} | {cells[1]} |")
 

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Callable
 
 from usdsmile.batch import journal, worker
-from usdsmile.core.errors import UsageError
+from usdsmile.core.errors import EXIT_TIMEOUT, UsageError
 
 
 def _die_with_parent() -> None:
@@ -158,8 +158,8 @@ def _lost(task, log: str, since: float) -> dict | None:
     if "did not finish within" not in line:
         return None
     return {"key": task.key, "number": task.number, "line": task.line, "command": task.command,
-            "argv": task.argv, "status": "failed", "exit": 124, "seconds": round(time.time() - since, 3),
-            "log": log, "message": line, "files": journal.record_files(task.reads, task.writes)}
+            "argv": task.argv, "status": "failed", "exit": EXIT_TIMEOUT, "seconds": round(time.time() - since, 3),
+            "log": log, "message": line, "files": journal.record_files(task.reads, task.writes, ok=False)}
 
 
 def log_path(log_dir: Path, task) -> str:
@@ -279,7 +279,7 @@ def execute(tasks, engine, base: Path, log_dir: Path, journal_path: Path, *, ret
                         continue
                     rec = {"key": t.key, "number": n, "line": t.line, "command": t.command, "argv": t.argv,
                            "status": "failed", "exit": None, "seconds": 0.0, "log": log_path(log_dir, t),
-                           "message": why, "files": journal.record_files(t.reads, t.writes)}
+                           "message": why, "files": journal.record_files(t.reads, t.writes, ok=False)}
                 rec["attempts"] = attempts[n]
                 if journaled:
                     book.written_elsewhere()

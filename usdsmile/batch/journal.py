@@ -116,10 +116,11 @@ def _may_refer(path: str) -> bool:
     return True if known is None else known[1]
 
 
-def record_files(reads, writes) -> dict[str, str | None]:
-    """The digests a task's record keeps: what it names and the layers those pull in."""
+def record_files(reads, writes, ok: bool = True) -> dict[str, str | None]:
+    """The digests a task's record keeps: what it names and, for a task that succeeded (the
+    only kind a rerun may skip, :func:`is_done`), the layers those pull in."""
     named = list(reads) + list(writes)
-    return digests(named + layer_dependencies(named))
+    return digests(named + layer_dependencies(named)) if ok else digests(named)
 
 
 def load(path: Path) -> dict[str, dict]:

@@ -135,7 +135,7 @@ def run_task(task: dict, base: str, log_path: str) -> dict:
     return {"key": task["key"], "number": task["number"], "line": task["line"], "command": task["command"],
             "argv": task["argv"], "status": status, "exit": int(code), "seconds": round(seconds, 3),
             "message": "" if code == 0 else _last_line(log_path), "log": log_path,
-            "files": journal.record_files(task["reads"], task["writes"])}
+            "files": journal.record_files(task["reads"], task["writes"], ok=code == 0)}
 
 
 #: exit codes of a task stopped by Ctrl-C or SIGTERM: not finished, so neither journaled nor

@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from usdsmile.mesh import anatomy as anat
-from usdsmile.mesh.cache import crcs, read_members, save_npz
+from usdsmile.mesh.cache import read_members, save_npz
+from usdsmile.mesh.hashing import crcs
 from usdsmile.mesh.eyeball import LidLayer
 
 VERSION = "usdsmile.anatomy/11"

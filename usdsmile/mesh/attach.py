@@ -316,8 +316,6 @@ def jaw_offsets(points, motion, weights=None) -> np.ndarray:
     return off
 
 
-
-
 # ---------------------------------------------------------------- attachments and proposals
 
 #: a point within this fraction of the eye separation from the skin is on it (a root).

@@ -10,16 +10,14 @@ import struct
 import tempfile
 import warnings
 import zipfile
-import zlib
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from usdsmile.mesh import settings
-from usdsmile.mesh.hashing import digests as _digests, halves as _halves
-from usdsmile.mesh.deform import DeformationBasis, build_basis
+from usdsmile.mesh.hashing import crcs, digests as _digests, halves as _halves
+from usdsmile.mesh.deform import DeformationBasis, build_basis, exact_handle_rows
 from usdsmile.mesh.operators import (
     _as_points,
     _as_static,
@@ -68,13 +66,7 @@ def _basis_key(pts: np.ndarray, tris: np.ndarray, coo: tuple, static: np.ndarray
 
 def _checksum(weights: np.ndarray, static: np.ndarray) -> np.ndarray:
     """Two CRC32s of the weights' halves (two threads) and one of the static mask, (3,) uint32."""
-    parts = [*_halves(weights), memoryview(np.ascontiguousarray(static, dtype=np.uint8)).cast("B")]
-    if weights.nbytes < (8 << 20):
-        crcs = [zlib.crc32(p) for p in parts]
-    else:
-        with ThreadPoolExecutor(2) as pool:
-            crcs = list(pool.map(zlib.crc32, parts))
-    return np.array(crcs, dtype=np.uint32)
+    return crcs([*_halves(weights), np.ascontiguousarray(static, dtype=np.uint8)])
 
 
 def _read_stored_npy(stream, info: zipfile.ZipInfo) -> np.ndarray | None:
@@ -157,12 +149,9 @@ PROLONGATED = ("index", "bary", "coarse", "exact_rows", "exact_values")
 def _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo):
     from usdsmile.mesh.prolongated import ProlongatedBasis
 
-    parts = {}
-    for name in PROLONGATED:
-        a = _read_stored_npy(stream, data.zip.getinfo(name + ".npy"))
-        if a is None:
-            return _rejected(path, "is torn, of another shape or fails its checksum")
-        parts[name] = a
+    parts = _members(stream, data, PROLONGATED)
+    if parts is None:
+        return _rejected(path, "is torn, of another shape or fails its checksum")
     if (static.shape != (n,) or static.dtype != bool or crc.shape != (len(PROLONGATED) + 1,)
             or parts["index"].shape != (3, n) or parts["coarse"].ndim != 2 or parts["coarse"].shape[1] != k
             or not np.array_equal(crc, crcs([*parts.values(), static]))):
@@ -176,27 +165,24 @@ def _load_prolongated(path, data, stream, static, method, key, crc, n, k, coo):
     return basis
 
 
-def crcs(arrays) -> np.ndarray:
-    """CRC32 of each array's bytes, (len(arrays),) uint32 (in two threads when they are large:
-    zlib releases the GIL)."""
-    raw = [np.ascontiguousarray(a).reshape(-1).view(np.uint8) for a in arrays]
-    if sum(r.nbytes for r in raw) < (8 << 20):
-        return np.array([zlib.crc32(r) for r in raw], dtype=np.uint32)
-    with ThreadPoolExecutor(2) as pool:
-        return np.array(list(pool.map(zlib.crc32, raw)), dtype=np.uint32)
-
-
 def read_members(path: Path, names, small=()) -> dict | None:
     """The named arrays of a cache entry written by :func:`save_npz`, read straight into
     memory (``small``: through ``np.load``); None when a member is missing or not stored
     plainly.  The caller checks them (zip's own CRC is not: the entry carries its own)."""
     with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
-        out = {name: data[name] for name in small}
-        for name in names:
-            a = _read_stored_npy(stream, data.zip.getinfo(name + ".npy"))
-            if a is None:
-                return None
-            out[name] = a
+        out = _members(stream, data, names)
+        return None if out is None else {**{name: data[name] for name in small}, **out}
+
+
+def _members(stream, data, names) -> dict | None:
+    """``{name: array}`` of an open entry's plainly stored members, read into memory; None when
+    one is not stored plainly."""
+    out = {}
+    for name in names:
+        a = _read_stored_npy(stream, data.zip.getinfo(name + ".npy"))
+        if a is None:
+            return None
+        out[name] = a
     return out
 
 
@@ -235,14 +221,8 @@ def _as_stored(basis: DeformationBasis, key: str, c_rows: tuple) -> DeformationB
     if hasattr(basis, "coarse"):
         return basis.stored(c_rows, key)
     w = np.array(basis.weights, dtype=np.float32)
-    rows, cols, vals, k = c_rows
-    single = np.bincount(rows, minlength=k) == 1
-    for j in np.nonzero(single)[0]:
-        at = int(np.searchsorted(rows, j))
-        row = np.zeros(k, dtype=np.float32)
-        row[j] = np.float32(1.0 / vals[at])
-        if np.float32(vals[at]) * row[j] == 1.0 and np.abs(w[cols[at]] - row).max() < 1e-6:
-            w[cols[at]] = row
+    rows, values = exact_handle_rows(lambda r: w[r], c_rows)
+    w[rows] = values
     return DeformationBasis(w, basis.static, basis.method, key)
 
 

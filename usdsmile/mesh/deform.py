@@ -171,6 +171,24 @@ class DeformationBasis:
         return np.add(both[:, :m], both[:, m:], dtype=np.float64)
 
 
+def exact_handle_rows(take, c_rows: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """``(vertices (r,) sorted, rows (r, k) float32)``: each single-vertex handle's row set to
+    its exact value ``e_j / w`` where the basis meets it (``take(vertex)``: its row now, to
+    1e-6) and float32 represents it exactly, so that handle still moves exactly through float32
+    storage.  ``c_rows``: the handles' ``(rows, cols, vals, k)`` arrays."""
+    rows, cols, vals, k = c_rows
+    single = np.bincount(rows, minlength=k) == 1
+    found: dict[int, np.ndarray] = {}
+    for j in np.nonzero(single)[0]:
+        at = int(np.searchsorted(rows, j))
+        row = np.zeros(k, dtype=np.float32)
+        row[j] = np.float32(1.0 / vals[at])
+        if np.float32(vals[at]) * row[j] == 1.0 and np.abs(np.asarray(take(cols[at])).reshape(k) - row).max() < 1e-6:
+            found[int(cols[at])] = row
+    order = sorted(found)
+    return np.asarray(order, dtype=np.int64), np.asarray([found[v] for v in order], dtype=np.float32).reshape(-1, k)
+
+
 def build_basis(points: np.ndarray, triangles: np.ndarray, handles: Sequence[Handle],
                 static: np.ndarray | None = None, *, method: str = "biharmonic",
                 reduced: bool | str | None = None) -> DeformationBasis:

@@ -4,6 +4,7 @@ Pure numpy and the standard library."""
 from __future__ import annotations
 
 import hashlib
+import zlib
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -36,3 +37,13 @@ def digest_of(*arrays, text: str = "") -> bytes:
     for d in digests([part for a in arrays for part in halves(a)]):
         h.update(d)
     return h.digest()
+
+
+def crcs(buffers) -> np.ndarray:
+    """CRC32 of each buffer's (or array's) bytes, (len(buffers),) uint32, in two threads when
+    they are large."""
+    raw = [np.ascontiguousarray(b).reshape(-1).view(np.uint8) for b in buffers]
+    if sum(r.nbytes for r in raw) < THREADED_FROM:
+        return np.array([zlib.crc32(r) for r in raw], dtype=np.uint32)
+    with ThreadPoolExecutor(2) as pool:
+        return np.array(list(pool.map(zlib.crc32, raw)), dtype=np.uint32)

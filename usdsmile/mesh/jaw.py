@@ -124,7 +124,7 @@ def opening(keypoints: dict, displacements: dict, pivot) -> tuple[float, float]:
     the hinge turn (radians, >= 0) that lowers K by :func:`jaw_drop` of the J-K opening, and
     the forward glide (face +Z) that keeps K from swinging back (the condyles slide forward
     as the jaw opens), so the jaw alone moves K straight down."""
-    j, k = _kp(keypoints, "J"), _kp(keypoints, "K")
+    k = _kp(keypoints, "K")
     dj = np.asarray(displacements.get("J", np.zeros(3)), dtype=np.float64)
     dk = np.asarray(displacements.get("K", np.zeros(3)), dtype=np.float64)
     ems = -np.mean([_kp(keypoints, l)[1] for l in LIPS])

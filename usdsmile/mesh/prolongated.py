@@ -12,15 +12,15 @@ gathers from it (from an array of ~1 MB).
 ``rows`` overrides a few rows exactly: each single-vertex handle's row is ``e_j / w`` (as
 ``cache._as_stored`` does for a dense basis), so that handle still moves exactly through
 float32 storage.  ``weights`` materialises the dense matrix for a caller that asks for it
-(tests, the fold bounds of a cold build); ``take`` gives rows without it.
-Pure numpy.
+(tests, the fold bounds of a cold build: one scipy sparse product, on the path that
+already loads scipy); ``take`` gives rows without it.  Otherwise pure numpy.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from usdsmile.mesh.deform import DeformationBasis
+from usdsmile.mesh.deform import DeformationBasis, exact_handle_rows
 
 
 class ProlongatedBasis(DeformationBasis):
@@ -135,19 +135,7 @@ class ProlongatedBasis(DeformationBasis):
     def stored(self, c_rows: tuple, key: str) -> "ProlongatedBasis":
         """This basis as the cache keeps it: float32 factors, and each single-vertex handle's
         row exactly ``e_j / w`` (c_rows: the handles' (rows, cols, vals, k) arrays)."""
-        rows, cols, vals, k = c_rows
-        single = np.bincount(rows, minlength=k) == 1
-        exact_rows, exact_values = [], []
-        for j in np.nonzero(single)[0]:
-            at = int(np.searchsorted(rows, j))
-            row = np.zeros(k, dtype=np.float32)
-            row[j] = np.float32(1.0 / vals[at])
-            if np.float32(vals[at]) * row[j] == 1.0 and np.abs(self.take([cols[at]])[0] - row).max() < 1e-6:
-                exact_rows.append(int(cols[at]))
-                exact_values.append(row)
-        order = np.argsort(np.asarray(exact_rows, dtype=np.int64), kind="stable")
-        er = np.asarray(exact_rows, dtype=np.int64)[order]
-        ev = np.asarray(exact_values, dtype=np.float32).reshape(-1, k)[order]
+        er, ev = exact_handle_rows(lambda v: self.take([v])[0], c_rows)
         return ProlongatedBasis(self.index, self.bary.astype(np.float32), self.coarse.astype(np.float32), er, ev,
                                 self.static, self.method, key)
 
