@@ -42,9 +42,10 @@ def _ready() -> None:
 
 @contextlib.contextmanager
 def _worker_env(jobs: int):
-    """The environment the pool's workers start with: one OpenUSD work thread each when there
-    are as many workers as CPUs (the workers are the parallelism; 2 workers x 2 TBB threads on
-    2 cores cost ~7% more CPU on 1,000 small validates). A limit the user set is kept."""
+    """The environment the pool's workers start with: with two or more workers, the CPUs
+    divided by the workers as OpenUSD work threads each (one each when they fill the CPUs: the
+    workers are the parallelism; 2 workers x 2 TBB threads on 2 cores cost ~7% more CPU on
+    1,000 small validates). A limit the user set is kept."""
     import os
 
     from usdsmile.batch.run import default_jobs

@@ -138,21 +138,22 @@ def plan(entries: list[Entry], defaults, base: Path, jobs: str) -> list[Task]:
 
     parser = build_parser()
     subs = _subparsers(parser)
-    plain = [Entry(e.line, e.argv) for e in entries if not jobsfile.has_glob(e)]
-    planned = {p for t in _parsed(plain, parser, subs, defaults, base, jobs) for p in t.writes}
+    plain = {id(e): _parsed([e], parser, subs, defaults, base, jobs)[0]
+             for e in entries if not jobsfile.has_glob(e)}
+    planned = {p for t in plain.values() for p in t.writes}
     # a glob matches the files on disk, what every task without a glob writes, and what the
-    # tasks of the globs above it write (never its own outputs: a glob cannot feed itself)
-    expanded: list[Entry] = []
+    # tasks of the globs above it write (never its own outputs: a glob cannot feed itself);
+    # each entry is parsed once, the tasks numbered in file order after
+    tasks: list[Task] = []
     for e in entries:
-        if not jobsfile.has_glob(e):
-            expanded.append(e)
+        if id(e) in plain:
+            tasks.append(plain[id(e)])
             continue
-        matched = jobsfile.expand([e], base, jobs, planned)
-        planned |= {p for t in _parsed(matched, parser, subs, defaults, base, jobs) for p in t.writes}
-        expanded.extend(matched)
-    for number, e in enumerate(expanded, start=1):
-        e.number = number
-    tasks = _parsed(expanded, parser, subs, defaults, base, jobs)
+        matched = _parsed(jobsfile.expand([e], base, jobs, planned), parser, subs, defaults, base, jobs)
+        planned |= {p for t in matched for p in t.writes}
+        tasks.extend(matched)
+    for number, t in enumerate(tasks, start=1):
+        t.number = number
     _order(tasks, jobs)
     return tasks
 
